@@ -1,0 +1,326 @@
+"""The one parameter set of the UC-Ika 1 model: Tables 1 and 2 of the paper, eq. 22, integrator.
+
+Every value has a spec (unit, allowed range, source in the paper). The same specs feed the
+model, the ROS parameter descriptors of the nodes and the offline tools, so a value is
+validated in one place only.
+
+The file format is the ROS 2 params file (``ros2 run ... --ros-args --params-file``)::
+
+    /**:
+      ros__parameters:
+        body:
+          mass: 4.12
+
+Nested keys become dotted names (``body.mass``), as rclpy does.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any, Iterable, Mapping
+
+__all__ = [
+    "ParameterError",
+    "ParameterSpec",
+    "PARAMETER_SPECS",
+    "Parameters",
+    "load_parameters",
+    "dump_parameters",
+    "default_config_path",
+]
+
+
+class ParameterError(ValueError):
+    """A parameter value, name or file is not acceptable. The message names the parameter."""
+
+
+@dataclass(frozen=True)
+class ParameterSpec:
+    """What one parameter is and which values it allows."""
+
+    name: str  # dotted, e.g. "body.mass"
+    default: float | str | bool
+    unit: str
+    description: str
+    source: str
+    minimum: float | None = None
+    maximum: float | None = None
+    exclusive_minimum: bool = False
+    choices: tuple[str, ...] | None = None
+
+    @property
+    def kind(self) -> type:
+        return type(self.default)
+
+    def allowed(self) -> str:
+        """Human-readable statement of the allowed values."""
+        if self.choices is not None:
+            return "one of " + ", ".join(repr(c) for c in self.choices)
+        if self.kind is bool:
+            return "true or false"
+        low = "" if self.minimum is None else (
+            f"> {self.minimum:g}" if self.exclusive_minimum else f">= {self.minimum:g}")
+        high = "" if self.maximum is None else f"<= {self.maximum:g}"
+        rng = " and ".join(s for s in (low, high) if s)
+        return "a finite number" + (f" {rng}" if rng else "")
+
+    def validate(self, value: Any) -> float | str | bool:
+        """Return the value converted to the spec's type, or raise ParameterError."""
+        def fail(why: str) -> ParameterError:
+            unit = f" {self.unit}" if self.unit else ""
+            return ParameterError(
+                f"parameter '{self.name}' = {value!r}: {why}; allowed: {self.allowed()}{unit}")
+
+        if self.kind is bool:
+            if not isinstance(value, bool):
+                raise fail("not a boolean")
+            return value
+        if self.kind is str:
+            if not isinstance(value, str):
+                raise fail("not a string")
+            if self.choices is not None and value not in self.choices:
+                raise fail("not an allowed choice")
+            return value
+        # Numbers: bool is an int in Python, but true/false for a mass is a typo.
+        if isinstance(value, bool) or not isinstance(value, (int, float)):
+            raise fail("not a number")
+        number = float(value)
+        if not math.isfinite(number):
+            raise fail("not finite")
+        if self.minimum is not None:
+            if number < self.minimum or (self.exclusive_minimum and number == self.minimum):
+                raise fail("too small")
+        if self.maximum is not None and number > self.maximum:
+            raise fail("too large")
+        return number
+
+
+def _spec(name, default, unit, description, source, minimum=None, maximum=None,
+          exclusive_minimum=False, choices=None) -> ParameterSpec:
+    return ParameterSpec(name, default, unit, description, source, minimum, maximum,
+                         exclusive_minimum, choices)
+
+
+_POSITIVE = dict(minimum=0.0, exclusive_minimum=True)
+
+#: Every parameter of the model, in the order of the paper's tables.
+PARAMETER_SPECS: tuple[ParameterSpec, ...] = (
+    # Table 1: tail linkage (Fig. 2). The labels of OC and CF were lost in the text
+    # extraction; see docs/model.md.
+    _spec("linkage.mo", 0.081, "m", "centre of mass M to the motor axis O", "Table 1", **_POSITIVE, maximum=2.0),
+    _spec("linkage.oc", 0.165, "m", "link 1, O to C", "Table 1 (unlabelled row, NOTES.md)", **_POSITIVE, maximum=2.0),
+    _spec("linkage.cf", 0.18, "m", "link 3, C to the fin joint F", "Table 1 (unlabelled row, NOTES.md)", **_POSITIVE, maximum=2.0),
+    _spec("linkage.fg", 0.03, "m", "fin joint F to the fin's point G", "Table 1", **_POSITIVE, maximum=1.0),
+    _spec("linkage.ob", 0.082, "m", "O to the slot pin B on link 1", "Table 1", **_POSITIVE, maximum=2.0),
+    _spec("linkage.de", 0.22, "m", "link 2, slider D to its end E", "Table 1", **_POSITIVE, maximum=2.0),
+    _spec("linkage.ec", 0.025, "m", "E to C on link 3", "Table 1", **_POSITIVE, maximum=2.0),
+    _spec("linkage.solution", "exact", "", "theta3 from the closed linkage (eqs. 2-5) or the linear eq. 12",
+          "eqs. 2-5, 12", choices=("exact", "linear")),
+    # Table 2: body.
+    _spec("body.mass", 4.12, "kg", "mass of the robot, M0", "Table 2", **_POSITIVE, maximum=1000.0),
+    _spec("body.yaw_inertia", 0.299, "kg m^2", "moment of inertia about M (yaw), I0", "Table 2", **_POSITIVE, maximum=1000.0),
+    _spec("body.semi_axis_vertical", 0.075, "m", "vertical semi-axis a (not used by eqs. 14-26)", "Table 2", **_POSITIVE, maximum=5.0),
+    _spec("body.semi_axis_horizontal", 0.06, "m", "horizontal semi-axis b (not used by eqs. 14-26)", "Table 2", **_POSITIVE, maximum=5.0),
+    _spec("body.nose_length", 0.213, "m", "nose tip to M, L0 (eq. 16)", "Table 2", **_POSITIVE, maximum=5.0),
+    _spec("body.area_x", 0.014, "m^2", "projected area along X, Sx (eq. 14)", "Table 2", **_POSITIVE, maximum=10.0),
+    _spec("body.area_y", 0.078, "m^2", "projected area along Y, Sy (eqs. 15-16)", "Table 2", **_POSITIVE, maximum=10.0),
+    # Table 2: caudal fin.
+    _spec("fin.mass", 0.05, "kg", "caudal fin mass, Mc", "Table 2", **_POSITIVE, maximum=100.0),
+    _spec("fin.inertia", 0.0007, "kg m^2", "caudal fin moment of inertia about F, Ic", "Table 2", **_POSITIVE, maximum=100.0),
+    _spec("fin.span", 0.17, "m", "fin span S (eqs. 17-18)", "Table 2", **_POSITIVE, maximum=5.0),
+    _spec("fin.half_chord", 0.028, "m", "half chord Cc; the chord is 2 Cc (eqs. 17-18)", "Table 2", **_POSITIVE, maximum=5.0),
+    _spec("fin.spring_stiffness", 9.62, "N m/rad", "rubber joint stiffness k (eq. 26)", "Table 2", **_POSITIVE, maximum=1.0e4),
+    _spec("fin.damping", 0.0, "N m s/rad", "rubber joint damping (Section 2 names a damper, gives no value)",
+          "Section 2", minimum=0.0, maximum=1.0e3),
+    # Table 2 and eq. 22: motor.
+    _spec("motor.amplitude", math.pi / 24.0, "rad", "link-1 amplitude A (eq. 11)", "Table 2",
+          **_POSITIVE, maximum=math.pi / 2.0),
+    _spec("motor.curve_slope", -0.366, "Hz/(N m)", "slope of the torque-frequency line (eq. 22)", "eq. 22",
+          minimum=-100.0, maximum=-1.0e-9),
+    _spec("motor.curve_intercept", 2.667, "Hz", "no-load frequency of the torque-frequency line (eq. 22)", "eq. 22",
+          **_POSITIVE, maximum=100.0),
+    # Table 2: fluid and drag.
+    _spec("fluid.density", 998.0, "kg/m^3", "water density rho", "Table 2", **_POSITIVE, maximum=2000.0),
+    _spec("drag.cx", 0.4, "", "body drag coefficient along X, CDx (eq. 14)", "Table 2", minimum=0.0, maximum=100.0),
+    _spec("drag.cy", 0.85, "", "body drag coefficient along Y, CDy (eq. 15)", "Table 2", minimum=0.0, maximum=100.0),
+    _spec("drag.cyaw", 0.85, "", "body yaw drag coefficient, CDp (eq. 16)", "Table 2", minimum=0.0, maximum=100.0),
+    # Integrator (Section 6: Runge-Kutta-Fehlberg).
+    _spec("integrator.method", "rkf45", "", "adaptive Runge-Kutta-Fehlberg 4(5), or its 5th-order formula at a fixed step",
+          "Section 6", choices=("rkf45", "rkf45_fixed")),
+    _spec("integrator.rtol", 1.0e-6, "", "relative tolerance of the adaptive steps", "this project", **_POSITIVE, maximum=0.1),
+    _spec("integrator.atol", 1.0e-8, "", "absolute tolerance of the adaptive steps", "this project", **_POSITIVE, maximum=0.1),
+    _spec("integrator.fixed_step", 0.002, "s", "step of the fixed-step mode (and of fish_sim)", "this project",
+          **_POSITIVE, maximum=0.1),
+    _spec("integrator.max_step", 0.05, "s", "largest adaptive step", "this project", **_POSITIVE, maximum=1.0),
+    # The paper's scenario (Section 7): 40 s from rest at 1 Hz (see docs/model.md, eq. 22).
+    _spec("scenario.duration", 40.0, "s", "length of the paper's run (Figs. 9-14 span 0-40 s)", "Section 7",
+          **_POSITIVE, maximum=1.0e6),
+    _spec("scenario.torque", (2.667 - 1.0) / 0.366, "N m",
+          "constant motor torque of the paper's run; eq. 22 gives 1 Hz (Fig. 7)", "eq. 22, Fig. 7",
+          minimum=-1.0e3, maximum=1.0e3),
+)
+
+_SPECS_BY_NAME = {s.name: s for s in PARAMETER_SPECS}
+_GROUPS = ("linkage", "body", "fin", "motor", "fluid", "drag", "integrator", "scenario")
+
+
+def _group_fields(group: str) -> list[str]:
+    return [s.name.split(".", 1)[1] for s in PARAMETER_SPECS if s.name.startswith(group + ".")]
+
+
+@dataclass(frozen=True)
+class Parameters:
+    """A validated, immutable parameter set. Access as ``p["body.mass"]`` or ``p.body_mass``."""
+
+    values: Mapping[str, float | str | bool]
+
+    def __post_init__(self) -> None:
+        checked = {}
+        unknown = sorted(set(self.values) - set(_SPECS_BY_NAME))
+        if unknown:
+            raise ParameterError(
+                f"unknown parameter '{unknown[0]}'; known parameters: " + ", ".join(_SPECS_BY_NAME))
+        for spec in PARAMETER_SPECS:
+            checked[spec.name] = spec.validate(self.values.get(spec.name, spec.default))
+        object.__setattr__(self, "values", dict(checked))
+
+    @classmethod
+    def defaults(cls) -> "Parameters":
+        return cls({})
+
+    def __getitem__(self, name: str):
+        try:
+            return self.values[name]
+        except KeyError:
+            raise ParameterError(f"unknown parameter '{name}'") from None
+
+    def __getattr__(self, attr: str):
+        # body_mass -> body.mass; only reached when normal lookup fails.
+        group, _, field = attr.partition("_")
+        name = f"{group}.{field}"
+        values = object.__getattribute__(self, "values")
+        if name in values:
+            return values[name]
+        raise AttributeError(attr)
+
+    def replace(self, changes: Mapping[str, Any] | None = None, **kwargs) -> "Parameters":
+        """A copy with some values changed (validated)."""
+        merged = dict(self.values)
+        for name, value in {**(changes or {}), **kwargs}.items():
+            if name not in _SPECS_BY_NAME:
+                raise ParameterError(f"unknown parameter '{name}'")
+            merged[name] = value
+        return Parameters(merged)
+
+    def to_flat(self) -> dict[str, float | str | bool]:
+        return dict(self.values)
+
+    def to_nested(self) -> dict[str, dict[str, Any]]:
+        nested: dict[str, dict[str, Any]] = {}
+        for name, value in self.values.items():
+            group, field = name.split(".", 1)
+            nested.setdefault(group, {})[field] = value
+        return nested
+
+    def __hash__(self) -> int:
+        return hash(tuple(sorted(self.values.items())))
+
+    def __eq__(self, other: object) -> bool:
+        return isinstance(other, Parameters) and dict(self.values) == dict(other.values)
+
+
+def _flatten(prefix: str, tree: Mapping[str, Any], out: dict[str, Any], where: str) -> None:
+    for key, value in tree.items():
+        if not isinstance(key, str):
+            raise ParameterError(f"{where}: key {key!r} is not a string")
+        name = f"{prefix}.{key}" if prefix else key
+        if isinstance(value, Mapping):
+            _flatten(name, value, out, where)
+        else:
+            out[name] = value
+
+
+def parameters_from_params_tree(tree: Any, where: str = "params file",
+                                node_names: Iterable[str] = ("/**",)) -> Parameters:
+    """Parse a loaded ROS 2 params-file document into Parameters.
+
+    Accepts the wildcard ``/**`` section and sections for the given node names; keys of
+    other nodes' sections (for example the recorder's own settings) are ignored, but a
+    section that belongs to us may only contain model parameters.
+    """
+    if not isinstance(tree, Mapping):
+        raise ParameterError(f"{where}: expected a mapping of node names to 'ros__parameters'")
+    flat: dict[str, Any] = {}
+    wanted = set(node_names)
+    found = False
+    for node, section in tree.items():
+        if node not in wanted:
+            continue
+        if not isinstance(section, Mapping) or "ros__parameters" not in section:
+            raise ParameterError(f"{where}: section '{node}' has no 'ros__parameters' mapping")
+        params = section["ros__parameters"]
+        if not isinstance(params, Mapping):
+            raise ParameterError(f"{where}: '{node}.ros__parameters' is not a mapping")
+        # Node-specific keys that are not model parameters (publish_rate, ...) belong to nodes.
+        node_flat: dict[str, Any] = {}
+        _flatten("", params, node_flat, where)
+        for name, value in node_flat.items():
+            if name.split(".", 1)[0] in _GROUPS or node == "/**":
+                flat[name] = value
+        found = True
+    if not found:
+        raise ParameterError(f"{where}: no section for {sorted(wanted)}")
+    try:
+        return Parameters(flat)
+    except ParameterError as err:
+        raise ParameterError(f"{where}: {err}") from None
+
+
+def load_parameters(path: str | Path | None = None) -> Parameters:
+    """Load a ROS 2 params file (default: the package's ``config/ucika1.yaml``)."""
+    import yaml
+
+    path = Path(path) if path is not None else default_config_path()
+    try:
+        text = path.read_text()
+    except OSError as err:
+        raise ParameterError(f"cannot read parameter file '{path}': {err.strerror}") from None
+    try:
+        tree = yaml.safe_load(text)
+    except yaml.YAMLError as err:
+        raise ParameterError(f"{path}: not valid YAML: {err}") from None
+    return parameters_from_params_tree(tree, where=str(path))
+
+
+def dump_parameters(params: Parameters, path: str | Path | None = None, header: str = "") -> str:
+    """Write (or return) ``params`` as a ROS 2 params file that every node loads."""
+    import yaml
+
+    text = yaml.safe_dump({"/**": {"ros__parameters": params.to_nested()}}, sort_keys=False)
+    if header:
+        text = "".join(f"# {line}\n" for line in header.splitlines()) + text
+    if path is not None:
+        Path(path).write_text(text)
+    return text
+
+
+def default_config_path() -> Path:
+    """``config/ucika1.yaml``: from the source tree, or from ``share/ucika_ros`` when installed."""
+    here = Path(__file__).resolve().parents[2] / "config" / "ucika1.yaml"
+    if here.is_file():
+        return here
+    try:
+        from importlib.resources import files
+
+        packaged = Path(str(files("ucika_ros") / "config" / "ucika1.yaml"))
+        if packaged.is_file():
+            return packaged
+    except (ModuleNotFoundError, TypeError):
+        pass
+    import sys
+
+    installed = Path(sys.prefix) / "share" / "ucika_ros" / "config" / "ucika1.yaml"
+    return installed
