@@ -1,0 +1,1 @@
+"""The ``ucika`` command line."""
