@@ -1,0 +1,382 @@
+"""Model quantities -> ROS 2 messages: pure functions, no node, no rclpy context needed.
+
+fish_sim publishes exactly what :func:`sim_messages` returns at each publish tick, and the
+offline tools (bag writing without a running graph) call the same function, so a bag made
+offline holds the same messages as one recorded from the nodes.
+
+Conventions (REP-103/REP-105): world frame ``odom`` (x forward at t = 0, y left, z up),
+body frame ``base_link`` at the centre of mass M, x along the body axis towards the nose.
+Stamps are integer nanoseconds of sim time. A non-finite value never goes into a message:
+:class:`NonFiniteError` is raised instead.
+"""
+
+from __future__ import annotations
+
+import math
+from typing import Any, Iterable, Mapping, Sequence
+
+from builtin_interfaces.msg import Duration, Time
+from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
+from geometry_msgs.msg import Point, PoseStamped, Quaternion, TwistStamped
+from nav_msgs.msg import Odometry
+from rosgraph_msgs.msg import Clock
+from sensor_msgs.msg import JointState
+from trajectory_msgs.msg import JointTrajectory, JointTrajectoryPoint
+from visualization_msgs.msg import Marker, MarkerArray
+
+__all__ = [
+    "NonFiniteError",
+    "WORLD_FRAME",
+    "BODY_FRAME",
+    "TAIL_JOINT",
+    "JOINT_NAMES",
+    "SIM_TOPICS",
+    "stamp",
+    "stamp_to_ns",
+    "duration",
+    "duration_to_ns",
+    "yaw_quaternion",
+    "body_velocity",
+    "odometry",
+    "pose_stamped",
+    "twist_stamped",
+    "joint_states",
+    "fin_angle",
+    "tail_points",
+    "markers",
+    "clock",
+    "diagnostic_status",
+    "diagnostics",
+    "joint_trajectory",
+    "sim_messages",
+]
+
+WORLD_FRAME = "odom"
+BODY_FRAME = "base_link"
+TAIL_JOINT = "tail_link1_joint"          # theta1, driven by the motor
+LINK3_JOINT = "tail_link3_joint"         # theta3, from the linkage
+FIN_JOINT = "caudal_fin_joint"           # theta4 (fin angle relative to the body)
+JOINT_NAMES = (TAIL_JOINT, LINK3_JOINT, FIN_JOINT)
+
+#: Topics of one publish tick, in the order :func:`sim_messages` returns them.
+SIM_TOPICS = ("odom", "pose", "twist", "joint_states", "fin_angle", "markers", "/clock")
+
+_NS = 1_000_000_000
+
+
+class NonFiniteError(ValueError):
+    """A NaN or infinite value was about to be put into a message."""
+
+
+def _check(what: str, *values: float) -> None:
+    for v in values:
+        if not math.isfinite(v):
+            raise NonFiniteError(f"{what} is not finite ({v!r}); refusing to publish it")
+
+
+# --------------------------------------------------------------------------- time
+
+
+def stamp(stamp_ns: int) -> Time:
+    """builtin_interfaces/Time from integer nanoseconds (>= 0)."""
+    ns = int(stamp_ns)
+    if ns < 0:
+        raise ValueError(f"stamp {stamp_ns!r} ns is negative")
+    return Time(sec=ns // _NS, nanosec=ns % _NS)
+
+
+def stamp_to_ns(t: Time) -> int:
+    return int(t.sec) * _NS + int(t.nanosec)
+
+
+def duration(ns: int) -> Duration:
+    """builtin_interfaces/Duration from integer nanoseconds (>= 0)."""
+    ns = int(ns)
+    if ns < 0:
+        raise ValueError(f"duration {ns!r} ns is negative")
+    return Duration(sec=ns // _NS, nanosec=ns % _NS)
+
+
+def duration_to_ns(d: Duration) -> int:
+    return int(d.sec) * _NS + int(d.nanosec)
+
+
+# --------------------------------------------------------------------------- state
+
+
+def _state(state: Sequence[float]) -> tuple[float, ...]:
+    values = tuple(float(v) for v in state)
+    if len(values) != 8:
+        raise ValueError(f"expected the 8-element state vector, got {len(values)} elements")
+    _check("state", *values)
+    return values
+
+
+def yaw_quaternion(yaw: float) -> Quaternion:
+    """Rotation by ``yaw`` about z."""
+    _check("yaw", yaw)
+    return Quaternion(x=0.0, y=0.0, z=math.sin(0.5 * yaw), w=math.cos(0.5 * yaw))
+
+
+def body_velocity(state: Sequence[float]) -> tuple[float, float, float]:
+    """(surge, sway, yaw rate) of M in base_link [m/s, m/s, rad/s]."""
+    _, _, yaw, _, xr, yr, wr, _ = _state(state)
+    c, s = math.cos(yaw), math.sin(yaw)
+    return c * xr + s * yr, -s * xr + c * yr, wr
+
+
+def pose_stamped(stamp_ns: int, state: Sequence[float]) -> PoseStamped:
+    """Pose of base_link in odom (z = 0)."""
+    x, y, yaw = _state(state)[:3]
+    msg = PoseStamped()
+    msg.header.stamp = stamp(stamp_ns)
+    msg.header.frame_id = WORLD_FRAME
+    msg.pose.position.x = x
+    msg.pose.position.y = y
+    msg.pose.orientation = yaw_quaternion(yaw)
+    return msg
+
+
+def twist_stamped(stamp_ns: int, state: Sequence[float]) -> TwistStamped:
+    """Velocity of base_link expressed in base_link: surge, sway, yaw rate."""
+    surge, sway, wr = body_velocity(state)
+    msg = TwistStamped()
+    msg.header.stamp = stamp(stamp_ns)
+    msg.header.frame_id = BODY_FRAME
+    msg.twist.linear.x = surge
+    msg.twist.linear.y = sway
+    msg.twist.angular.z = wr
+    return msg
+
+
+def odometry(stamp_ns: int, state: Sequence[float]) -> Odometry:
+    """nav_msgs/Odometry: pose in ``odom``, twist in ``base_link`` (covariances zero: exact)."""
+    pose = pose_stamped(stamp_ns, state)
+    twist = twist_stamped(stamp_ns, state)
+    msg = Odometry()
+    msg.header = pose.header
+    msg.child_frame_id = BODY_FRAME
+    msg.pose.pose = pose.pose
+    msg.twist.twist = twist.twist
+    return msg
+
+
+def joint_states(stamp_ns: int, theta1: float, theta1_rate: float, theta3: float,
+                 theta3_rate: float, fin_angle: float, fin_rate: float) -> JointState:
+    """The three tail joints (position rad, velocity rad/s); no effort."""
+    _check("joint state", theta1, theta1_rate, theta3, theta3_rate, fin_angle, fin_rate)
+    msg = JointState()
+    msg.header.stamp = stamp(stamp_ns)
+    msg.name = list(JOINT_NAMES)
+    msg.position = [float(theta1), float(theta3), float(fin_angle)]
+    msg.velocity = [float(theta1_rate), float(theta3_rate), float(fin_rate)]
+    return msg
+
+
+def fin_angle(stamp_ns: int, fin_angle: float, fin_rate: float) -> JointState:  # noqa: F811
+    """The caudal fin joint alone (theta4 relative to the body)."""
+    _check("fin angle", fin_angle, fin_rate)
+    msg = JointState()
+    msg.header.stamp = stamp(stamp_ns)
+    msg.name = [FIN_JOINT]
+    msg.position = [float(fin_angle)]
+    msg.velocity = [float(fin_rate)]
+    return msg
+
+
+# --------------------------------------------------------------------------- markers
+
+
+def _get(obj: Any, *names: str, default: Any = None) -> Any:
+    """First of ``names`` found as a key or an attribute of ``obj``."""
+    for name in names:
+        if isinstance(obj, Mapping) and name in obj:
+            return obj[name]
+        if hasattr(obj, name):
+            return getattr(obj, name)
+    return default
+
+
+def tail_points(state: Sequence[float], theta1: float, theta3: float, fin: float,
+                mo: float, oc: float, cf: float, fg: float) -> list[tuple[float, float]]:
+    """World (x, y) of M, O, C, F, G from the joint angles, all measured from the body axis
+    pointing backwards (theta = 0: the tail straight behind M)."""
+    x, y, yaw = _state(state)[:3]
+    _check("tail angle", theta1, theta3, fin)
+    back = yaw + math.pi
+    pts = [(x, y)]
+    for length, angle in ((mo, 0.0), (oc, theta1), (cf, theta3), (fg, fin)):
+        px, py = pts[-1]
+        pts.append((px + length * math.cos(back + angle), py + length * math.sin(back + angle)))
+    return pts
+
+
+def _world_points(kinematics: Any) -> list[tuple[float, float]] | None:
+    """Tail points O, C, F, G in odom from a kinematics object, if it provides them."""
+    pts = _get(kinematics, "points", "tail_points")
+    if pts is None:
+        names = ("O", "C", "F", "G")
+        found = [_get(kinematics, n, "point_" + n.lower(), n.lower()) for n in names]
+        if any(p is None for p in found):
+            return None
+        pts = found
+    elif isinstance(pts, Mapping):
+        pts = [pts[k] for k in ("O", "C", "F", "G") if k in pts]
+    out = []
+    for p in pts:
+        px, py = float(p[0]), float(p[1])
+        _check("tail point", px, py)
+        out.append((px, py))
+    return out
+
+
+def _marker(stamp_ns: int, ident: int, kind: int, rgba: tuple[float, float, float, float]) -> Marker:
+    m = Marker()
+    m.header.stamp = stamp(stamp_ns)
+    m.header.frame_id = WORLD_FRAME
+    m.ns = "ucika1"
+    m.id = ident
+    m.type = kind
+    m.action = Marker.ADD
+    m.pose.orientation.w = 1.0
+    m.color.r, m.color.g, m.color.b, m.color.a = rgba
+    return m
+
+
+def markers(stamp_ns: int, kinematics: Any, state: Sequence[float] | None = None,
+            body_length: float = 0.426, body_width: float = 0.12,
+            body_height: float = 0.15) -> MarkerArray:
+    """Body ellipsoid (id 0), tail links O-C-F (id 1, line strip), fin F-G (id 2), in odom.
+
+    ``kinematics`` provides the tail points in odom, either as ``points`` (a sequence O, C,
+    F, G of (x, y)) or as attributes/keys ``O``, ``C``, ``F``, ``G``; and the body pose as
+    ``state`` (or pass ``state``).
+    """
+    state = state if state is not None else _get(kinematics, "state")
+    if state is None:
+        raise ValueError("markers need the state (body pose)")
+    x, y, yaw = _state(state)[:3]
+    pts = _world_points(kinematics)
+    if pts is None or len(pts) < 4:
+        raise ValueError("kinematics does not provide the tail points O, C, F, G")
+    body = _marker(stamp_ns, 0, Marker.SPHERE, (0.9, 0.5, 0.1, 0.8))
+    body.pose.position.x, body.pose.position.y = x, y
+    body.pose.orientation = yaw_quaternion(yaw)
+    body.scale.x, body.scale.y, body.scale.z = body_length, body_width, body_height
+    links = _marker(stamp_ns, 1, Marker.LINE_STRIP, (0.2, 0.2, 0.8, 1.0))
+    links.scale.x = 0.01
+    links.points = [Point(x=px, y=py, z=0.0) for px, py in pts[:3]]
+    fin = _marker(stamp_ns, 2, Marker.LINE_STRIP, (0.1, 0.7, 0.3, 1.0))
+    fin.scale.x = 0.02
+    fin.points = [Point(x=px, y=py, z=0.0) for px, py in pts[2:4]]
+    msg = MarkerArray()
+    msg.markers = [body, links, fin]
+    return msg
+
+
+# --------------------------------------------------------------------------- clock, diagnostics
+
+
+def clock(stamp_ns: int) -> Clock:
+    return Clock(clock=stamp(stamp_ns))
+
+
+_LEVELS = {"OK": DiagnosticStatus.OK, "WARN": DiagnosticStatus.WARN,
+           "ERROR": DiagnosticStatus.ERROR, "STALE": DiagnosticStatus.STALE}
+
+
+def _level(level: int | str | bytes) -> bytes:
+    if isinstance(level, str):
+        return _LEVELS[level.upper()]
+    if isinstance(level, int):
+        return bytes([level])
+    return level
+
+
+def _value(v: Any) -> str:
+    if isinstance(v, float):
+        return repr(v) if math.isfinite(v) else str(v)  # a string, never a float field
+    return str(v)
+
+
+def diagnostic_status(name: str, level: int | str | bytes, message: str,
+                      values: Mapping[str, Any] | Iterable[tuple[str, Any]] = (),
+                      hardware_id: str = "ucika1") -> DiagnosticStatus:
+    items = values.items() if isinstance(values, Mapping) else values
+    return DiagnosticStatus(level=_level(level), name=name, message=message,
+                            hardware_id=hardware_id,
+                            values=[KeyValue(key=str(k), value=_value(v)) for k, v in items])
+
+
+def diagnostics(stamp_ns: int, *statuses: DiagnosticStatus, name: str | None = None,
+                level: int | str | bytes = "OK", message: str = "",
+                values: Mapping[str, Any] | Iterable[tuple[str, Any]] = ()) -> DiagnosticArray:
+    """DiagnosticArray of the given statuses, or of one status built from name/level/message."""
+    msg = DiagnosticArray()
+    msg.header.stamp = stamp(stamp_ns)
+    status = list(statuses)
+    if name is not None:
+        status.append(diagnostic_status(name, level, message, values))
+    msg.status = status
+    return msg
+
+
+# --------------------------------------------------------------------------- actuation
+
+
+def joint_trajectory(stamp_ns: int, times_ns: Sequence[int],
+                     samples: Sequence[tuple[float, float, float]],
+                     joint: str = TAIL_JOINT) -> JointTrajectory:
+    """tail_actuation: points at absolute sim times ``times_ns`` (>= stamp_ns) with
+    (position, velocity, acceleration); ``time_from_start`` is relative to the header stamp."""
+    if len(times_ns) != len(samples):
+        raise ValueError("as many times as samples are needed")
+    msg = JointTrajectory()
+    msg.header.stamp = stamp(stamp_ns)
+    msg.joint_names = [joint]
+    points = []
+    for t_ns, (p, v, a) in zip(times_ns, samples):
+        _check("actuation", p, v, a)
+        points.append(JointTrajectoryPoint(positions=[float(p)], velocities=[float(v)],
+                                           accelerations=[float(a)],
+                                           time_from_start=duration(int(t_ns) - int(stamp_ns))))
+    msg.points = points
+    return msg
+
+
+# --------------------------------------------------------------------------- one publish tick
+
+
+def sim_messages(stamp_ns: int, state: Sequence[float], kinematics: Any,
+                 actuation: tuple[float, float, float] | None = None, *,
+                 publish_clock: bool = True, diagnostic: DiagnosticArray | None = None,
+                 body_length: float = 0.426, body_width: float = 0.12,
+                 body_height: float = 0.15) -> list[tuple[str, Any]]:
+    """Everything fish_sim publishes at one publish tick, as (topic, message) pairs.
+
+    ``kinematics`` must give ``theta3`` and ``theta3_rate`` and the tail points (see
+    :func:`markers`); ``actuation`` is (theta1, rate, accel), taken from ``kinematics``
+    (``theta1``, ``theta1_rate``) when omitted. Topic names are relative except ``/clock``
+    and ``/diagnostics``, as in docs/CONTRACTS.md.
+    """
+    s = _state(state)
+    if actuation is not None:
+        theta1, theta1_rate = float(actuation[0]), float(actuation[1])
+    else:
+        theta1 = float(_get(kinematics, "theta1"))
+        theta1_rate = float(_get(kinematics, "theta1_rate", "rate1"))
+    theta3 = float(_get(kinematics, "theta3"))
+    theta3_rate = float(_get(kinematics, "theta3_rate", "rate3"))
+    out: list[tuple[str, Any]] = [
+        ("odom", odometry(stamp_ns, s)),
+        ("pose", pose_stamped(stamp_ns, s)),
+        ("twist", twist_stamped(stamp_ns, s)),
+        ("joint_states", joint_states(stamp_ns, theta1, theta1_rate, theta3, theta3_rate, s[3], s[7])),
+        ("fin_angle", fin_angle(stamp_ns, s[3], s[7])),
+        ("markers", markers(stamp_ns, kinematics, s, body_length, body_width, body_height)),
+    ]
+    if publish_clock:
+        out.append(("/clock", clock(stamp_ns)))
+    if diagnostic is not None:
+        out.append(("/diagnostics", diagnostic))
+    return out
