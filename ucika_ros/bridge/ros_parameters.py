@@ -1,0 +1,127 @@
+"""PARAMETER_SPECS -> ROS 2 parameters: declaration with descriptors, validation, read-back.
+
+The specs of ``ucika_ros.model.parameters`` are the one place a value is checked; this module
+turns each spec into a declared ROS parameter (unit in the description, FloatingPointRange
+from the spec's min/max, allowed choices in ``additional_constraints``) and refuses a set
+request the spec refuses, with the spec's own message (which names the parameter).
+"""
+
+from __future__ import annotations
+
+import math
+from typing import Callable, Iterable, Sequence
+
+from rcl_interfaces.msg import FloatingPointRange, ParameterDescriptor, ParameterType, SetParametersResult
+from rclpy.parameter import Parameter
+
+from ucika_ros.model.parameters import PARAMETER_SPECS, ParameterError, Parameters, ParameterSpec
+
+__all__ = [
+    "descriptor",
+    "declare_model_parameters",
+    "parameters_from_node",
+    "make_validator",
+    "specs_named",
+]
+
+_SPECS = {s.name: s for s in PARAMETER_SPECS}
+
+_TYPES = {float: ParameterType.PARAMETER_DOUBLE, str: ParameterType.PARAMETER_STRING,
+          bool: ParameterType.PARAMETER_BOOL}
+
+
+def specs_named(names: Iterable[str] | None = None) -> tuple[ParameterSpec, ...]:
+    """The specs of ``names`` (all when None), in PARAMETER_SPECS order."""
+    if names is None:
+        return PARAMETER_SPECS
+    wanted = set(names)
+    unknown = wanted - set(_SPECS)
+    if unknown:
+        raise ParameterError(f"unknown parameter '{sorted(unknown)[0]}'")
+    return tuple(s for s in PARAMETER_SPECS if s.name in wanted)
+
+
+def descriptor(spec: ParameterSpec, read_only: bool = False) -> ParameterDescriptor:
+    unit = f" [{spec.unit}]" if spec.unit else ""
+    desc = ParameterDescriptor(
+        name=spec.name,
+        type=_TYPES[spec.kind],
+        description=f"{spec.description}{unit} ({spec.source})",
+        additional_constraints=f"{spec.allowed()}{unit}",
+        read_only=read_only,
+    )
+    if spec.kind is float and spec.minimum is not None and spec.maximum is not None:
+        # ROS ranges are inclusive; an exclusive minimum is checked by the validator.
+        desc.floating_point_range = [FloatingPointRange(
+            from_value=float(spec.minimum), to_value=float(spec.maximum), step=0.0)]
+    return desc
+
+
+def make_validator(specs: Sequence[ParameterSpec] = PARAMETER_SPECS,
+                   extra: Callable[[dict], str | None] | None = None
+                   ) -> Callable[[list[Parameter]], SetParametersResult]:
+    """An ``add_on_set_parameters_callback`` callback refusing what the specs refuse.
+
+    ``extra(changes)`` may add a check of the whole change set (``{name: value}`` of the
+    model parameters being set) and return a reason to refuse, or None.
+    """
+    by_name = {s.name: s for s in specs}
+
+    def validate(params: list[Parameter]) -> SetParametersResult:
+        changes = {}
+        for p in params:
+            spec = by_name.get(p.name)
+            if spec is None:
+                continue
+            value = p.value
+            if spec.kind is float and isinstance(value, int) and not isinstance(value, bool):
+                value = float(value)
+            try:
+                changes[p.name] = spec.validate(value)
+            except ParameterError as err:
+                return SetParametersResult(successful=False, reason=str(err))
+        if extra is not None and changes:
+            reason = extra(changes)
+            if reason:
+                return SetParametersResult(successful=False, reason=reason)
+        return SetParametersResult(successful=True)
+
+    return validate
+
+
+def declare_model_parameters(node, names: Iterable[str] | None = None,
+                             read_only: Iterable[str] = ()) -> tuple[ParameterSpec, ...]:
+    """Declare the model parameters ``names`` (all by default) on ``node``.
+
+    Values come from the node's overrides (``--ros-args --params-file``), else the spec's
+    default. Register the validator (:func:`make_validator`) before calling this so that a
+    bad file value is refused at declaration (rclpy raises InvalidParameterValueException
+    with the spec's reason).
+    """
+    specs = specs_named(names)
+    ro = set(read_only)
+    node.declare_parameters("", [(s.name, s.default, descriptor(s, s.name in ro)) for s in specs])
+    return specs
+
+
+def parameters_from_node(node, names: Iterable[str] | None = None, base: Parameters | None = None,
+                         overrides: dict | None = None) -> Parameters:
+    """The node's current values of the declared model parameters as a validated Parameters.
+
+    Parameters not in ``names`` come from ``base`` (defaults when None); ``overrides`` (for a
+    change being validated) win over the node's values.
+    """
+    values = dict((base or Parameters.defaults()).values)
+    for spec in specs_named(names):
+        if node.has_parameter(spec.name):
+            values[spec.name] = node.get_parameter(spec.name).value
+    values.update(overrides or {})
+    for name, value in list(values.items()):
+        spec = _SPECS[name]
+        if spec.kind is float and isinstance(value, int) and not isinstance(value, bool):
+            values[name] = float(value)
+    return Parameters(values)
+
+
+def is_finite_number(value) -> bool:
+    return isinstance(value, (int, float)) and not isinstance(value, bool) and math.isfinite(value)
