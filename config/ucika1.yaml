@@ -38,6 +38,10 @@
       cx: 0.4
       cy: 0.85
       cyaw: 0.85
+    interpretation:     # readings of ambiguous equations (docs/model.md)
+      drag_frame: world             # eqs. 14-15 on world-frame X', Y' as printed (or: body)
+      fin_moment_arm: centre_of_mass  # eq. 26 lever arm from M as printed (or: fin_joint)
+      fin_inertia: absolute         # eq. 26 theta4'' absolute (or: relative to the body)
     integrator:         # Section 6: Runge-Kutta-Fehlberg 4(5)
       method: rkf45     # rkf45 (adaptive) or rkf45_fixed
       rtol: 1.0e-6

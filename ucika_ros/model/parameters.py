@@ -147,6 +147,16 @@ PARAMETER_SPECS: tuple[ParameterSpec, ...] = (
     _spec("drag.cx", 0.4, "", "body drag coefficient along X, CDx (eq. 14)", "Table 2", minimum=0.0, maximum=100.0),
     _spec("drag.cy", 0.85, "", "body drag coefficient along Y, CDy (eq. 15)", "Table 2", minimum=0.0, maximum=100.0),
     _spec("drag.cyaw", 0.85, "", "body yaw drag coefficient, CDp (eq. 16)", "Table 2", minimum=0.0, maximum=100.0),
+    # Readings of ambiguous points of the paper (docs/model.md, NOTES.md points 4 and 7).
+    _spec("interpretation.drag_frame", "world", "",
+          "eqs. 14-15 on world-frame X', Y' (as printed, body rotation neglected) or body-frame velocities",
+          "eqs. 14-15, Section 5", choices=("world", "body")),
+    _spec("interpretation.fin_moment_arm", "centre_of_mass", "",
+          "lever arm of the fin force in eq. 26: from M (as printed) or from the fin joint F",
+          "eq. 26", choices=("centre_of_mass", "fin_joint")),
+    _spec("interpretation.fin_inertia", "absolute", "",
+          "eq. 26's theta4'' as the fin's absolute angular acceleration, or relative to the body",
+          "eq. 26", choices=("absolute", "relative")),
     # Integrator (Section 6: Runge-Kutta-Fehlberg).
     _spec("integrator.method", "rkf45", "", "adaptive Runge-Kutta-Fehlberg 4(5), or its 5th-order formula at a fixed step",
           "Section 6", choices=("rkf45", "rkf45_fixed")),
@@ -164,7 +174,7 @@ PARAMETER_SPECS: tuple[ParameterSpec, ...] = (
 )
 
 _SPECS_BY_NAME = {s.name: s for s in PARAMETER_SPECS}
-_GROUPS = ("linkage", "body", "fin", "motor", "fluid", "drag", "integrator", "scenario")
+_GROUPS = ("linkage", "body", "fin", "motor", "fluid", "drag", "interpretation", "integrator", "scenario")
 
 
 def _group_fields(group: str) -> list[str]:

@@ -1,0 +1,21 @@
+"""The UC-Ika 1 model of the paper (eqs. 2-26): pure Python, numpy and scipy, no ROS.
+
+See docs/model.md for every equation, frame, unit and interpretation.
+"""
+
+from .dynamics import STATE_NAMES, FishModel, Kinematics
+from .integrator import IntegrationError, integrate_adaptive, rkf45_step
+from .linkage import LinkageError, LinkageState, TailLinkage
+from .motor import MotorCurve, PhaseActuation, TorqueSchedule, load_torque_schedule
+from .parameters import (PARAMETER_SPECS, ParameterError, Parameters, ParameterSpec,
+                         default_config_path, dump_parameters, load_parameters,
+                         parameters_from_params_tree)
+from .simulate import SimResult, simulate
+
+__all__ = [
+    "FishModel", "Kinematics", "STATE_NAMES", "IntegrationError", "integrate_adaptive", "rkf45_step",
+    "LinkageError", "LinkageState", "TailLinkage", "MotorCurve", "PhaseActuation", "TorqueSchedule",
+    "load_torque_schedule", "PARAMETER_SPECS", "ParameterError", "Parameters", "ParameterSpec",
+    "default_config_path", "dump_parameters", "load_parameters", "parameters_from_params_tree",
+    "SimResult", "simulate",
+]

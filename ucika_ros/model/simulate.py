@@ -1,0 +1,133 @@
+"""Offline runs: the paper's scenario or any torque schedule, as time series."""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+from typing import Callable
+
+import numpy as np
+
+from .dynamics import FishModel, Readings
+from .integrator import IntegrationError, integrate_adaptive, rkf45_step
+from .motor import PhaseActuation, TorqueSchedule
+from .parameters import ParameterError, Parameters
+
+__all__ = ["SimResult", "simulate"]
+
+
+@dataclass
+class SimResult:
+    """Time series of one run, world frame ``odom`` (REP-103), SI units, sampled uniformly."""
+
+    t: np.ndarray
+    x: np.ndarray
+    y: np.ndarray
+    yaw: np.ndarray
+    fin_angle: np.ndarray      # caudal fin joint angle relative to the body [rad]
+    x_rate: np.ndarray
+    y_rate: np.ndarray
+    yaw_rate: np.ndarray
+    fin_rate: np.ndarray
+    theta1: np.ndarray
+    theta1_rate: np.ndarray
+    theta1_accel: np.ndarray
+    theta3: np.ndarray
+    theta3_rate: np.ndarray
+    torque: np.ndarray         # commanded torque [N m] (before clamping to the motor curve)
+    frequency: np.ndarray      # tail-beat frequency [Hz] (eq. 22)
+    params: Parameters
+    steps: int = 0             # accepted integrator steps
+    extra: dict = field(default_factory=dict)
+
+    @property
+    def surge(self) -> np.ndarray:
+        """Forward speed of M in the body frame [m/s]."""
+        return self.x_rate * np.cos(self.yaw) + self.y_rate * np.sin(self.yaw)
+
+    @property
+    def sway(self) -> np.ndarray:
+        """Leftward speed of M in the body frame [m/s]."""
+        return -self.x_rate * np.sin(self.yaw) + self.y_rate * np.cos(self.yaw)
+
+    @property
+    def states(self) -> np.ndarray:
+        return np.column_stack([self.x, self.y, self.yaw, self.fin_angle,
+                                self.x_rate, self.y_rate, self.yaw_rate, self.fin_rate])
+
+    def actuation(self, i: int) -> tuple[float, float, float]:
+        return float(self.theta1[i]), float(self.theta1_rate[i]), float(self.theta1_accel[i])
+
+
+def simulate(params: Parameters, duration: float | None = None,
+             torque: float | TorqueSchedule | None = None, output_rate: float = 100.0,
+             method: str | None = None, on_progress: Callable[[float], None] | None = None,
+             readings: Readings | None = None) -> SimResult:
+    """Run the model from rest for ``duration`` s (default: scenario.duration).
+
+    torque: a constant [N m], a TorqueSchedule, or None for scenario.torque.
+    method: 'rkf45' (adaptive, rtol/atol/max_step from params) or 'rkf45_fixed'
+    (integrator.fixed_step); default integrator.method. Output every 1/output_rate s.
+    """
+    duration = params["scenario.duration"] if duration is None else float(duration)
+    if not (math.isfinite(duration) and duration > 0.0):
+        raise ParameterError(f"duration = {duration!r} s: allowed: a finite number > 0")
+    if not (math.isfinite(output_rate) and output_rate > 0.0):
+        raise ParameterError(f"output_rate = {output_rate!r} Hz: allowed: a finite number > 0")
+    method = params["integrator.method"] if method is None else method
+    if method not in ("rkf45", "rkf45_fixed"):
+        raise ParameterError(f"method = {method!r}: allowed: 'rkf45', 'rkf45_fixed'")
+    if torque is None:
+        torque = params["scenario.torque"]
+    schedule = torque if isinstance(torque, TorqueSchedule) else TorqueSchedule.constant(float(torque))
+    actuation = PhaseActuation.from_parameters(params, schedule)
+    model = FishModel(params, readings)
+
+    n_out = int(math.floor(duration * output_rate + 1e-9)) + 1
+    t_out = [i / output_rate for i in range(n_out)]
+    y0 = model.initial_state()
+
+    def rhs(t, y):
+        return model.derivatives(y, actuation.sample(t))
+
+    if method == "rkf45":
+        states, steps = integrate_adaptive(rhs, 0.0, y0, t_out[1:], params["integrator.rtol"],
+                                           params["integrator.atol"], params["integrator.max_step"],
+                                           on_progress=on_progress)
+        states = [list(y0)] + states
+    else:
+        states, steps = _integrate_fixed(rhs, y0, t_out, params["integrator.fixed_step"], on_progress)
+
+    arr = np.asarray(states, dtype=float)
+    if not np.all(np.isfinite(arr)):
+        raise IntegrationError("the state became non-finite; the parameter set is not physical")
+    samples = np.array([actuation.sample(t) for t in t_out])
+    tail = np.array([model.tail_angles(*s) for s in samples])
+    return SimResult(
+        t=np.asarray(t_out), x=arr[:, 0], y=arr[:, 1], yaw=arr[:, 2], fin_angle=arr[:, 3],
+        x_rate=arr[:, 4], y_rate=arr[:, 5], yaw_rate=arr[:, 6], fin_rate=arr[:, 7],
+        theta1=samples[:, 0], theta1_rate=samples[:, 1], theta1_accel=samples[:, 2],
+        theta3=tail[:, 0], theta3_rate=tail[:, 1],
+        torque=np.array([schedule.torque_at(t) for t in t_out]),
+        frequency=np.array([actuation.frequency(t) for t in t_out]),
+        params=params, steps=steps)
+
+
+def _integrate_fixed(rhs, y0, t_out, dt, on_progress):
+    """Fixed steps of dt on the grid t_k = k dt (times from integers: no drift)."""
+    y = list(y0)
+    out = [list(y)]
+    k = 0
+    for target in t_out[1:]:
+        while (k + 1) * dt <= target + 1e-9 * dt:
+            y, _ = rkf45_step(rhs, k * dt, y, dt)
+            k += 1
+        if abs(k * dt - target) > 1e-9 * dt:
+            # Land on the output time with a partial step.
+            y_out, _ = rkf45_step(rhs, k * dt, y, target - k * dt)
+            out.append(y_out)
+        else:
+            out.append(list(y))
+        if on_progress is not None:
+            on_progress(target)
+    return out, k
