@@ -1,0 +1,149 @@
+"""Metrics on synthetic signals with known answers (ucika_ros.analysis.metrics)."""
+
+import math
+
+import numpy as np
+import pytest
+from hypothesis import given, settings, strategies as st
+
+from ucika_ros.analysis.errors import MetricsError
+from ucika_ros.analysis.metrics import (compute_metrics, cruise_window, dominant_frequency,
+                                        fundamental_amplitude, oscillation_amplitude,
+                                        period_averaged_speed)
+from ucika_ros.analysis.synthetic import expected_transient_time, synthetic_trajectory
+from ucika_ros.analysis.trajectory import Trajectory
+
+
+def test_dominant_frequency_of_a_sinusoid_is_exact():
+    t = np.arange(0, 10, 0.01)
+    for f in (0.37, 1.0, 1.5, 2.3):
+        assert dominant_frequency(t, 0.2 * np.sin(2 * math.pi * f * t + 0.4)) == pytest.approx(f, abs=1e-5)
+
+
+def test_dominant_frequency_with_noise_trend_and_harmonic():
+    rng = np.random.default_rng(1)
+    t = np.arange(0, 20, 0.02)
+    v = 0.1 * np.sin(2 * math.pi * 1.2 * t) + 0.03 * np.sin(2 * math.pi * 2.4 * t) + 0.05 * t
+    v += rng.normal(0, 0.05, t.size)
+    assert dominant_frequency(t, v) == pytest.approx(1.2, abs=2e-3)
+    assert dominant_frequency(t, v, method="welch") == pytest.approx(1.2, abs=5e-3)
+
+
+def test_dominant_frequency_of_a_ramp_is_an_error():
+    t = np.arange(0, 5, 0.01)
+    with pytest.raises(MetricsError):
+        dominant_frequency(t, 0.3 * t)
+    with pytest.raises(MetricsError):
+        dominant_frequency(t, np.zeros_like(t))
+
+
+def test_amplitudes_of_a_sinusoid_on_a_ramp():
+    t = np.arange(0, 5.0 + 1e-9, 0.01)
+    v = 0.07 * np.sin(2 * math.pi * t + 0.2) + 0.4 * t + 1.0
+    assert oscillation_amplitude(t, v, 1.0) == pytest.approx(0.07, rel=2e-3)
+    assert oscillation_amplitude(t, v, 1.0, peak_to_peak=True) == pytest.approx(0.14, rel=2e-3)
+    assert fundamental_amplitude(t, v, 1.0) == pytest.approx(0.07, rel=1e-9)
+
+
+@settings(max_examples=25, deadline=None)
+@given(amp=st.floats(0.001, 1.0), freq=st.floats(0.5, 3.0), phase=st.floats(0, 6.28),
+       slope=st.floats(-1, 1))
+def test_fundamental_amplitude_property(amp, freq, phase, slope):
+    t = np.arange(0, 6 / freq, 0.005)
+    v = amp * np.sin(2 * math.pi * freq * t + phase) + slope * t
+    assert fundamental_amplitude(t, v, freq) == pytest.approx(amp, rel=1e-6, abs=1e-9)
+    assert oscillation_amplitude(t, v, freq) == pytest.approx(amp, rel=0.01)
+
+
+def test_period_averaged_speed_of_a_ramp_with_oscillation():
+    t = np.arange(0, 10, 0.01)
+    s = 0.3 * t + 0.05 * np.sin(2 * math.pi * 2 * t)   # oscillation at 2 f averages out
+    tc, v = period_averaged_speed(t, s, 1.0)
+    assert tc[0] == pytest.approx(0.5) and tc[-1] == pytest.approx(9.49, abs=0.011)
+    assert np.allclose(v, 0.3, atol=1e-9)
+
+
+def test_cruise_window_definitions():
+    tr = synthetic_trajectory(duration=20)
+    assert cruise_window(tr, 1.0) == pytest.approx((15.0, 20.0))
+    assert cruise_window(tr, 2.0, periods=4) == pytest.approx((18.0, 20.0))
+    assert cruise_window(tr, 1.0, seconds=3) == pytest.approx((17.0, 20.0))
+    assert cruise_window(tr, 1.0, window=(2, 8)) == (2.0, 8.0)
+    with pytest.raises(MetricsError, match="too short"):
+        cruise_window(tr, 0.2)            # 5 periods of 5 s > 20 s
+    with pytest.raises(MetricsError, match="not inside"):
+        cruise_window(tr, 1.0, window=(15, 25))
+
+
+def test_all_metrics_on_a_clean_synthetic_trial():
+    tr = synthetic_trajectory(duration=60, speed=0.29, frequency=1.0, tau=5.0, lateral=0.025,
+                              yaw=math.radians(5.56), fin=math.radians(18.7), tail=0.12, heading=0.0)
+    m = compute_metrics(tr)
+    assert m.frequency_signal == "fin_angle"
+    assert m.tail_beat_frequency == pytest.approx(1.0, abs=1e-6)
+    assert (m.cruise_window_start, m.cruise_window_end) == pytest.approx((55.0, 60.0), abs=1e-4)
+    assert m.cruise_speed == pytest.approx(0.29, rel=1e-4)
+    assert m.transient_time == pytest.approx(expected_transient_time(5.0, 1.0), abs=0.02)
+    assert m.lateral_amplitude == pytest.approx(0.025, rel=1e-3)
+    assert m.lateral_amplitude_fundamental == pytest.approx(0.025, rel=1e-6)
+    assert m.yaw_amplitude == pytest.approx(math.radians(5.56), rel=1e-3)
+    assert m.fin_amplitude == pytest.approx(math.radians(18.7), rel=1e-3)
+    assert m.tail_amplitude == pytest.approx(0.12, rel=1e-3)
+    assert m.strouhal == pytest.approx(1.0 * 0.12 / 0.29, rel=2e-3)
+    assert m.mean_heading == pytest.approx(0.0, abs=1e-9)
+
+
+@pytest.mark.parametrize("heading", [0.0, 0.9, -2.5, 3.1])
+def test_metrics_do_not_depend_on_the_course_direction(heading):
+    ref = compute_metrics(synthetic_trajectory(duration=40, heading=0.0))
+    m = compute_metrics(synthetic_trajectory(duration=40, heading=heading))
+    assert m.mean_heading == pytest.approx(heading, abs=1e-6)
+    for key in ("cruise_speed", "lateral_amplitude", "yaw_amplitude", "tail_amplitude", "transient_time"):
+        assert getattr(m, key) == pytest.approx(getattr(ref, key), rel=1e-6, abs=1e-9), key
+
+
+def test_metrics_with_noise_stay_close_with_the_fundamental():
+    tr = synthetic_trajectory(duration=60, noise=0.002, heading=0.4, seed=3)
+    m = compute_metrics(tr)
+    assert m.tail_beat_frequency == pytest.approx(1.0, abs=2e-3)
+    assert m.cruise_speed == pytest.approx(0.29, abs=1e-3)
+    assert m.lateral_amplitude_fundamental == pytest.approx(0.02, abs=1e-3)
+    assert m.yaw_amplitude_fundamental == pytest.approx(0.1, abs=3e-3)
+
+
+def test_frequency_from_yaw_when_there_is_no_fin_and_no_strouhal_without_tail():
+    tr = synthetic_trajectory(duration=30, frequency=1.4, fin=None, tail=None)
+    m = compute_metrics(tr)
+    assert m.frequency_signal == "yaw"
+    assert m.tail_beat_frequency == pytest.approx(1.4, abs=1e-5)
+    assert m.fin_amplitude is None and m.tail_amplitude is None and m.strouhal is None
+    assert "strouhal" in m.notes
+
+
+def test_frequency_from_lateral_motion_when_yaw_is_still():
+    tr = synthetic_trajectory(duration=30, frequency=0.8, fin=None, tail=None, yaw=0.0)
+    m = compute_metrics(tr)
+    assert m.frequency_signal == "lateral"
+    assert m.tail_beat_frequency == pytest.approx(0.8, abs=1e-4)
+
+
+def test_a_record_that_ends_before_cruising_is_flagged():
+    # Still accelerating at the end: tau = 40 s in a 20 s record.
+    m = compute_metrics(synthetic_trajectory(duration=20, tau=40.0))
+    assert m.cruise_drift > 0.02 and "not steady" in m.notes["cruise"]
+    steady = compute_metrics(synthetic_trajectory(duration=60, tau=5.0))
+    assert abs(steady.cruise_drift) < 1e-3 and "cruise" not in steady.notes
+
+
+def test_too_short_a_record_for_the_cruising_window():
+    tr = synthetic_trajectory(duration=3.0)
+    with pytest.raises(MetricsError, match="too short"):
+        compute_metrics(tr, periods=5, frequency=1.0)
+
+
+def test_a_robot_at_rest_has_zero_speed():
+    t = np.arange(0, 10, 0.01)
+    tr = Trajectory(t=t, x=np.zeros_like(t), y=0.01 * np.sin(2 * math.pi * t), yaw=0.05 * np.sin(2 * math.pi * t))
+    m = compute_metrics(tr)
+    assert m.cruise_speed == pytest.approx(0.0, abs=1e-9)
+    assert m.yaw_amplitude == pytest.approx(0.05, rel=1e-3)

@@ -1,0 +1,400 @@
+"""Swimming metrics of a trajectory, with the definitions stated (docs/analysis.md).
+
+All quantities are in SI units (m, s, rad, Hz). With f the tail-beat frequency and
+T = 1/f:
+
+tail_beat_frequency
+    dominant frequency of the fin angle (else the yaw, else the lateral displacement) over
+    the second half of the record (or the given window): the peak of a Hann-windowed,
+    zero-padded periodogram (or Welch's average), refined by a least-squares sinusoid fit.
+cruising window
+    the last ``periods`` (default 5) whole tail-beat periods of the record, or the last
+    ``seconds``, or an explicit ``window=(t0, t1)``.
+mean velocity, mean course
+    the slope b of a least-squares fit x(t), y(t) = a + b t + (harmonics 1-3 of f) over the
+    cruising window; for a periodic gait over whole periods this is the net displacement
+    divided by the duration, but it is far less sensitive to tracking noise. The mean course
+    is the direction of b; "forward" is along it, "lateral" perpendicular (positive left).
+cruise_speed
+    |b|, the mean speed along the mean course in the cruising window.
+transient_time
+    first time (from the start of the record) at which the period-averaged forward speed
+    (s(t + T/2) - s(t - T/2)) / T, s = distance along the mean course, reaches 95 % of the
+    cruise speed. ``None`` if it never does.
+cruise_drift
+    change of the period-averaged forward speed from the first to the last period of the
+    cruising window, relative to the cruise speed; above 2 % a note says "not steady" (the
+    record ends before the transient is over).
+lateral_amplitude, yaw_amplitude, fin_amplitude
+    half the peak-to-peak value per tail-beat period, averaged over the periods of the
+    cruising window, after removing a least-squares linear trend (lateral: the displacement
+    perpendicular to the mean course; yaw: about the mean heading, which may drift slowly;
+    fin: about its mean). The trend is fitted together with harmonics 1-3 of f so that the
+    oscillation does not tilt it. Tracking noise inflates peak-to-peak values: smooth noisy
+    tracks first (the tank readers can). ``*_fundamental``: the amplitude of the component at f from a
+    least-squares fit of mean + trend + sinusoid (robust to noise).
+tail_amplitude, strouhal
+    A_tail = peak-to-peak lateral excursion of the tail tip (perpendicular to the mean
+    course, per period, averaged); St = f A_tail / U. ``None`` when the record has no tail
+    tip (a pose-only tank CSV): no proxy is substituted.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import asdict, dataclass, field
+from typing import Any
+
+import numpy as np
+
+from .errors import MetricsError
+from .trajectory import Trajectory, as_trajectory
+
+__all__ = [
+    "Metrics",
+    "MetricsError",
+    "compute_metrics",
+    "dominant_frequency",
+    "cruise_window",
+    "oscillation_amplitude",
+    "fundamental_amplitude",
+    "period_averaged_speed",
+    "DEFINITIONS",
+    "UNITS",
+]
+
+DEFINITIONS = {
+    "tail_beat_frequency": "dominant frequency of the fin angle (else yaw, else lateral displacement): "
+                           "periodogram peak refined by a least-squares sinusoid fit",
+    "cruise_speed": "|slope| of a least-squares fit of position = line + tail-beat harmonics over the cruising "
+                    "window (last N whole tail-beat periods)",
+    "transient_time": "first time from the record start at which the one-period moving average of the "
+                      "forward speed reaches 95 % of the cruise speed",
+    "lateral_amplitude": "half peak-to-peak (per period, averaged) of the displacement perpendicular to the "
+                         "mean course, linear trend removed",
+    "yaw_amplitude": "half peak-to-peak (per period, averaged) of yaw about the mean heading (linear trend removed)",
+    "fin_amplitude": "half peak-to-peak (per period, averaged) of the fin angle about its mean",
+    "tail_amplitude": "peak-to-peak (per period, averaged) lateral excursion of the tail tip",
+    "strouhal": "St = f * A_tail / U",
+}
+
+UNITS = {
+    "tail_beat_frequency": "Hz", "cruise_speed": "m/s", "transient_time": "s",
+    "lateral_amplitude": "m", "lateral_amplitude_fundamental": "m",
+    "yaw_amplitude": "rad", "yaw_amplitude_fundamental": "rad",
+    "fin_amplitude": "rad", "fin_amplitude_fundamental": "rad",
+    "tail_amplitude": "m", "strouhal": "", "mean_heading": "rad",
+    "cruise_window_start": "s", "cruise_window_end": "s", "cruise_periods": "",
+}
+
+
+@dataclass
+class Metrics:
+    tail_beat_frequency: float
+    cruise_speed: float
+    cruise_window_start: float
+    cruise_window_end: float
+    cruise_periods: float
+    transient_time: float | None
+    lateral_amplitude: float
+    lateral_amplitude_fundamental: float
+    yaw_amplitude: float
+    yaw_amplitude_fundamental: float
+    mean_heading: float
+    fin_amplitude: float | None = None
+    fin_amplitude_fundamental: float | None = None
+    tail_amplitude: float | None = None
+    strouhal: float | None = None
+    cruise_drift: float | None = None
+    frequency_signal: str = ""
+    notes: dict[str, str] = field(default_factory=dict)
+
+    def to_dict(self) -> dict[str, Any]:
+        return asdict(self)
+
+    def quantities(self) -> dict[str, float | None]:
+        """The comparable numbers (no bookkeeping fields)."""
+        skip = {"cruise_window_start", "cruise_window_end", "cruise_periods", "frequency_signal", "notes",
+                "cruise_drift"}
+        return {k: v for k, v in asdict(self).items() if k not in skip}
+
+
+# --------------------------------------------------------------------------- signal tools
+def _uniform(t: np.ndarray, values: np.ndarray) -> tuple[np.ndarray, np.ndarray, float]:
+    steps = np.diff(t)
+    dt = float(np.median(steps))
+    if np.allclose(steps, dt, rtol=1e-6, atol=1e-12):
+        return t, values, dt
+    grid = t[0] + dt * np.arange(int(math.floor((t[-1] - t[0]) / dt + 1e-9)) + 1)
+    return grid, np.interp(grid, t, values), dt
+
+
+def _sine_fit(t: np.ndarray, values: np.ndarray, freq: float) -> tuple[float, float]:
+    """Least-squares fit of a + b t + c sin + d cos at ``freq``; (amplitude, residual SS)."""
+    w = 2.0 * math.pi * freq
+    tc = t - t.mean()
+    design = np.column_stack([np.ones_like(tc), tc, np.sin(w * tc), np.cos(w * tc)])
+    coef, *_ = np.linalg.lstsq(design, values, rcond=None)
+    resid = values - design @ coef
+    return float(math.hypot(coef[2], coef[3])), float(resid @ resid)
+
+
+def dominant_frequency(t, values, method: str = "fft", fmin: float | None = None,
+                       fmax: float | None = None, refine: bool = True) -> float:
+    """Dominant frequency [Hz] of a signal (linear trend removed).
+
+    ``fft``: Hann window, zero-padding x8, parabolic interpolation of the peak; ``welch``:
+    scipy.signal.welch with segments of half the record. ``refine`` then minimises the
+    residual of a sinusoid fit within one frequency bin of the peak.
+    """
+    from scipy.optimize import minimize_scalar
+    from scipy.signal import detrend, welch
+
+    t = np.asarray(t, float)
+    values = np.asarray(values, float)
+    if t.size < 8:
+        raise MetricsError(f"{t.size} samples are too few to find a frequency")
+    t, values, dt = _uniform(t, values)
+    x = detrend(values, type="linear")
+    if not np.any(np.abs(x) > 1e-15):
+        raise MetricsError("the signal does not oscillate")
+    duration = t[-1] - t[0]
+    fs = 1.0 / dt
+    low = fmin if fmin is not None else 1.5 / duration
+    high = fmax if fmax is not None else 0.5 * fs
+    if method == "welch":
+        freqs, power = welch(x, fs=fs, nperseg=max(8, x.size // 2), nfft=8 * x.size, detrend="linear")
+    elif method == "fft":
+        n = 8 * x.size
+        spec = np.abs(np.fft.rfft(x * np.hanning(x.size), n=n))
+        power, freqs = spec ** 2, np.fft.rfftfreq(n, dt)
+    else:
+        raise MetricsError(f"unknown frequency method '{method}' (fft or welch)")
+    band = (freqs >= low) & (freqs <= high)
+    if not band.any():
+        raise MetricsError(f"no frequency between {low:g} and {high:g} Hz in a record of {duration:g} s")
+    idx = np.flatnonzero(band)
+    k = int(idx[np.argmax(power[idx])])
+    if k == idx[0] and k + 1 < power.size and power[k] >= power[k + 1]:
+        # The largest power sits at the lowest frequency the record resolves: a trend, no beat.
+        raise MetricsError(f"no oscillation resolved: the record ({duration:g} s) holds fewer than "
+                           "1.5 cycles of its dominant component")
+    f0 = float(freqs[k])
+    if 0 < k < power.size - 1:
+        a, b, c = np.log(power[k - 1:k + 2] + 1e-300)
+        denom = a - 2 * b + c
+        if denom < 0:
+            f0 += 0.5 * (a - c) / denom * (freqs[1] - freqs[0])
+    if refine:
+        half_bin = 1.0 / duration
+        res = minimize_scalar(lambda f: _sine_fit(t, x, f)[1], bounds=(max(f0 - half_bin, 1e-6), f0 + half_bin),
+                              method="bounded", options={"xatol": 1e-7})
+        if res.success:
+            f0 = float(res.x)
+    return f0
+
+
+def _trend_fit(t: np.ndarray, values: np.ndarray, frequency: float | None,
+               harmonics: int = 3) -> tuple[float, float, float]:
+    """Least-squares a + b (t - tm) + sum_k (c_k sin + d_k cos)(k w (t - tm)); (a, b, tm).
+
+    Fitting the tail-beat harmonics together with the line keeps an oscillation from tilting
+    the trend (a plain linear fit of a sinusoid over whole periods has a non-zero slope).
+    """
+    tm = float(t.mean())
+    tc = t - tm
+    cols = [np.ones_like(tc), tc]
+    if frequency:
+        span = t[-1] - t[0]
+        for k in range(1, harmonics + 1):
+            if k * frequency * span < 0.75:
+                break
+            w = 2.0 * math.pi * k * frequency
+            cols += [np.sin(w * tc), np.cos(w * tc)]
+    design = np.column_stack(cols)
+    coef, *_ = np.linalg.lstsq(design, values, rcond=None)
+    return float(coef[0]), float(coef[1]), tm
+
+
+def _detrend(t: np.ndarray, values: np.ndarray, frequency: float | None) -> np.ndarray:
+    a, b, tm = _trend_fit(t, values, frequency)
+    return values - (a + b * (t - tm))
+
+
+def oscillation_amplitude(t, values, frequency: float, detrend: str = "linear",
+                          peak_to_peak: bool = False) -> float:
+    """Half peak-to-peak (or peak-to-peak) per whole period, averaged over the periods.
+
+    The periods are counted back from the end of the samples; if the samples span less than
+    one period, the whole span is used. ``detrend``: ``linear``, ``mean`` or ``none``.
+    """
+    t = np.asarray(t, float)
+    values = np.asarray(values, float)
+    if detrend == "linear":
+        values = _detrend(t, values, frequency)
+    elif detrend == "mean":
+        values = values - values.mean()
+    elif detrend != "none":
+        raise MetricsError(f"unknown detrend '{detrend}'")
+    period = 1.0 / frequency
+    count = int(math.floor((t[-1] - t[0]) / period + 1e-6))
+    spans = []
+    if count == 0:
+        spans.append(values.max() - values.min())
+    else:
+        end = t[-1]
+        for i in range(count):
+            lo, hi = end - (i + 1) * period, end - i * period
+            sel = (t >= lo - 1e-9) & (t <= hi + 1e-9)
+            if sel.sum() >= 2:
+                spans.append(values[sel].max() - values[sel].min())
+    ptp = float(np.mean(spans))
+    return ptp if peak_to_peak else 0.5 * ptp
+
+
+def fundamental_amplitude(t, values, frequency: float) -> float:
+    """Amplitude of the component at ``frequency`` (least squares with mean and linear trend)."""
+    return _sine_fit(np.asarray(t, float), np.asarray(values, float), frequency)[0]
+
+
+def cruise_window(traj: Trajectory, frequency: float, periods: float = 5,
+                  seconds: float | None = None, window: tuple[float, float] | None = None) -> tuple[float, float]:
+    """The cruising window (t0, t1) [s]; see the module docstring. Too short a record raises."""
+    t_first, t_last = float(traj.t[0]), float(traj.t[-1])
+    if window is not None:
+        t0, t1 = float(window[0]), float(window[1])
+        if not (t_first - 1e-9 <= t0 < t1 <= t_last + 1e-9):
+            raise MetricsError(f"cruising window [{t0:g}, {t1:g}] s is not inside the record "
+                               f"[{t_first:g}, {t_last:g}] s")
+        return t0, t1
+    length = float(seconds) if seconds is not None else float(periods) / frequency
+    if not length > 0:
+        raise MetricsError(f"cruising window length must be positive, got {length!r} s")
+    if length > traj.duration + 1e-9:
+        what = f"{seconds:g} s" if seconds is not None else f"{periods:g} tail-beat periods ({length:.3g} s)"
+        raise MetricsError(f"the record ({traj.duration:.3g} s) is too short for a cruising window of {what}")
+    return t_last - length, t_last
+
+
+def period_averaged_speed(t, s, frequency: float) -> tuple[np.ndarray, np.ndarray]:
+    """(times, (s(t + T/2) - s(t - T/2)) / T) on the samples where both ends exist."""
+    t = np.asarray(t, float)
+    s = np.asarray(s, float)
+    period = 1.0 / frequency
+    inside = (t - period / 2 >= t[0] - 1e-12) & (t + period / 2 <= t[-1] + 1e-12)
+    tc = t[inside]
+    speed = (np.interp(tc + period / 2, t, s) - np.interp(tc - period / 2, t, s)) / period
+    return tc, speed
+
+
+# --------------------------------------------------------------------------- the metrics
+def compute_metrics(traj_or_result, periods: float = 5, seconds: float | None = None,
+                    window: tuple[float, float] | None = None, frequency: float | None = None,
+                    frequency_method: str = "fft", transient_fraction: float = 0.95) -> Metrics:
+    """All the metrics of a trajectory (or SimResult); definitions in the module docstring."""
+    traj = as_trajectory(traj_or_result)
+    notes: dict[str, str] = {}
+    t = traj.t
+    # 1. Frequency from the second half of the record (or the given window).
+    if frequency is None:
+        if window is not None:
+            seg = (t >= window[0]) & (t <= window[1])
+        elif seconds is not None:
+            seg = t >= t[-1] - seconds
+        else:
+            seg = t >= t[0] + 0.5 * traj.duration
+        if traj.has_fin:
+            signal, name = traj.fin_angle, "fin_angle"
+        else:
+            signal, name = traj.yaw, "yaw"
+        try:
+            frequency = dominant_frequency(t[seg], signal[seg], method=frequency_method)
+        except MetricsError:
+            if name == "fin_angle":
+                raise
+            # A yaw without oscillation: try the lateral displacement.
+            dx, dy = traj.x[seg] - traj.x[seg][0], traj.y[seg] - traj.y[seg][0]
+            chord = np.array([dx[-1], dy[-1]])
+            norm = np.linalg.norm(chord)
+            nvec = np.array([-chord[1], chord[0]]) / norm if norm > 0 else np.array([0.0, 1.0])
+            signal, name = dx * nvec[0] + dy * nvec[1], "lateral"
+            frequency = dominant_frequency(t[seg], signal, method=frequency_method)
+        freq_signal = name
+    else:
+        freq_signal = "given"
+    if not (frequency > 0 and math.isfinite(frequency)):
+        raise MetricsError(f"tail-beat frequency must be positive, got {frequency!r}")
+
+    # 2. Cruising window and mean course.
+    t0, t1 = cruise_window(traj, frequency, periods=periods, seconds=seconds, window=window)
+    sel = (t >= t0 - 1e-9) & (t <= t1 + 1e-9)
+    if sel.sum() < 4:
+        raise MetricsError(f"the cruising window [{t0:g}, {t1:g}] s holds only {int(sel.sum())} samples")
+    tw = t[sel]
+    _, vx, _ = _trend_fit(tw, traj.x[sel], frequency)
+    _, vy, _ = _trend_fit(tw, traj.y[sel], frequency)
+    x0, y0 = np.interp(t0, t, traj.x), np.interp(t0, t, traj.y)
+    cruise_speed = float(math.hypot(vx, vy))
+    if cruise_speed > 0:
+        u = np.array([vx, vy]) / cruise_speed
+    else:
+        heading = float(np.mean(traj.yaw[sel]))
+        u = np.array([math.cos(heading), math.sin(heading)])
+        notes["course"] = "no net motion: course taken along the mean heading"
+    n = np.array([-u[1], u[0]])
+    mean_heading = math.atan2(u[1], u[0])
+
+    # 3. Amplitudes in the window.
+    lateral = (traj.x[sel] - x0) * n[0] + (traj.y[sel] - y0) * n[1]
+    lat_amp = oscillation_amplitude(tw, lateral, frequency)
+    lat_fund = fundamental_amplitude(tw, lateral, frequency)
+    yaw = np.unwrap(traj.yaw)[sel]
+    yaw_amp = oscillation_amplitude(tw, yaw, frequency)
+    yaw_fund = fundamental_amplitude(tw, yaw, frequency)
+    fin_amp = fin_fund = None
+    if traj.has_fin:
+        fin_amp = oscillation_amplitude(tw, traj.fin_angle[sel], frequency, detrend="mean")
+        fin_fund = fundamental_amplitude(tw, traj.fin_angle[sel], frequency)
+    tail_amp = strouhal = None
+    if traj.has_tail:
+        tail_lat = (traj.tail_x[sel] - x0) * n[0] + (traj.tail_y[sel] - y0) * n[1]
+        tail_amp = oscillation_amplitude(tw, tail_lat, frequency, peak_to_peak=True)
+        strouhal = frequency * tail_amp / cruise_speed if cruise_speed > 0 else None
+    else:
+        notes["strouhal"] = "no tail-tip data in this record: Strouhal number not computed"
+
+    # 4. Transient: the period-averaged forward speed along the mean course.
+    s_all = (traj.x - traj.x[0]) * u[0] + (traj.y - traj.y[0]) * u[1]
+    tc, vbar = period_averaged_speed(t, s_all, frequency)
+    transient = None
+    if cruise_speed > 0 and tc.size:
+        reached = np.flatnonzero(vbar >= transient_fraction * cruise_speed)
+        if reached.size:
+            i = int(reached[0])
+            if i == 0:
+                tx = tc[0]
+            else:
+                v0, v1 = vbar[i - 1], vbar[i]
+                target = transient_fraction * cruise_speed
+                tx = tc[i - 1] + (target - v0) / (v1 - v0) * (tc[i] - tc[i - 1])
+            transient = float(tx - t[0])
+        else:
+            notes["transient_time"] = "the period-averaged speed never reached 95 % of the cruise speed"
+    drift = None
+    if cruise_speed > 0:
+        period = 1.0 / frequency
+        inside = (tc >= t0 + period / 2 - 1e-9) & (tc <= t1 - period / 2 + 1e-9)
+        if inside.sum() >= 2:
+            drift = float((vbar[inside][-1] - vbar[inside][0]) / cruise_speed)
+            if abs(drift) > 0.02:
+                notes["cruise"] = (f"not steady: the period-averaged speed changes by {100 * drift:+.1f} % "
+                                   "of the cruise speed across the cruising window")
+
+    return Metrics(
+        tail_beat_frequency=float(frequency), cruise_speed=float(cruise_speed),
+        cruise_window_start=float(t0), cruise_window_end=float(t1),
+        cruise_periods=float((t1 - t0) * frequency), transient_time=transient,
+        lateral_amplitude=lat_amp, lateral_amplitude_fundamental=lat_fund,
+        yaw_amplitude=yaw_amp, yaw_amplitude_fundamental=yaw_fund, mean_heading=mean_heading,
+        fin_amplitude=fin_amp, fin_amplitude_fundamental=fin_fund,
+        tail_amplitude=tail_amp, strouhal=strouhal, cruise_drift=drift, frequency_signal=freq_signal, notes=notes)
