@@ -155,7 +155,7 @@ class _File:
         if not force_scan:
             self._read_summary()
         if self.summary is None:
-            self._do_scan()
+            self._do_scan(forced=force_scan)
 
     def _read_summary(self) -> None:
         try:
@@ -182,7 +182,7 @@ class _File:
             c.compression for c in summary.chunk_indexes if c.compression}
         self.chunk_count = len(summary.chunk_indexes)
 
-    def _do_scan(self) -> None:
+    def _do_scan(self, forced: bool = False) -> None:
         scan = _scan(self.path)
         self.scan = scan
         scan.messages.sort(key=lambda m: m.log_time)
@@ -199,15 +199,19 @@ class _File:
         self.start_ns = scan.messages[0].log_time if scan.messages else None
         self.end_ns = scan.messages[-1].log_time if scan.messages else None
         self.chunk_count = None
-        if scan.complete and not scan.bad_chunks:
-            self.notes.append(f"'{self.path.name}' has no usable summary; read it record by record")
-        else:
-            why = ("is cut short or was not closed" if not scan.bad_chunks else "is damaged")
-            note = (f"'{self.path.name}' {why}: its summary is missing; "
-                    f"recovered {self.message_count} messages")
+        n = self.message_count
+        if not scan.complete:
+            note = (f"'{self.path.name}' is cut short or was not closed: its summary is "
+                    f"missing; recovered {n} messages")
             if scan.bad_chunks:
                 note += f", skipped {scan.bad_chunks} damaged chunk(s)"
             self.notes.append(note)
+        elif scan.bad_chunks:
+            self.notes.append(f"'{self.path.name}' is damaged: skipped {scan.bad_chunks} "
+                              f"damaged chunk(s); recovered {n} messages")
+        elif not forced:
+            self.notes.append(f"'{self.path.name}' has an unreadable summary; read it record "
+                              f"by record ({n} messages)")
 
     @property
     def recovered(self) -> bool:

@@ -14,6 +14,8 @@ import sys
 # Subcommand modules, in the order `ucika --help` lists them.
 SUBCOMMANDS = (
     "reproduce",
+    "bag",
+    "simulate",
 )
 
 

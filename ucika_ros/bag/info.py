@@ -1,0 +1,76 @@
+"""``ros2 bag info``-style summary of a bag, plus what this project stores in it."""
+
+from __future__ import annotations
+
+import datetime as _dt
+
+from ucika_ros.bag.reader import Bag
+
+__all__ = ["format_info", "format_size", "format_time"]
+
+
+def format_size(size: int) -> str:
+    """Like rosbag2: B, KiB, MiB, GiB with one decimal."""
+    value = float(size)
+    for unit in ("B", "KiB", "MiB", "GiB", "TiB"):
+        if value < 1024.0 or unit == "TiB":
+            return f"{int(value)} {unit}" if unit == "B" else f"{value:.1f} {unit}"
+        value /= 1024.0
+    return f"{size} B"
+
+
+def format_time(ns: int | None) -> str:
+    if ns is None:
+        return "-"
+    sec, nsec = divmod(int(ns), 1_000_000_000)
+    stamp = _dt.datetime.fromtimestamp(sec, tz=_dt.timezone.utc)
+    return f"{stamp.strftime('%b %e %Y %H:%M:%S')}.{nsec:09d} ({sec}.{nsec:09d})"
+
+
+def _duration(ns: int) -> str:
+    sec, nsec = divmod(int(ns), 1_000_000_000)
+    return f"{sec}.{nsec:09d}s"
+
+
+def format_info(bag: Bag, show_parameters: bool = True) -> str:
+    width = 19
+    lines: list[str] = []
+
+    def row(label: str, value: str) -> None:
+        lines.append(f"{label + ':':<{width}}{value}")
+
+    files = [f.path.name for f in bag.files]
+    row("Files", files[0])
+    for name in files[1:]:
+        lines.append(" " * width + name)
+    row("Bag size", format_size(bag.size))
+    row("Storage id", bag.storage_identifier)
+    row("ROS Distro", bag.ros_distro or "unknown")
+    row("Duration", _duration(bag.duration_ns))
+    row("Start", format_time(bag.start_ns))
+    row("End", format_time(bag.end_ns))
+    row("Messages", str(bag.message_count))
+    row("Compression", bag.compression)
+    topics = sorted(bag.topics.values(), key=lambda t: t.name)
+    if not topics:
+        row("Topic information", "")
+    for i, t in enumerate(topics):
+        text = (f"Topic: {t.name} | Type: {t.type} | Count: {t.message_count} | "
+                f"Serialization Format: {t.serialization_format}")
+        if i == 0:
+            row("Topic information", text)
+        else:
+            lines.append(" " * width + text)
+    row("Service", "0")
+    row("Service information", "")
+    params = bag.parameters
+    if params:
+        row("Parameters", f"{len(params)} stored (MCAP metadata 'ucika_ros/parameters', "
+                          f"attachment 'parameters.yaml', custom_data)")
+        if show_parameters:
+            name_width = max(len(n) for n in params)
+            for name, value in params.items():
+                lines.append(" " * width + f"{name:<{name_width}} = {value}")
+    else:
+        row("Parameters", "none stored")
+    return "\n".join(lines)

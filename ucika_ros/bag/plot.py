@@ -1,0 +1,115 @@
+"""Plot a run from its bag: path x-y, speed, yaw and fin angle over time."""
+
+from __future__ import annotations
+
+import math
+from pathlib import Path
+
+from ucika_ros.bag.errors import BagError
+from ucika_ros.bag.reader import Bag
+
+__all__ = ["find_topic", "read_series", "plot_bag"]
+
+
+def find_topic(bag: Bag, name: str, type_name: str) -> str | None:
+    """The topic called ``name`` (any namespace) with the given type, if the bag has one."""
+    exact = [t for t in bag.topics.values() if t.name in (name, "/" + name)]
+    if exact and exact[0].type == type_name:
+        return exact[0].name
+    suffix = [t for t in bag.topics.values()
+              if t.name.endswith("/" + name) and t.type == type_name]
+    return sorted(suffix, key=lambda t: t.name)[0].name if suffix else None
+
+
+def _t(raw, msg) -> float:
+    stamp = getattr(getattr(msg, "header", None), "stamp", None)
+    if stamp is not None and (stamp.sec or stamp.nanosec):
+        return stamp.sec + stamp.nanosec * 1e-9
+    return raw.log_time_s
+
+
+def read_series(bag: Bag, odom_topic: str | None = None, fin_topic: str | None = None):
+    """Arrays of the odometry (t, x, y, yaw, speed) and the fin angle (t, angle)."""
+    import numpy as np
+
+    bag.require_messages()
+    odom_topic = odom_topic and bag.topic(odom_topic).name or find_topic(
+        bag, "odom", "nav_msgs/msg/Odometry")
+    fin_topic = fin_topic and bag.topic(fin_topic).name or find_topic(
+        bag, "fin_angle", "sensor_msgs/msg/JointState")
+    if odom_topic is None:
+        raise BagError(f"bag '{bag.path}' has no odom topic (nav_msgs/msg/Odometry) to plot; "
+                       f"topics: {', '.join(sorted(bag.topics)) or 'none'}")
+    odom = []
+    for raw, msg in bag.decoded(odom_topic):
+        q = msg.pose.pose.orientation
+        yaw = math.atan2(2.0 * (q.w * q.z + q.x * q.y), 1.0 - 2.0 * (q.y * q.y + q.z * q.z))
+        v = msg.twist.twist.linear
+        odom.append((_t(raw, msg), msg.pose.pose.position.x, msg.pose.pose.position.y, yaw,
+                     math.hypot(v.x, v.y)))
+    fin = []
+    if fin_topic is not None:
+        for raw, msg in bag.decoded(fin_topic):
+            if len(msg.position):
+                fin.append((_t(raw, msg), float(msg.position[0])))
+    odom_arr = np.array(odom, dtype=float).reshape(-1, 5)
+    fin_arr = np.array(fin, dtype=float).reshape(-1, 2)
+    return odom_arr, fin_arr, odom_topic, fin_topic
+
+
+def plot_bag(bag: Bag, out: str | Path, odom_topic: str | None = None,
+             fin_topic: str | None = None, title: str | None = None) -> Path:
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+    import numpy as np
+
+    odom, fin, odom_topic, fin_topic = read_series(bag, odom_topic, fin_topic)
+    if len(odom) == 0:
+        raise BagError(f"topic '{odom_topic}' of bag '{bag.path}' holds no messages")
+    t0 = odom[0, 0]
+    fig, axes = plt.subplots(2, 2, figsize=(11, 8))
+    ax = axes[0, 0]
+    ax.plot(odom[:, 1], odom[:, 2], lw=1.0)
+    ax.plot(odom[0, 1], odom[0, 2], "go", label="start")
+    ax.plot(odom[-1, 1], odom[-1, 2], "rs", label="end")
+    ax.set_xlabel("x [m]")
+    ax.set_ylabel("y [m]")
+    ax.set_title(f"path ({odom_topic})")
+    ax.set_aspect("equal", adjustable="datalim")
+    ax.grid(True, alpha=0.3)
+    ax.legend(loc="best", fontsize=8)
+    ax = axes[0, 1]
+    ax.plot(odom[:, 0] - t0, odom[:, 4], lw=1.0)
+    ax.set_xlabel("t [s]")
+    ax.set_ylabel("speed [m/s]")
+    ax.set_title("speed of M (|twist.linear|)")
+    ax.grid(True, alpha=0.3)
+    ax = axes[1, 0]
+    ax.plot(odom[:, 0] - t0, np.degrees(np.unwrap(odom[:, 3])), lw=1.0)
+    ax.set_xlabel("t [s]")
+    ax.set_ylabel("yaw [deg]")
+    ax.set_title("yaw")
+    ax.grid(True, alpha=0.3)
+    ax = axes[1, 1]
+    if len(fin):
+        ax.plot(fin[:, 0] - t0, np.degrees(fin[:, 1]), lw=0.8)
+        ax.set_title(f"caudal fin angle ({fin_topic})")
+    else:
+        ax.text(0.5, 0.5, "no fin_angle topic in the bag", ha="center", va="center",
+                transform=ax.transAxes)
+        ax.set_title("caudal fin angle")
+    ax.set_xlabel("t [s]")
+    ax.set_ylabel("fin angle [deg]")
+    ax.grid(True, alpha=0.3)
+    fig.suptitle(title or f"bag {bag.path.name}")
+    fig.tight_layout()
+    out = Path(out)
+    try:
+        fig.savefig(out, dpi=110)
+    except (OSError, ValueError) as err:
+        raise BagError(f"cannot write '{out}': {getattr(err, 'strerror', None) or err}") from None
+    finally:
+        plt.close(fig)
+    return out

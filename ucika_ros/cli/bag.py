@@ -1,0 +1,105 @@
+"""``ucika bag``: info, export, plot and repair of rosbag2 (MCAP) bags."""
+
+from __future__ import annotations
+
+import argparse
+import sys
+
+from ucika_ros.cli.main import UserError
+
+
+def add_parser(subparsers) -> argparse.ArgumentParser:
+    parser = subparsers.add_parser(
+        "bag", help="inspect, export, plot and repair rosbag2 (MCAP) bags",
+        description="Bags are rosbag2 directories (metadata.yaml + .mcap) or single .mcap "
+                    "files, as written by 'ucika simulate', the recorder node or "
+                    "'ros2 bag record -s mcap'.")
+    sub = parser.add_subparsers(dest="bag_command", metavar="ACTION", required=True)
+
+    p = sub.add_parser("info", help="what 'ros2 bag info' prints, plus compression and parameters")
+    p.add_argument("bag", metavar="BAG", help="bag directory or .mcap file")
+    p.add_argument("--no-parameters", action="store_true", help="do not list the parameters")
+    p.set_defaults(func=_info)
+
+    p = sub.add_parser("export", help="one topic to CSV (one row per message)")
+    p.add_argument("bag", metavar="BAG")
+    p.add_argument("--topic", required=True, metavar="NAME", help="topic, e.g. /odom")
+    p.add_argument("--csv", required=True, metavar="FILE", help="output CSV file")
+    p.set_defaults(func=_export)
+
+    p = sub.add_parser("plot", help="path, speed, yaw and fin angle to a PNG")
+    p.add_argument("bag", metavar="BAG")
+    p.add_argument("--out", required=True, metavar="FILE.png")
+    p.add_argument("--odom-topic", metavar="NAME", help="default: the bag's odom topic")
+    p.add_argument("--fin-topic", metavar="NAME", help="default: the bag's fin_angle topic")
+    p.set_defaults(func=_plot)
+
+    p = sub.add_parser("repair", help="rebuild a cut or damaged bag from its readable chunks")
+    p.add_argument("bag", metavar="BAG")
+    p.add_argument("--output", metavar="DIR",
+                   help="write the repaired bag here (default: repair a bag directory in "
+                        "place, keeping *.bak; a lone FILE.mcap becomes FILE_repaired/)")
+    p.set_defaults(func=_repair)
+    return parser
+
+
+def _open(path: str):
+    from ucika_ros.bag import open_bag
+
+    bag = open_bag(path)
+    for note in bag.notes:
+        print(f"ucika bag: note: {note}", file=sys.stderr)
+    return bag
+
+
+def _run(func):
+    from ucika_ros.bag.errors import BagError
+
+    try:
+        return func()
+    except BagError as err:
+        raise UserError(str(err)) from None
+
+
+def _info(args) -> int:
+    from ucika_ros.bag.info import format_info
+
+    def go():
+        print(format_info(_open(args.bag), show_parameters=not args.no_parameters))
+        return 0
+    return _run(go)
+
+
+def _export(args) -> int:
+    from ucika_ros.bag.export import export_csv
+
+    def go():
+        rows = export_csv(_open(args.bag), args.topic, args.csv)
+        print(f"wrote {rows} rows to {args.csv}")
+        return 0
+    return _run(go)
+
+
+def _plot(args) -> int:
+    from ucika_ros.bag.plot import plot_bag
+
+    def go():
+        out = plot_bag(_open(args.bag), args.out, args.odom_topic, args.fin_topic)
+        print(f"wrote {out}")
+        return 0
+    return _run(go)
+
+
+def _repair(args) -> int:
+    from ucika_ros.bag import repair
+
+    def go():
+        report = repair(args.bag, args.output)
+        for note in report.notes:
+            print(f"ucika bag: note: {note}", file=sys.stderr)
+        print(f"repaired bag: {report.output} ({report.messages} messages on "
+              f"{report.topics} topics)")
+        for bak in report.backup:
+            print(f"kept the old file as {bak}")
+        return 0
+    return _run(go)
