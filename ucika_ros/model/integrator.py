@@ -37,33 +37,42 @@ class IntegrationError(RuntimeError):
     """The integration cannot go on (non-finite state, step size underflow)."""
 
 
-def rkf45_step(f: Rhs, t: float, y: list[float], h: float) -> tuple[list[float], list[float]]:
-    """One RKF45 step: (5th-order solution, error estimate y5 - y4)."""
-    n = len(y)
-    k1 = f(t, y)
-    k2 = f(t + _C[1] * h, [y[i] + h * (_A[1][0] * k1[i]) for i in range(n)])
+def rkf45_step(f: Rhs, t: float, y: list[float], h: float,
+               k1: Sequence[float] | None = None) -> tuple[list[float], list[float]]:
+    """One RKF45 step: (5th-order solution, error estimate y5 - y4). ``k1`` = f(t, y) if known."""
+    if k1 is None:
+        k1 = f(t, y)
+    a = _A[1]
+    k2 = f(t + _C[1] * h, [yi + h * a[0] * p1 for yi, p1 in zip(y, k1)])
     a = _A[2]
-    k3 = f(t + _C[2] * h, [y[i] + h * (a[0] * k1[i] + a[1] * k2[i]) for i in range(n)])
+    k3 = f(t + _C[2] * h, [yi + h * (a[0] * p1 + a[1] * p2) for yi, p1, p2 in zip(y, k1, k2)])
     a = _A[3]
-    k4 = f(t + _C[3] * h, [y[i] + h * (a[0] * k1[i] + a[1] * k2[i] + a[2] * k3[i]) for i in range(n)])
+    k4 = f(t + _C[3] * h, [yi + h * (a[0] * p1 + a[1] * p2 + a[2] * p3)
+                           for yi, p1, p2, p3 in zip(y, k1, k2, k3)])
     a = _A[4]
-    k5 = f(t + _C[4] * h,
-           [y[i] + h * (a[0] * k1[i] + a[1] * k2[i] + a[2] * k3[i] + a[3] * k4[i]) for i in range(n)])
+    k5 = f(t + _C[4] * h, [yi + h * (a[0] * p1 + a[1] * p2 + a[2] * p3 + a[3] * p4)
+                           for yi, p1, p2, p3, p4 in zip(y, k1, k2, k3, k4)])
     a = _A[5]
-    k6 = f(t + _C[5] * h,
-           [y[i] + h * (a[0] * k1[i] + a[1] * k2[i] + a[2] * k3[i] + a[3] * k4[i] + a[4] * k5[i])
-            for i in range(n)])
-    b, e = _B5, _E
-    y5 = [y[i] + h * (b[0] * k1[i] + b[2] * k3[i] + b[3] * k4[i] + b[4] * k5[i] + b[5] * k6[i])
-          for i in range(n)]
-    err = [h * (e[0] * k1[i] + e[2] * k3[i] + e[3] * k4[i] + e[4] * k5[i] + e[5] * k6[i]) for i in range(n)]
+    k6 = f(t + _C[5] * h, [yi + h * (a[0] * p1 + a[1] * p2 + a[2] * p3 + a[3] * p4 + a[4] * p5)
+                           for yi, p1, p2, p3, p4, p5 in zip(y, k1, k2, k3, k4, k5)])
+    b0, _, b2, b3, b4, b5 = _B5
+    e0, _, e2, e3, e4, e5 = _E
+    y5 = [yi + h * (b0 * p1 + b2 * p3 + b3 * p4 + b4 * p5 + b5 * p6)
+          for yi, p1, p3, p4, p5, p6 in zip(y, k1, k3, k4, k5, k6)]
+    err = [h * (e0 * p1 + e2 * p3 + e3 * p4 + e4 * p5 + e5 * p6) for p1, p3, p4, p5, p6 in zip(k1, k3, k4, k5, k6)]
     return y5, err
 
 
 def integrate_adaptive(f: Rhs, t0: float, y0: Sequence[float], t_out: Sequence[float], rtol: float,
                        atol: float, max_step: float, first_step: float | None = None,
                        on_progress: Callable[[float], None] | None = None) -> tuple[list[list[float]], int]:
-    """Integrate from t0 through the increasing output times ``t_out``; steps land on each.
+    """Integrate from t0 through the increasing output times ``t_out``.
+
+    Steps are chosen by the error control alone; the states at the output times come from
+    cubic Hermite interpolation on each step (y and f at both ends, O(h^4), well below the
+    tolerance at the steps the control picks), and the last step lands on the last output
+    time. f at the end of a step is the next step's first stage, so the dense output costs
+    no extra evaluation.
 
     Returns the states at ``t_out`` and the number of accepted steps. Step control: the
     RMS of err / (atol + rtol max(|y|, |y_new|)) must be <= 1; h grows by at most 5x and
@@ -72,39 +81,58 @@ def integrate_adaptive(f: Rhs, t0: float, y0: Sequence[float], t_out: Sequence[f
     y = [float(v) for v in y0]
     t = float(t0)
     n = len(y)
+    t_end = float(t_out[-1]) if len(t_out) else t
     h = min(first_step or max_step * 0.1, max_step)
     out: list[list[float]] = []
+    n_out = len(t_out)
+    j = 0
     steps = 0
-    for target in t_out:
-        while t < target:
-            last = False
-            if t + h >= target - 1e-12 * max(1.0, abs(target)):
-                h_try, last = target - t, True
-            else:
-                h_try = h
-            y_new, err = rkf45_step(f, t, y, h_try)
-            total = 0.0
-            for i in range(n):
-                scale = atol + rtol * max(abs(y[i]), abs(y_new[i]))
-                total += (err[i] / scale) ** 2
-            norm = math.sqrt(total / n)
-            if not math.isfinite(norm):
-                if h_try < 1e-12:
-                    raise IntegrationError(f"non-finite state at t = {t:.6g} s")
-                h = 0.1 * h_try
-                continue
-            if norm <= 1.0:
-                t = target if last else t + h_try
-                y = y_new
-                steps += 1
-                factor = 5.0 if norm == 0.0 else min(5.0, 0.9 * norm ** -0.2)
-                if not last or factor < 1.0:
-                    h = min(max_step, h_try * factor)
-            else:
-                h = h_try * max(0.1, 0.9 * norm ** -0.2)
-                if h < 1e-12:
-                    raise IntegrationError(f"step size underflow at t = {t:.6g} s")
+    fy = list(f(t, y))
+    while j < n_out and t_out[j] <= t:
         out.append(list(y))
-        if on_progress is not None:
-            on_progress(t)
+        j += 1
+    while j < n_out:
+        last = False
+        if t + h >= t_end - 1e-12 * max(1.0, abs(t_end)):
+            h_try, last = t_end - t, True
+        else:
+            h_try = h
+        y_new, err = rkf45_step(f, t, y, h_try, fy)
+        total = 0.0
+        for yi, yn, ei in zip(y, y_new, err):
+            scale = atol + rtol * max(abs(yi), abs(yn))
+            total += (ei / scale) ** 2
+        norm = math.sqrt(total / n)
+        if not math.isfinite(norm):
+            if h_try < 1e-12:
+                raise IntegrationError(f"non-finite state at t = {t:.6g} s")
+            h = 0.1 * h_try
+            continue
+        if norm > 1.0:
+            h = h_try * max(0.1, 0.9 * norm ** -0.2)
+            if h < 1e-12:
+                raise IntegrationError(f"step size underflow at t = {t:.6g} s")
+            continue
+        t_new = t_end if last else t + h_try
+        f_new = list(f(t_new, y_new))
+        # Outputs inside (t, t_new]: cubic Hermite.
+        while j < n_out and t_out[j] <= t_new:
+            tj = t_out[j]
+            if tj == t_new:
+                out.append(list(y_new))
+            else:
+                s_ = (tj - t) / h_try
+                h00 = (1.0 + 2.0 * s_) * (1.0 - s_) ** 2
+                h10 = s_ * (1.0 - s_) ** 2
+                h01 = s_ * s_ * (3.0 - 2.0 * s_)
+                h11 = s_ * s_ * (s_ - 1.0)
+                out.append([h00 * a + h10 * h_try * da + h01 * b + h11 * h_try * db
+                            for a, da, b, db in zip(y, fy, y_new, f_new)])
+            j += 1
+            if on_progress is not None:
+                on_progress(tj)
+        t, y, fy = t_new, y_new, f_new
+        steps += 1
+        factor = 5.0 if norm == 0.0 else min(5.0, 0.9 * norm ** -0.2)
+        h = min(max_step, h_try * factor) if not last or factor < 1.0 else h
     return out, steps

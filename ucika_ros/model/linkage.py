@@ -24,6 +24,7 @@ towards F, y to the left when seen from above, theta positive anticlockwise.
 
 from __future__ import annotations
 
+import functools
 import math
 from dataclasses import dataclass
 
@@ -72,7 +73,7 @@ class TailLinkage:
                 f"linkage lengths do not close at theta1 = 0 (EC + DE - OC + OB = {self.do_rest + ob:g} m "
                 "must be > 0): check linkage.ob, oc, de, ec")
         self.lam = self._small_angle_ratio()
-        self.max_theta1 = self._closing_limit()
+        self.max_theta1 = _closing_limit(ob, oc, de, ec)
 
     @classmethod
     def from_parameters(cls, params: Parameters) -> "TailLinkage":
@@ -121,6 +122,11 @@ class TailLinkage:
         raise LinkageError(
             f"theta1 = {theta1!r} rad ({math.degrees(theta1):.3f} deg): the tail linkage does not close "
             f"(it closes for |theta1| <= {self.max_theta1:.4f} rad = {math.degrees(self.max_theta1):.2f} deg)")
+
+    def _closing_limit_for(self, ob, oc, de, ec) -> float:
+        self.ob, self.oc, self.de, self.ec = ob, oc, de, ec
+        self.do_rest = ec + de - oc
+        return self._closing_limit()
 
     def _closing_limit(self) -> float:
         """Largest |theta1| for which eqs. 2-5 have a solution on the theta3 ~ 0 branch [rad]."""
@@ -249,6 +255,12 @@ class TailLinkage:
         ax = -oc * a1 * s1 - cf * a3 * s3 - oc * w1 * w1 * c1 - cf * w3 * w3 * c3
         ay = oc * a1 * c1 + cf * a3 * c3 - oc * w1 * w1 * s1 - cf * w3 * w3 * s3
         return x, y, vx, vy, ax, ay
+
+
+@functools.lru_cache(maxsize=64)
+def _closing_limit(ob: float, oc: float, de: float, ec: float) -> float:
+    """Cached per geometry: the bisection costs ~0.1 s and parameter sets repeat."""
+    return TailLinkage.__new__(TailLinkage)._closing_limit_for(ob, oc, de, ec)
 
 
 def _det3(m) -> float:

@@ -157,7 +157,7 @@ class PhaseActuation:
 
     def sample(self, t: float) -> ActuationSample:
         """(theta1, theta1_rate, theta1_accel) at time t [rad, rad/s, rad/s^2]."""
-        i = self._segment(t)
+        i = self._segment(t) if len(self.start_phases) > 1 else 0
         omega = 2.0 * math.pi * self.frequencies[i]
         phase = self.start_phases[i] + omega * (t - self.schedule.times[i])
         s, c = math.sin(phase), math.cos(phase)

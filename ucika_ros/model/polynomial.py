@@ -33,11 +33,22 @@ class OddPolynomialLinkage:
         self.coefficients = coefficients  # in the scaled variable x = theta1 / limit
 
     @classmethod
-    def fit(cls, linkage: TailLinkage, amplitude: float, degree: int = 21) -> "OddPolynomialLinkage":
+    def fit(cls, linkage: TailLinkage, amplitude: float) -> "OddPolynomialLinkage":
+        """The lowest degree (up to 31) that meets the tolerances over 1.02 x the amplitude."""
         if linkage.solution == "linear" or amplitude <= 0.0:
             return cls(linkage, math.inf, (linkage.lam,))
         # A little margin past the amplitude, inside the closing range.
         limit = min(1.02 * amplitude, linkage.max_theta1)
+        error: LinkageError | None = None
+        for degree in (9, 13, 17, 21, 25, 31):
+            try:
+                return cls._fit_degree(linkage, limit, degree)
+            except LinkageError as err:
+                error = err
+        raise error
+
+    @classmethod
+    def _fit_degree(cls, linkage: TailLinkage, limit: float, degree: int) -> "OddPolynomialLinkage":
         n_terms = degree // 2 + 1
         nodes = np.cos(np.pi * (np.arange(4 * n_terms) + 0.5) / (4 * n_terms))  # Chebyshev, (-1, 1)
         nodes = nodes[nodes > 0.0]

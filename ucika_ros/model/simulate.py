@@ -91,10 +91,9 @@ def simulate(params: Parameters, duration: float | None = None,
         return model.derivatives(y, actuation.sample(t))
 
     if method == "rkf45":
-        states, steps = integrate_adaptive(rhs, 0.0, y0, t_out[1:], params["integrator.rtol"],
+        states, steps = integrate_adaptive(rhs, 0.0, y0, t_out, params["integrator.rtol"],
                                            params["integrator.atol"], params["integrator.max_step"],
                                            on_progress=on_progress)
-        states = [list(y0)] + states
     else:
         states, steps = _integrate_fixed(rhs, y0, t_out, params["integrator.fixed_step"], on_progress)
 
