@@ -27,6 +27,38 @@ def message_type_name(msg: Any) -> str:
     return f"{cls.__module__.split('.')[0]}/msg/{cls.__name__}"
 
 
+class CanonicalCdr:
+    """rclpy message -> exact, deterministic CDR bytes.
+
+    ``rclpy.serialization.serialize_message`` (rmw_fastrtps) returns a buffer of the
+    *estimated* size: for some types (JointState with an empty ``effort``) it ends with a
+    few bytes of uninitialised memory, and padding bytes are not zeroed. rosbag2 records
+    what DDS delivers (exact length), and strict readers (rosbags) reject the longer
+    buffers. So the rclpy bytes are decoded and re-encoded with ``mcap_ros2`` from the
+    definition stored in the bag: same values (rclpy deserializes them back equal), exact
+    length, zero padding.
+    """
+
+    def __init__(self) -> None:
+        self._codecs: dict[str, tuple[Any, Any]] = {}
+
+    def __call__(self, type_name: str, msg: Any) -> bytes:
+        from rclpy.serialization import serialize_message
+
+        codec = self._codecs.get(type_name)
+        if codec is None:
+            from mcap_ros2._dynamic import generate_dynamic, serialize_dynamic
+
+            from ucika_ros.bag.typedefs import type_info
+
+            definition = type_info(type_name).definition
+            codec = (generate_dynamic(type_name, definition)[type_name],
+                     serialize_dynamic(type_name, definition)[type_name])
+            self._codecs[type_name] = codec
+        decode, encode = codec
+        return encode(decode(serialize_message(msg)))
+
+
 def _resolve(topic: str, namespace: str) -> str:
     if topic.startswith("/"):
         return topic
@@ -39,7 +71,6 @@ def write_sim_result(result, bag_dir: str | Path, *, namespace: str = "",
                      diagnostics_rate: float = 1.0, chunk_size: int | None = None,
                      progress: Callable[[int], None] | None = None) -> BagWriter:
     """Write every sample of a ``SimResult`` as one publish tick of fish_sim."""
-    from rclpy.serialization import serialize_message
     from std_msgs.msg import Float64
 
     from ucika_ros.bridge import messages as rosmsg
@@ -54,13 +85,14 @@ def write_sim_result(result, bag_dir: str | Path, *, namespace: str = "",
         "ucika_ros.source": "ucika simulate (offline, no DDS)",
         "ucika_ros.samples": str(n)}, **kwargs)
     types: dict[str, str] = {}
+    serialize = CanonicalCdr()
 
     def put(topic: str, msg: Any, t_ns: int) -> None:
         name = _resolve(topic, namespace)
         type_name = types.get(name)
         if type_name is None:
             type_name = types[name] = message_type_name(msg)
-        writer.write(name, type_name, serialize_message(msg), t_ns, t_ns)
+        writer.write(name, type_name, serialize(type_name, msg), t_ns, t_ns)
 
     last_torque = None
     next_diag = 0.0
