@@ -1,0 +1,406 @@
+"""The package as ROS and pip see it.
+
+Static checks: package.xml (format 3, a dependency for every ROS package and Python library
+that ucika_ros imports), setup.cfg's script directories, the launch file, the DDS profile and
+``ensure_loopback_dds``, the README/CI test command.
+
+Install checks: build the wheel from a copy of the tree, install it into a fresh venv and look
+at it the way ``ros2 run`` and ``ament_index_python`` do: ``<prefix>/share/ament_index``,
+``<prefix>/share/ucika_ros``, executables in ``<prefix>/lib/ucika_ros``, and
+``lib/ucika_ros/ucika --help``. The fresh venv sees the running interpreter's site-packages
+through a .pth file (numpy, rclpy, ... without installing them again).
+"""
+
+from __future__ import annotations
+
+import ast
+import configparser
+import os
+import re
+import shutil
+import subprocess
+import sys
+import sysconfig
+import xml.etree.ElementTree as ET
+import zipfile
+from pathlib import Path
+
+import pytest
+
+REPO = Path(__file__).resolve().parents[1]
+PACKAGE = "ucika_ros"
+
+CONSOLE_SCRIPTS = {
+    "fish_sim": "ucika_ros.nodes.fish_sim:main",
+    "motor_driver": "ucika_ros.nodes.motor_driver:main",
+    "recorder": "ucika_ros.nodes.recorder:main",
+    "player": "ucika_ros.nodes.player:main",
+    "ucika": "ucika_ros.cli.main:main",
+}
+
+REQUIRED_EXEC_DEPENDS = {
+    "rclpy", "std_msgs", "geometry_msgs", "nav_msgs", "sensor_msgs", "std_srvs",
+    "trajectory_msgs", "visualization_msgs", "diagnostic_msgs", "rosgraph_msgs",
+    "builtin_interfaces", "ament_index_python", "python3-numpy", "python3-scipy",
+    "python3-yaml", "python3-matplotlib",
+}
+
+# Non-ROS Python libraries ucika_ros may import: module -> (rosdep key, pip requirement).
+# Importing anything else needs an entry here, in package.xml and in setup.py.
+PYTHON_LIBS = {
+    "numpy": ("python3-numpy", "numpy"),
+    "scipy": ("python3-scipy", "scipy"),
+    "yaml": ("python3-yaml", "pyyaml"),
+    "matplotlib": ("python3-matplotlib", "matplotlib"),
+    "mpl_toolkits": ("python3-matplotlib", "matplotlib"),
+    "tqdm": ("python3-tqdm", "tqdm"),
+    "mcap": ("mcap-ros2-support", "mcap"),  # rosdep has no python3-mcap; mcap-ros2-support pulls it
+    "mcap_ros2": ("mcap-ros2-support", "mcap-ros2-support"),
+}
+# ROS packages that are Python modules themselves (no .msg/.srv submodule).
+ROS_PYTHON_PACKAGES = {
+    "rclpy", "ament_index_python", "launch", "launch_ros", "rosidl_runtime_py",
+    "rosidl_parser", "rosbag2_py", "tf2_ros", "message_filters",
+}
+ROS_INTERFACE_SUBMODULES = {"msg", "srv", "action"}
+
+
+# --------------------------------------------------------------------------- static checks
+
+
+def _package_xml():
+    return ET.parse(REPO / "package.xml").getroot()
+
+
+def _imports(paths):
+    """{top-level module: set of 'module.sub' strings} for absolute imports in ``paths``."""
+    found: dict[str, set[str]] = {}
+    for path in paths:
+        tree = ast.parse(path.read_text(encoding="utf-8"), filename=str(path))
+        for node in ast.walk(tree):
+            names = []
+            if isinstance(node, ast.Import):
+                names = [alias.name for alias in node.names]
+            elif isinstance(node, ast.ImportFrom) and node.level == 0 and node.module:
+                names = [node.module]
+            for name in names:
+                found.setdefault(name.split(".")[0], set()).add(name)
+    return found
+
+
+def _classify(found):
+    ros, python, unknown = set(), set(), set()
+    for top, names in found.items():
+        if top == PACKAGE or top in sys.stdlib_module_names or top == "__future__":
+            continue
+        parts = {n.split(".")[1] for n in names if "." in n}
+        if top in ROS_PYTHON_PACKAGES or parts & ROS_INTERFACE_SUBMODULES:
+            ros.add(top)
+        elif top in PYTHON_LIBS:
+            python.add(top)
+        else:
+            unknown.add(top)
+    return ros, python, unknown
+
+
+def test_package_xml_is_format_3_ament_python():
+    root = _package_xml()
+    assert root.tag == "package" and root.get("format") == "3"
+    assert root.findtext("name") == PACKAGE
+    assert root.findtext("license")
+    assert root.find("maintainer") is not None and root.find("maintainer").get("email")
+    assert root.findtext("export/build_type") == "ament_python"
+    init = (REPO / PACKAGE / "__init__.py").read_text()
+    version = re.search(r'__version__ = "([^"]+)"', init).group(1)
+    assert root.findtext("version") == version, "package.xml and ucika_ros.__version__ differ"
+    assert "python3-pytest" in {e.text for e in root.findall("test_depend")}
+
+
+def test_package_xml_lists_required_exec_depends():
+    exec_depends = {e.text for e in _package_xml().findall("exec_depend")}
+    assert REQUIRED_EXEC_DEPENDS <= exec_depends, REQUIRED_EXEC_DEPENDS - exec_depends
+
+
+def test_every_import_has_a_dependency():
+    """Each ROS package or Python library imported by ucika_ros/ or launch/ is in package.xml."""
+    sources = sorted((REPO / PACKAGE).rglob("*.py")) + sorted((REPO / "launch").glob("*.py"))
+    ros, python, unknown = _classify(_imports(sources))
+    assert not unknown, (
+        f"imports of {sorted(unknown)}: add a rosdep key to package.xml, the pip name to "
+        "setup.py and the module to PYTHON_LIBS in this test"
+    )
+    exec_depends = {e.text for e in _package_xml().findall("exec_depend")}
+    wanted = ros | {PYTHON_LIBS[m][0] for m in python}
+    assert wanted <= exec_depends, f"package.xml lacks exec_depend {sorted(wanted - exec_depends)}"
+
+
+def test_setup_cfg_sends_colcon_scripts_to_lib():
+    cfg = configparser.ConfigParser(interpolation=None)
+    cfg.read(REPO / "setup.cfg")
+    assert cfg["develop"]["script_dir"] == "$base/lib/ucika_ros"
+    assert cfg["install"]["install_scripts"] == "$base/lib/ucika_ros"
+
+
+def test_launch_file_parses_and_builds_if_launch_ros_exists(monkeypatch, tmp_path):
+    path = REPO / "launch" / "sim.launch.py"
+    tree = ast.parse(path.read_text(), filename=str(path))
+    functions = {n.name for n in tree.body if isinstance(n, ast.FunctionDef)}
+    assert "generate_launch_description" in functions
+    pytest.importorskip("launch_ros", reason="launch_ros is not installed here")
+    # A minimal ament prefix for get_package_share_directory.
+    (tmp_path / "share/ament_index/resource_index/packages").mkdir(parents=True)
+    (tmp_path / "share/ament_index/resource_index/packages" / PACKAGE).touch()
+    (tmp_path / "share" / PACKAGE).mkdir()
+    monkeypatch.setenv("AMENT_PREFIX_PATH", str(tmp_path))
+    import importlib.util
+
+    spec = importlib.util.spec_from_file_location("sim_launch", path)
+    module = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(module)
+    description = module.generate_launch_description()
+    assert len(description.entities) >= 2
+
+
+def test_dds_profile_is_loopback_only():
+    ns = {"f": "http://www.eprosima.com/XMLSchemas/fastRTPS_Profiles"}
+    root = ET.parse(REPO / "config" / "fastdds_loopback.xml").getroot()
+    participant = root.find("f:participant", ns)
+    assert participant.get("is_default_profile") == "true"
+    assert participant.findtext("f:rtps/f:useBuiltinTransports", namespaces=ns) == "false"
+    addresses = [e.text for e in root.iter("{%s}address" % ns["f"])]
+    assert addresses and set(addresses) == {"127.0.0.1"}
+    kinds = {e.text for e in root.iter("{%s}type" % ns["f"])}
+    assert kinds <= {"UDPv4", "SHM"}
+
+
+def test_conftest_set_the_loopback_environment():
+    assert Path(os.environ["FASTRTPS_DEFAULT_PROFILES_FILE"]) == REPO / "config" / "fastdds_loopback.xml"
+    assert 0 < int(os.environ["ROS_DOMAIN_ID"]) <= 232
+    assert os.environ["RMW_IMPLEMENTATION"] == "rmw_fastrtps_cpp"
+    assert os.environ.get("AMENT_PREFIX_PATH")
+
+
+def test_ensure_loopback_dds():
+    from ucika_ros.bridge.dds import DEFAULT_DOMAIN_ID, DdsConfigError, ensure_loopback_dds
+
+    env: dict[str, str] = {}
+    values = ensure_loopback_dds(environ=env)
+    assert Path(env["FASTRTPS_DEFAULT_PROFILES_FILE"]).is_file()
+    assert Path(env["FASTRTPS_DEFAULT_PROFILES_FILE"]).name == "fastdds_loopback.xml"
+    assert env["ROS_DOMAIN_ID"] == str(DEFAULT_DOMAIN_ID)
+    assert env["RMW_IMPLEMENTATION"] == "rmw_fastrtps_cpp"
+    assert values == env
+
+    env = {"ROS_DOMAIN_ID": "7", "FASTRTPS_DEFAULT_PROFILES_FILE": str(REPO / "config" / "fastdds_loopback.xml")}
+    ensure_loopback_dds(environ=env)
+    assert env["ROS_DOMAIN_ID"] == "7"
+    ensure_loopback_dds(domain_id=9, environ=env)
+    assert env["ROS_DOMAIN_ID"] == "9"
+    with pytest.raises(DdsConfigError):
+        ensure_loopback_dds(environ={"FASTRTPS_DEFAULT_PROFILES_FILE": "/nonexistent/profile.xml"})
+    with pytest.raises(DdsConfigError):
+        ensure_loopback_dds(environ={"RMW_IMPLEMENTATION": "rmw_cyclonedds_cpp"})
+    with pytest.raises(DdsConfigError):
+        ensure_loopback_dds(domain_id=300, environ={})
+
+
+def test_ci_runs_the_readme_test_command():
+    readme = (REPO / "README.md").read_text()
+    commands = re.search(r"```bash\n(.*?)```", readme, re.S).group(1).splitlines()
+    first, second = (line.split("#")[0].strip() for line in commands[:2])
+    assert first == "./scripts/dev run"
+    assert second == "./scripts/dev test"
+    ci = (REPO / ".ci" / "run").read_text()
+    assert re.search(rf"^{re.escape(second)}\b", ci, re.M), ".ci/run must call the README's test command"
+    assert os.access(REPO / ".ci" / "run", os.X_OK) and os.access(REPO / "scripts" / "dev", os.X_OK)
+
+
+# --------------------------------------------------------------------------- wheel and venv
+
+
+def _run(cmd, **kwargs):
+    kwargs.setdefault("capture_output", True)
+    kwargs.setdefault("text", True)
+    kwargs.setdefault("timeout", 300)
+    result = subprocess.run([str(c) for c in cmd], **kwargs)
+    assert result.returncode == 0, f"{cmd} failed ({result.returncode}):\n{result.stdout}\n{result.stderr}"
+    return result
+
+
+def _has_bdist_wheel() -> bool:
+    import importlib.util
+
+    try:
+        return importlib.util.find_spec("setuptools.command.bdist_wheel") is not None
+    except ImportError:
+        return False
+
+
+@pytest.fixture(scope="module")
+def wheel(tmp_path_factory) -> Path:
+    """Build the wheel from a copy of the tree (no build/ or egg-info in the checkout)."""
+    src = tmp_path_factory.mktemp("src") / PACKAGE
+    src.mkdir()
+    ignore = shutil.ignore_patterns("__pycache__", "*.pyc", "*.egg-info")
+    for name in ("setup.py", "setup.cfg", "pyproject.toml", "package.xml", "README.md", "LICENSE"):
+        if (REPO / name).exists():
+            shutil.copy2(REPO / name, src / name)
+    for name in ("resource", "config", "launch", PACKAGE):
+        shutil.copytree(REPO / name, src / name, ignore=ignore)
+    dist = tmp_path_factory.mktemp("dist")
+    cmd = [sys.executable, "-m", "pip", "wheel", "--no-deps", "--disable-pip-version-check", "-w", dist]
+    if _has_bdist_wheel():
+        cmd.append("--no-build-isolation")  # no download when setuptools >= 70.1 is here
+    _run(cmd + [f"{src}{os.sep}"], cwd=src, stdin=subprocess.DEVNULL)
+    (built,) = dist.glob("ucika_ros-*.whl")
+    return built
+
+
+@pytest.fixture(scope="module")
+def venv(wheel, tmp_path_factory) -> Path:
+    """A fresh venv with the wheel installed (--no-deps); it sees our site-packages via .pth."""
+    prefix = tmp_path_factory.mktemp("venv") / "v"
+    _run([sys.executable, "-m", "venv", "--without-pip", prefix])
+    python = prefix / "bin" / "python"
+    purelib = _run([python, "-c", "import sysconfig; print(sysconfig.get_paths()['purelib'])"]).stdout.strip()
+    outer = {sysconfig.get_paths()["purelib"], sysconfig.get_paths()["platlib"]}
+    Path(purelib, "_outer_site.pth").write_text("".join(f"{p}\n" for p in sorted(outer)))
+    _run([sys.executable, "-m", "pip", "--python", python, "install", "--no-deps", "--no-index",
+          "--disable-pip-version-check", wheel], stdin=subprocess.DEVNULL)
+    return prefix
+
+
+def _venv_env(prefix: Path) -> dict[str, str]:
+    env = {k: v for k, v in os.environ.items() if k not in ("PYTHONPATH", "VIRTUAL_ENV")}
+    env["AMENT_PREFIX_PATH"] = str(prefix)
+    env["PATH"] = f"{prefix / 'bin'}{os.pathsep}{env.get('PATH', '')}"
+    env.pop("FASTRTPS_DEFAULT_PROFILES_FILE", None)
+    return env
+
+
+def test_wheel_contents(wheel):
+    names = set(zipfile.ZipFile(wheel).namelist())
+    data = f"ucika_ros-{wheel.name.split('-')[1]}.data/data"
+    expected = [
+        f"{data}/share/ament_index/resource_index/packages/{PACKAGE}",
+        f"{data}/share/{PACKAGE}/package.xml",
+        f"{data}/share/{PACKAGE}/config/ucika1.yaml",
+        f"{data}/share/{PACKAGE}/config/fastdds_loopback.xml",
+        f"{data}/share/{PACKAGE}/launch/sim.launch.py",
+        f"{PACKAGE}/config/ucika1.yaml",
+        f"{PACKAGE}/config/fastdds_loopback.xml",
+        f"{PACKAGE}/bridge/dds.py",
+    ] + [f"{data}/lib/{PACKAGE}/{name}" for name in CONSOLE_SCRIPTS]
+    for tank in sorted((REPO / "config" / "tank").glob("*.yaml")):
+        expected.append(f"{data}/share/{PACKAGE}/config/tank/{tank.name}")
+    missing = [name for name in expected if name not in names]
+    assert not missing, missing
+    assert not any(name.startswith("test/") for name in names)
+
+
+def test_wheel_entry_points(wheel):
+    with zipfile.ZipFile(wheel) as zf:
+        (ep_name,) = [n for n in zf.namelist() if n.endswith(".dist-info/entry_points.txt")]
+        cfg = configparser.ConfigParser()
+        cfg.read_string(zf.read(ep_name).decode())
+        metadata = zf.read(ep_name.replace("entry_points.txt", "METADATA")).decode()
+    assert dict(cfg["console_scripts"]) == CONSOLE_SCRIPTS
+    requires = re.findall(r"^Requires-Dist: ([A-Za-z0-9_.-]+)(.*)$", metadata, re.M)
+    hard = {name.lower() for name, rest in requires if "extra ==" not in rest}
+    assert {"numpy", "scipy", "pyyaml", "matplotlib", "mcap", "mcap-ros2-support", "tqdm"} <= hard
+    assert not any(name.startswith("ros-") or name == "rclpy" for name in hard), hard
+    extras = set(re.findall(r"^Provides-Extra: (\S+)", metadata, re.M))
+    assert {"ros", "test"} <= extras
+
+
+@pytest.mark.parametrize("name", sorted(CONSOLE_SCRIPTS))
+def test_entry_point_target_is_importable_when_installed(venv, name):
+    module, function = CONSOLE_SCRIPTS[name].split(":")
+    source = REPO / Path(*module.split(".")).with_suffix(".py")
+    if not source.exists():
+        pytest.xfail(f"{source.relative_to(REPO)} is not written yet")
+    code = (
+        "import importlib, sys\n"
+        f"m = importlib.import_module({module!r})\n"
+        f"assert callable(getattr(m, {function!r})), 'no {function}()'\n"
+        f"assert m.__file__.startswith(sys.prefix), m.__file__\n"
+    )
+    _run([venv / "bin" / "python", "-c", code], env=_venv_env(venv), cwd=venv)
+
+
+def test_installed_layout_is_what_ros2_run_uses(venv):
+    env = _venv_env(venv)
+    code = (
+        "import os\n"
+        "from ament_index_python.packages import get_package_prefix, get_package_share_directory\n"
+        f"prefix = get_package_prefix({PACKAGE!r})\n"
+        f"share = get_package_share_directory({PACKAGE!r})\n"
+        # ros2run.api.get_executable_path: executable files in <prefix>/lib/<package>
+        f"base = os.path.join(prefix, 'lib', {PACKAGE!r})\n"
+        "exes = sorted(f for f in os.listdir(base) if os.access(os.path.join(base, f), os.X_OK))\n"
+        "print(prefix); print(share); print(' '.join(exes))\n"
+    )
+    prefix, share, exes = _run([venv / "bin" / "python", "-c", code], env=env, cwd=venv).stdout.splitlines()
+    assert Path(prefix) == venv
+    assert Path(share) == venv / "share" / PACKAGE
+    assert set(exes.split()) >= set(CONSOLE_SCRIPTS)
+    for name in ("package.xml", "config/ucika1.yaml", "config/fastdds_loopback.xml", "launch/sim.launch.py"):
+        assert (venv / "share" / PACKAGE / name).is_file(), name
+
+
+def test_installed_package_finds_its_files(venv):
+    env = _venv_env(venv)
+    code = (
+        "import ucika_ros, sys\n"
+        "from ucika_ros.bridge.dds import ensure_loopback_dds, find_loopback_profile\n"
+        "env = {}; ensure_loopback_dds(environ=env)\n"
+        "print(ucika_ros.__file__); print(env['FASTRTPS_DEFAULT_PROFILES_FILE'])\n"
+        "try:\n"
+        "    from ucika_ros.model.parameters import default_config_path\n"
+        "    print(default_config_path())\n"
+        "except ImportError:\n"
+        "    print('')\n"
+    )
+    lines = _run([venv / "bin" / "python", "-c", code], env=env, cwd=venv).stdout.splitlines()
+    module, profile, config = lines
+    assert Path(module).is_relative_to(venv)
+    assert Path(profile).is_relative_to(venv) and Path(profile).is_file()
+    if config:
+        assert Path(config).is_relative_to(venv) and Path(config).is_file()
+
+
+def test_installed_ucika_help_runs_via_lib(venv):
+    exe = venv / "lib" / PACKAGE / "ucika"
+    assert os.access(exe, os.X_OK)
+    result = _run([exe, "--help"], env=_venv_env(venv), cwd=venv)
+    assert "usage: ucika" in result.stdout
+
+
+def test_launcher_passes_arguments_and_status(venv, tmp_path):
+    """The launcher runs <prefix>/bin/<name> with the same argv and exit status (via a symlink too)."""
+    (tmp_path / "lib" / PACKAGE).mkdir(parents=True)
+    (tmp_path / "bin").mkdir()
+    launcher = tmp_path / "lib" / PACKAGE / "ucika"
+    shutil.copy2(venv / "lib" / PACKAGE / "ucika", launcher)
+    fake = tmp_path / "bin" / "ucika"
+    fake.write_text('#!/bin/sh\nprintf "%s|" "$@"\nexit 3\n')
+    fake.chmod(0o755)
+    link = tmp_path / "elsewhere"
+    link.symlink_to(launcher)
+    for exe in (launcher, link):
+        result = subprocess.run([exe, "a b", "--x"], capture_output=True, text=True, timeout=30)
+        assert (result.returncode, result.stdout) == (3, "a b|--x|")
+    fake.unlink()
+    result = subprocess.run([launcher], capture_output=True, text=True, timeout=30)
+    assert result.returncode == 127 and "missing" in result.stderr
+
+
+def test_uninstall_removes_the_layout(venv, wheel):
+    _run([sys.executable, "-m", "pip", "--python", venv / "bin" / "python", "uninstall", "-y",
+          "--disable-pip-version-check", PACKAGE], stdin=subprocess.DEVNULL)
+    assert not (venv / "lib" / PACKAGE / "ucika").exists()
+    assert not (venv / "share" / PACKAGE / "package.xml").exists()
+    assert not (venv / "share/ament_index/resource_index/packages" / PACKAGE).exists()
+    # Put it back for any test that runs later in this module.
+    _run([sys.executable, "-m", "pip", "--python", venv / "bin" / "python", "install", "--no-deps",
+          "--no-index", "--disable-pip-version-check", wheel], stdin=subprocess.DEVNULL)
