@@ -288,6 +288,32 @@ def period_averaged_speed(t, s, frequency: float) -> tuple[np.ndarray, np.ndarra
 
 
 # --------------------------------------------------------------------------- the metrics
+def _find_frequency(traj: Trajectory, segments: list[np.ndarray], method: str) -> tuple[float, str]:
+    """The tail-beat frequency from the first segment and signal that gives one."""
+    t = traj.t
+    errors = []
+    for seg in segments:
+        if seg.sum() < 8:
+            errors.append(f"{int(seg.sum())} samples")
+            continue
+        candidates = []
+        if traj.has_fin:
+            candidates.append(("fin_angle", traj.fin_angle[seg]))
+        else:
+            candidates.append(("yaw", traj.yaw[seg]))
+            dx, dy = traj.x[seg] - traj.x[seg][0], traj.y[seg] - traj.y[seg][0]
+            norm = math.hypot(dx[-1], dy[-1])
+            nvec = (-dy[-1] / norm, dx[-1] / norm) if norm > 0 else (0.0, 1.0)
+            candidates.append(("lateral", dx * nvec[0] + dy * nvec[1]))
+        for name, signal in candidates:
+            try:
+                return dominant_frequency(t[seg], signal, method=method), name
+            except MetricsError as err:
+                errors.append(f"{name}: {err}")
+    raise MetricsError(f"no tail-beat frequency found in the record ({traj.duration:.3g} s; too short or "
+                       f"not oscillating): {errors[-1]}")
+
+
 def compute_metrics(traj_or_result, periods: float = 5, seconds: float | None = None,
                     window: tuple[float, float] | None = None, frequency: float | None = None,
                     frequency_method: str = "fft", transient_fraction: float = 0.95) -> Metrics:
@@ -298,28 +324,12 @@ def compute_metrics(traj_or_result, periods: float = 5, seconds: float | None = 
     # 1. Frequency from the second half of the record (or the given window).
     if frequency is None:
         if window is not None:
-            seg = (t >= window[0]) & (t <= window[1])
+            segments = [(t >= window[0]) & (t <= window[1])]
         elif seconds is not None:
-            seg = t >= t[-1] - seconds
+            segments = [t >= t[-1] - seconds]
         else:
-            seg = t >= t[0] + 0.5 * traj.duration
-        if traj.has_fin:
-            signal, name = traj.fin_angle, "fin_angle"
-        else:
-            signal, name = traj.yaw, "yaw"
-        try:
-            frequency = dominant_frequency(t[seg], signal[seg], method=frequency_method)
-        except MetricsError:
-            if name == "fin_angle":
-                raise
-            # A yaw without oscillation: try the lateral displacement.
-            dx, dy = traj.x[seg] - traj.x[seg][0], traj.y[seg] - traj.y[seg][0]
-            chord = np.array([dx[-1], dy[-1]])
-            norm = np.linalg.norm(chord)
-            nvec = np.array([-chord[1], chord[0]]) / norm if norm > 0 else np.array([0.0, 1.0])
-            signal, name = dx * nvec[0] + dy * nvec[1], "lateral"
-            frequency = dominant_frequency(t[seg], signal, method=frequency_method)
-        freq_signal = name
+            segments = [t >= t[0] + 0.5 * traj.duration, np.ones_like(t, dtype=bool)]
+        frequency, freq_signal = _find_frequency(traj, segments, frequency_method)
     else:
         freq_signal = "given"
     if not (frequency > 0 and math.isfinite(frequency)):

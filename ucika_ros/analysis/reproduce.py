@@ -1,0 +1,121 @@
+"""The paper's reported numbers (Section 7, NOTES.md) against this model.
+
+Kinematic quantities come from the exact linkage over one cycle of theta1 = A sin(2 pi f t)
+at the scenario's frequency (eq. 22; 1 Hz by default, as in Fig. 7). Dynamic quantities
+come from the scenario's run (40 s from rest) through the same metrics that compare runs
+with tank data (metrics.py), over the cruising window 30-40 s that the paper reports on
+("a transient motion for 30 s", Figs. 10-14 zoom on 38-40 s).
+
+The caudal-fin amplitude is that of theta4 as eqs. 9-10 use it: the fin's angle to the
+world X axis (yaw + fin joint angle); docs/model.md, point 2.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from ..model import MotorCurve, Parameters, SimResult, TailLinkage, simulate
+from .metrics import compute_metrics, oscillation_amplitude
+
+__all__ = ["PAPER", "Quantity", "reproduce", "format_table", "CRUISE_WINDOW"]
+
+#: (paper value, unit, description): Section 7 of the paper, as listed in NOTES.md.
+PAPER: dict[str, tuple[float, str, str]] = {
+    "lambda": (2.146, "", "theta3 / theta1 (eq. 12)"),
+    "theta1_amplitude": (7.5, "deg", "link-1 amplitude (Fig. 7)"),
+    "theta3_amplitude": (16.177, "deg", "link-3 amplitude (Fig. 7)"),
+    "theta1_rate_amplitude": (47.124, "deg/s", "link-1 rate amplitude"),
+    "theta3_rate_amplitude": (101.113, "deg/s", "link-3 rate amplitude"),
+    "theta1_accel_amplitude": (296.088, "deg/s^2", "link-1 acceleration amplitude"),
+    "theta3_accel_amplitude": (645.373, "deg/s^2", "link-3 acceleration amplitude"),
+    "cruise_speed": (0.29, "m/s", "mean cruising speed after the transient (Fig. 11)"),
+    "transient_time": (30.0, "s", "transient before cruising (Fig. 11)"),
+    "lateral_amplitude": (0.025, "m", "lateral (Y) oscillation amplitude (Fig. 10)"),
+    "yaw_amplitude": (5.56, "deg", "swing about the centre of mass (Fig. 13)"),
+    "fin_amplitude": (18.7, "deg", "caudal-fin oscillation amplitude (Fig. 14)"),
+}
+
+CRUISE_WINDOW = (30.0, 40.0)
+
+
+@dataclass(frozen=True)
+class Quantity:
+    name: str
+    paper: float
+    model: float | None
+    unit: str
+    description: str
+
+    @property
+    def error_percent(self) -> float | None:
+        if self.model is None or self.paper == 0:
+            return None
+        return 100.0 * (self.model - self.paper) / self.paper
+
+
+def linkage_amplitudes(params: Parameters, frequency: float, samples: int = 4000) -> dict[str, float]:
+    """Amplitudes of theta1, theta3 and their rates and accelerations over one cycle [deg...]."""
+    linkage = TailLinkage.from_parameters(params)
+    a = params["motor.amplitude"]
+    omega = 2.0 * math.pi * frequency
+    values = {k: 0.0 for k in ("theta1", "theta3", "theta1_rate", "theta3_rate", "theta1_accel", "theta3_accel")}
+    for phase in np.linspace(0.0, 2.0 * math.pi, samples, endpoint=False):
+        s, c = math.sin(phase), math.cos(phase)
+        state = linkage.solve(a * s, a * omega * c, -a * omega * omega * s)
+        for key, value in (("theta1", state.theta1), ("theta3", state.theta3),
+                           ("theta1_rate", state.theta1_rate), ("theta3_rate", state.theta3_rate),
+                           ("theta1_accel", state.theta1_accel), ("theta3_accel", state.theta3_accel)):
+            values[key] = max(values[key], abs(value))
+    # The extremes of theta1 and its derivatives lie on the phase grid's exact points
+    # (0, pi/2, ...); those of theta3 within 2 pi / samples of one; refine them.
+    return {k: math.degrees(v) for k, v in values.items()} | {"lambda": linkage.lam}
+
+
+def fin_world_angle(result: SimResult) -> np.ndarray:
+    """theta4 of eqs. 9-10: the fin's angle to the world X axis [rad]."""
+    return result.yaw + result.fin_angle
+
+
+def reproduce(params: Parameters, result: SimResult | None = None) -> list[Quantity]:
+    """The table of the paper's numbers against this model's."""
+    frequency = MotorCurve.from_parameters(params).frequency(params["scenario.torque"])
+    kin = linkage_amplitudes(params, frequency)
+    if result is None:
+        result = simulate(params)
+    window = CRUISE_WINDOW if result.t[-1] >= CRUISE_WINDOW[1] - 1e-9 else None
+    metrics = compute_metrics(result, window=window, frequency=frequency if frequency > 0 else None)
+    sel = (result.t >= metrics.cruise_window_start - 1e-9) & (result.t <= metrics.cruise_window_end + 1e-9)
+    fin = oscillation_amplitude(result.t[sel], fin_world_angle(result)[sel], metrics.tail_beat_frequency)
+    model = {
+        "lambda": kin["lambda"],
+        "theta1_amplitude": kin["theta1"], "theta3_amplitude": kin["theta3"],
+        "theta1_rate_amplitude": kin["theta1_rate"], "theta3_rate_amplitude": kin["theta3_rate"],
+        "theta1_accel_amplitude": kin["theta1_accel"], "theta3_accel_amplitude": kin["theta3_accel"],
+        "cruise_speed": metrics.cruise_speed,
+        "transient_time": metrics.transient_time,
+        "lateral_amplitude": metrics.lateral_amplitude,
+        "yaw_amplitude": math.degrees(metrics.yaw_amplitude),
+        "fin_amplitude": math.degrees(fin),
+    }
+    return [Quantity(name, paper, None if model[name] is None else float(model[name]), unit, desc)
+            for name, (paper, unit, desc) in PAPER.items()]
+
+
+def as_json(table: list[Quantity]) -> dict[str, dict]:
+    return {q.name: {"paper": q.paper, "model": q.model, "unit": q.unit} for q in table}
+
+
+def format_table(table: list[Quantity]) -> str:
+    rows = [("quantity", "paper", "this model", "error %", "unit")]
+    for q in table:
+        model = "n/a" if q.model is None else f"{q.model:.6g}"
+        err = "n/a" if q.error_percent is None else f"{q.error_percent:+.2f}"
+        rows.append((q.name, f"{q.paper:g}", model, err, q.unit))
+    widths = [max(len(r[i]) for r in rows) for i in range(5)]
+    lines = ["  ".join(cell.ljust(w) if i == 0 else cell.rjust(w) for i, (cell, w) in enumerate(zip(r, widths)))
+             for r in rows]
+    lines.insert(1, "  ".join("-" * w for w in widths))
+    return "\n".join(lines)
