@@ -354,8 +354,8 @@ def sim_messages(stamp_ns: int, state: Sequence[float], kinematics: Any,
                  body_height: float = 0.15) -> list[tuple[str, Any]]:
     """Everything fish_sim publishes at one publish tick, as (topic, message) pairs.
 
-    ``kinematics`` must give ``theta3`` and ``theta3_rate`` and the tail points (see
-    :func:`markers`); ``actuation`` is (theta1, rate, accel), taken from ``kinematics``
+    ``kinematics`` is ``FishModel.kinematics(...)`` (or anything giving ``theta3`` and
+    ``theta3_rate``, directly or under ``linkage``, and the tail points, see :func:`markers`); ``actuation`` is (theta1, rate, accel), taken from ``kinematics``
     (``theta1``, ``theta1_rate``) when omitted. Topic names are relative except ``/clock``
     and ``/diagnostics``, as in docs/CONTRACTS.md.
     """
@@ -365,8 +365,9 @@ def sim_messages(stamp_ns: int, state: Sequence[float], kinematics: Any,
     else:
         theta1 = float(_get(kinematics, "theta1"))
         theta1_rate = float(_get(kinematics, "theta1_rate", "rate1"))
-    theta3 = float(_get(kinematics, "theta3"))
-    theta3_rate = float(_get(kinematics, "theta3_rate", "rate3"))
+    link = _get(kinematics, "linkage", default=kinematics)  # dynamics.Kinematics.linkage
+    theta3 = float(_get(link, "theta3"))
+    theta3_rate = float(_get(link, "theta3_rate", "rate3"))
     out: list[tuple[str, Any]] = [
         ("odom", odometry(stamp_ns, s)),
         ("pose", pose_stamped(stamp_ns, s)),
@@ -380,3 +381,75 @@ def sim_messages(stamp_ns: int, state: Sequence[float], kinematics: Any,
     if diagnostic is not None:
         out.append(("/diagnostics", diagnostic))
     return out
+
+
+class SimMessageCache:
+    """:func:`sim_messages` for a stream of ticks, reusing the message objects (about 3x
+    faster than building them anew; the values are the same). A publisher serialises a
+    message when ``publish`` is called, so refilling it afterwards is safe."""
+
+    def __init__(self, publish_clock: bool = True, body_length: float = 0.426,
+                 body_width: float = 0.12, body_height: float = 0.15):
+        zero = [0.0] * 8
+        kin = {"points": [(0.0, 0.0)] * 4, "theta3": 0.0, "theta3_rate": 0.0}
+        self._dims = (body_length, body_width, body_height)
+        self.out = sim_messages(0, zero, kin, (0.0, 0.0, 0.0), publish_clock=publish_clock,
+                                body_length=body_length, body_width=body_width,
+                                body_height=body_height)
+        self.publish_clock = publish_clock
+        d = dict(self.out)
+        self._odom, self._pose, self._twist = d["odom"], d["pose"], d["twist"]
+        self._joints, self._fin, self._markers = d["joint_states"], d["fin_angle"], d["markers"]
+        self._clock = d.get("/clock")
+
+    def fill(self, stamp_ns: int, state: Sequence[float], kinematics: Any,
+             actuation: tuple[float, float, float] | None = None) -> list[tuple[str, Any]]:
+        s = _state(state)
+        x, y, yaw, fin, _, _, wr, fin_rate = s
+        if actuation is not None:
+            theta1, theta1_rate = float(actuation[0]), float(actuation[1])
+        else:
+            theta1 = float(_get(kinematics, "theta1"))
+            theta1_rate = float(_get(kinematics, "theta1_rate", "rate1"))
+        link = _get(kinematics, "linkage", default=kinematics)
+        theta3 = float(_get(link, "theta3"))
+        theta3_rate = float(_get(link, "theta3_rate", "rate3"))
+        _check("joint state", theta1, theta1_rate, theta3, theta3_rate)
+        pts = _world_points(kinematics)
+        if pts is None or len(pts) < 4:
+            raise ValueError("kinematics does not provide the tail points O, C, F, G")
+        st = stamp(stamp_ns)
+        surge, sway, _ = body_velocity(s)
+        q = yaw_quaternion(yaw)
+
+        pose = self._pose
+        pose.header.stamp = st
+        pose.pose.position.x = x
+        pose.pose.position.y = y
+        pose.pose.orientation = q
+        twist = self._twist
+        twist.header.stamp = st
+        twist.twist.linear.x = surge
+        twist.twist.linear.y = sway
+        twist.twist.angular.z = wr
+        odom = self._odom
+        odom.header.stamp = st
+        odom.pose.pose = pose.pose
+        odom.twist.twist = twist.twist
+        self._joints.header.stamp = st
+        self._joints.position = [theta1, theta3, fin]
+        self._joints.velocity = [theta1_rate, theta3_rate, fin_rate]
+        self._fin.header.stamp = st
+        self._fin.position = [fin]
+        self._fin.velocity = [fin_rate]
+        body, links, fin_marker = self._markers.markers
+        for m in (body, links, fin_marker):
+            m.header.stamp = st
+        body.pose.position.x = x
+        body.pose.position.y = y
+        body.pose.orientation = q
+        links.points = [Point(x=px, y=py, z=0.0) for px, py in pts[:3]]
+        fin_marker.points = [Point(x=px, y=py, z=0.0) for px, py in pts[2:4]]
+        if self._clock is not None:
+            self._clock.clock = st
+        return self.out

@@ -1,0 +1,489 @@
+"""fish_sim: integrates the UC-Ika 1 model and publishes its state on sim time.
+
+* Every model parameter is a ROS parameter (``--ros-args --params-file config/ucika1.yaml``),
+  validated by its spec; a valid change of a physical parameter rebuilds the model before
+  the next step; an invalid one is refused with the spec's reason.
+* Fixed internal step ``integrator.fixed_step`` (one RKF45 step, ``FishModel.step``); the sim
+  time is an integer count of nanoseconds, so it never drifts and never depends on timer
+  jitter. ``real_time_factor`` paces it against the wall clock (0: as fast as possible).
+* Publishes (``publish_rate`` Hz of sim time) odom, pose, twist, joint_states, fin_angle,
+  markers and /clock; /diagnostics once per ``diagnostics_period`` wall seconds and at once
+  when its level changes. Every stamp is sim time.
+* Actuation: ``tail_actuation`` (JointTrajectory of ``tail_link1_joint``, see motor_driver).
+  Until a trajectory has been received the tail is at rest (theta1 = 0), unless
+  ``wait_for_actuation`` is true. Once one has been received the simulation never
+  extrapolates: a step [t, t + h] is taken only when points beyond t + h are held; otherwise
+  it waits (WARN "waiting for tail_actuation" in /diagnostics) and resumes when they arrive.
+* A non-finite state stops the integration; the last good state is kept (and published),
+  ERROR goes to /diagnostics; ``~/reset`` recovers.
+"""
+
+from __future__ import annotations
+
+import bisect
+import math
+import time
+
+import rclpy
+from diagnostic_msgs.msg import DiagnosticArray
+from rcl_interfaces.msg import FloatingPointRange, ParameterDescriptor
+from rclpy.clock import Clock, ClockType
+from rclpy.executors import ExternalShutdownException
+from rclpy.node import Node
+from rclpy.qos import QoSProfile
+from geometry_msgs.msg import PoseStamped, TwistStamped
+from nav_msgs.msg import Odometry
+from rosgraph_msgs.msg import Clock as ClockMsg
+from sensor_msgs.msg import JointState
+from std_srvs.srv import SetBool, Trigger
+from trajectory_msgs.msg import JointTrajectory
+from visualization_msgs.msg import MarkerArray
+
+from ucika_ros.bridge import messages
+from ucika_ros.bridge.ros_parameters import declare_model_parameters, make_validator, parameters_from_node
+from ucika_ros.model.dynamics import FishModel
+from ucika_ros.model.parameters import PARAMETER_SPECS, ParameterError
+
+__all__ = ["FishSim", "TrajectoryBuffer", "main"]
+
+_NS = 1_000_000_000
+_TYPES = {"odom": Odometry, "pose": PoseStamped, "twist": TwistStamped, "joint_states": JointState,
+          "fin_angle": JointState, "markers": MarkerArray, "/clock": ClockMsg}
+
+
+class ActuationGap(LookupError):
+    """The buffer holds no actuation for the requested time."""
+
+
+class TrajectoryBuffer:
+    """Received tail_actuation points, interpolated by quintic Hermite polynomials.
+
+    A point at exactly t is used as is (right-continuous at a frequency change, where the
+    driver sends a left-limit point 1 ns earlier).
+    """
+
+    def __init__(self):
+        self.times: list[int] = []
+        self.samples: list[tuple[float, float, float]] = []
+        self._cached = -1
+        self._coeffs = None
+        self.rest_before_start = False  # tail at rest before the first point
+
+    def clear(self) -> None:
+        self.times, self.samples = [], []
+        self._cached = -1
+        self.rest_before_start = False
+
+    @property
+    def start_ns(self) -> int | None:
+        return self.times[0] if self.times else None
+
+    @property
+    def end_ns(self) -> int | None:
+        return self.times[-1] if self.times else None
+
+    def replace(self, times: list[int], samples: list[tuple[float, float, float]]) -> None:
+        """Points from ``times[0]`` on replace those held from that time on."""
+        if not times:
+            return
+        cut = bisect.bisect_left(self.times, times[0])
+        self.times = self.times[:cut] + list(times)
+        self.samples = self.samples[:cut] + list(samples)
+        self._cached = -1
+
+    def prune(self, before_ns: int) -> None:
+        """Drop points no longer needed for times >= before_ns."""
+        i = bisect.bisect_right(self.times, before_ns) - 1
+        if i > 0:
+            del self.times[:i]
+            del self.samples[:i]
+            self._cached = -1
+
+    def covers(self, t_ns: int) -> bool:
+        return bool(self.times) and (self.times[0] <= t_ns or self.rest_before_start) \
+            and t_ns < self.times[-1]
+
+    def __call__(self, t: float) -> tuple[float, float, float]:
+        t_ns = round(t * _NS)
+        times = self.times
+        i = bisect.bisect_right(times, t_ns) - 1
+        if i < 0:
+            if self.rest_before_start:
+                return 0.0, 0.0, 0.0
+            raise ActuationGap(f"no tail actuation for t = {t!r} s")
+        if times[i] == t_ns:
+            return self.samples[i]
+        if i + 1 >= len(times):
+            raise ActuationGap(f"no tail actuation for t = {t!r} s (held up to {times[-1] * 1e-9!r} s)")
+        if i != self._cached:
+            h = (times[i + 1] - times[i]) * 1e-9
+            p0, v0, a0 = self.samples[i]
+            p1, v1, a1 = self.samples[i + 1]
+            dp = p1 - p0
+            V0, V1, A0, A1 = h * v0, h * v1, h * h * a0, h * h * a1
+            c3 = 10.0 * dp - 6.0 * V0 - 4.0 * V1 - 1.5 * A0 + 0.5 * A1
+            c4 = -15.0 * dp + 8.0 * V0 + 7.0 * V1 + 1.5 * A0 - A1
+            c5 = 6.0 * dp - 3.0 * V0 - 3.0 * V1 - 0.5 * A0 + 0.5 * A1
+            self._coeffs = (times[i], h, p0, V0, 0.5 * A0, c3, c4, c5)
+            self._cached = i
+        t0, h, c0, c1, c2, c3, c4, c5 = self._coeffs
+        s = (t - t0 * 1e-9) / h
+        p = c0 + s * (c1 + s * (c2 + s * (c3 + s * (c4 + s * c5))))
+        dp = c1 + s * (2.0 * c2 + s * (3.0 * c3 + s * (4.0 * c4 + s * 5.0 * c5)))
+        ddp = 2.0 * c2 + s * (6.0 * c3 + s * (12.0 * c4 + s * 20.0 * c5))
+        return p, dp / h, ddp / (h * h)
+
+
+def _at_rest(t: float) -> tuple[float, float, float]:
+    return 0.0, 0.0, 0.0
+
+
+def _descriptor(text: str, low: float | None = None, high: float | None = None,
+                read_only: bool = False) -> ParameterDescriptor:
+    d = ParameterDescriptor(description=text, read_only=read_only)
+    if low is not None:
+        d.floating_point_range = [FloatingPointRange(from_value=low, to_value=high)]
+    return d
+
+
+class FishSim(Node):
+    """The simulated UC-Ika 1: model integration, publishing, reset and pause."""
+
+    #: As fast as possible: wall seconds of integration per timer callback (then the executor
+    #: serves the other callbacks; the driver's horizon of 0.5 s lasts far longer).
+    AFAP_BUDGET = 0.004
+
+    def __init__(self, node_name: str = "fish_sim", **kwargs):
+        super().__init__(node_name, **kwargs)
+        self._dirty = False
+        self._declaring = True  # the whole set is checked once, by building the model below
+        self.add_on_set_parameters_callback(self._on_set_parameters)
+        declare_model_parameters(self)
+        self.declare_parameter("publish_rate", 50.0, _descriptor(
+            "rate of odom, pose, twist, joint_states, fin_angle, markers and /clock [Hz of sim time]",
+            0.01, 10000.0))
+        self.declare_parameter("real_time_factor", 1.0, _descriptor(
+            "sim seconds per wall second; 0 runs as fast as possible [-]", 0.0, 10000.0))
+        self.declare_parameter("publish_clock", True, _descriptor(
+            "publish /clock (sim time) at publish_rate", read_only=True))
+        self.declare_parameter("wait_for_actuation", False, _descriptor(
+            "wait for tail_actuation from t = 0 instead of starting with the tail at rest",
+            read_only=True))
+        self.declare_parameter("start_paused", False, _descriptor(
+            "start paused (resume with ~/pause false)", read_only=True))
+        self.declare_parameter("end_time", 0.0, _descriptor(
+            "stop integrating when the sim time reaches this [s]; 0: never", 0.0, 1.0e9))
+        self.declare_parameter("diagnostics_period", 1.0, _descriptor(
+            "wall time between /diagnostics messages [s]", 0.01, 3600.0, read_only=True))
+
+        self.params = parameters_from_node(self)
+        self.model = FishModel(self.params)
+        self._dirty = False
+        self._declaring = False
+        self.publish_clock = self.get_parameter("publish_clock").value
+        self._cache = self._message_cache()
+        self.paused = bool(self.get_parameter("start_paused").value)
+        self.buffer = TrajectoryBuffer()
+        self.driver_seen = bool(self.get_parameter("wait_for_actuation").value)
+        self.failure: str | None = None
+        self.waiting = False
+        self.steps = 0
+        self.finished = False
+        self.end_ns = round(self.get_parameter("end_time").value * _NS)
+        self._reset_time()
+
+        qos = QoSProfile(depth=10)
+        self.pubs = {topic: self.create_publisher(kind, topic, qos)
+                     for topic, kind in _TYPES.items() if topic != "/clock" or self.publish_clock}
+        self.diag_pub = self.create_publisher(DiagnosticArray, "/diagnostics", 10)
+        self.create_subscription(JointTrajectory, "tail_actuation", self.on_actuation, QoSProfile(depth=1000))
+        self.create_service(Trigger, "~/reset", self.on_reset)
+        self.create_service(SetBool, "~/pause", self.on_pause)
+
+        self._steady = Clock(clock_type=ClockType.STEADY_TIME)
+        self._rtf = float(self.get_parameter("real_time_factor").value)
+        self.timer = self.create_timer(self._timer_period(), self.update, clock=self._steady)
+        self._diag_period = float(self.get_parameter("diagnostics_period").value)
+        self.create_timer(self._diag_period, self.publish_diagnostics, clock=self._steady)
+        self._level = "OK"
+        self._rtf_window = (time.monotonic(), 0)
+        self.achieved_rtf = 0.0
+        self.publish_tick()
+
+    # ------------------------------------------------------------------ time bookkeeping
+    def _reset_time(self) -> None:
+        self.t_ns = 0
+        self.state = self.model.initial_state()
+        self.next_pub_ns = 0
+        self._anchor = None  # (wall, sim_ns) for real-time pacing
+
+    def _timer_period(self) -> float:
+        return 0.0 if self._rtf == 0.0 else 0.005
+
+    @property
+    def dt_ns(self) -> int:
+        return max(1, round(self.params["integrator.fixed_step"] * _NS))
+
+    @property
+    def pub_period_ns(self) -> int:
+        return max(1, round(_NS / self.get_parameter("publish_rate").value))
+
+    @property
+    def sim_time(self) -> float:
+        return self.t_ns * 1e-9
+
+    def _message_cache(self) -> messages.SimMessageCache:
+        return messages.SimMessageCache(
+            publish_clock=self.publish_clock,
+            body_length=2.0 * self.params["body.nose_length"],
+            body_width=2.0 * self.params["body.semi_axis_horizontal"],
+            body_height=2.0 * self.params["body.semi_axis_vertical"])
+
+    # ------------------------------------------------------------------ parameters
+    def _on_set_parameters(self, params):
+        model_specs = {s.name for s in PARAMETER_SPECS}
+
+        def whole_set(changes):
+            if self._declaring:
+                return None
+            try:
+                FishModel(parameters_from_node(self, overrides=changes))
+            except (ParameterError, ValueError, ArithmeticError) as err:
+                return str(err)
+            return None
+
+        result = make_validator(PARAMETER_SPECS, extra=whole_set)(params)
+        if result.successful:
+            if any(p.name in model_specs for p in params):
+                self._dirty = True  # rebuilt before the next step, from the committed values
+            if any(p.name == "real_time_factor" for p in params):
+                self._anchor = None
+        return result
+
+    def _rebuild(self) -> None:
+        self._dirty = False
+        self.params = parameters_from_node(self)
+        self.model = FishModel(self.params)
+        self._cache = self._message_cache()
+        self.get_logger().info("model parameters changed: model rebuilt at t = %.6f s" % self.sim_time)
+
+    # ------------------------------------------------------------------ actuation
+    def on_actuation(self, msg: JointTrajectory) -> None:
+        if list(msg.joint_names) != [messages.TAIL_JOINT]:
+            self.get_logger().warning(f"ignoring tail_actuation for joints {list(msg.joint_names)}")
+            return
+        stamp = messages.stamp_to_ns(msg.header.stamp)
+        times, samples = [], []
+        for p in msg.points:
+            vals = (p.positions[0], p.velocities[0] if p.velocities else 0.0,
+                    p.accelerations[0] if p.accelerations else 0.0)
+            if not all(math.isfinite(v) for v in vals):
+                self.get_logger().warning("ignoring tail_actuation with non-finite values")
+                return
+            times.append(stamp + messages.duration_to_ns(p.time_from_start))
+            samples.append(vals)
+        if not times:
+            return
+        held_end = self.buffer.end_ns
+        first = not self.driver_seen
+        if held_end is None and times[0] > self.t_ns and not first or \
+                held_end is not None and times[0] > held_end:
+            # Would leave a gap (a message sent before a reset): ignore it.
+            return
+        if first and times[0] < self.t_ns:
+            self.get_logger().warning(
+                "tail_actuation starts at %.6f s, before the sim time %.6f s reached with the tail "
+                "at rest; the tail jumps to it" % (times[0] * 1e-9, self.sim_time))
+        self.buffer.replace(times, samples)
+        if first and times[0] > self.t_ns:
+            self.buffer.rest_before_start = True  # at rest until the first point
+        self.driver_seen = True
+
+    def _actuation(self):
+        return self.buffer if self.driver_seen else _at_rest
+
+    # ------------------------------------------------------------------ integration
+    def _can_step(self, dt_ns: int) -> bool:
+        if not self.driver_seen:
+            return True
+        return self.buffer.covers(self.t_ns) and self.t_ns + dt_ns < self.buffer.end_ns
+
+    def advance(self, max_steps: int, until_ns: int | None = None, budget: float | None = None) -> int:
+        """Take up to ``max_steps`` steps (not past ``until_ns``, not beyond ``budget`` wall
+        seconds, checked at publish ticks), publishing at ticks."""
+        done = 0
+        deadline = None if budget is None else time.perf_counter() + budget
+        while done < max_steps and self.failure is None and not self.paused:
+            if self._dirty:
+                self._rebuild()
+            dt_ns = self.dt_ns
+            if until_ns is not None and self.t_ns + dt_ns > until_ns:
+                break
+            if self.end_ns and self.t_ns + dt_ns > self.end_ns:
+                self.finished = True
+                break
+            if not self._can_step(dt_ns):
+                self._set_waiting(True)
+                break
+            self._set_waiting(False)
+            t = self.t_ns * 1e-9
+            try:
+                new = self.model.step(self.state, t, dt_ns * 1e-9, self._actuation())
+                ok = all(math.isfinite(v) for v in new)
+            except (ArithmeticError, ValueError) as err:
+                ok, new = False, str(err)
+            if not ok:
+                self.failure = (f"integration stopped at t = {t:.6f} s: non-finite state"
+                                + (f" ({new})" if isinstance(new, str) else "") + "; call ~/reset")
+                self.get_logger().error(self.failure)
+                self.publish_diagnostics()
+                break
+            self.state = new
+            self.t_ns += dt_ns
+            self.steps += 1
+            done += 1
+            if self.t_ns >= self.next_pub_ns:
+                self.publish_tick()
+                if self.driver_seen:
+                    self.buffer.prune(self.t_ns)
+                if deadline is not None and time.perf_counter() >= deadline:
+                    break  # let the other callbacks (the driver's /clock) run
+        return done
+
+    def update(self) -> None:
+        rtf = float(self.get_parameter("real_time_factor").value)
+        if rtf != self._rtf:
+            self._rtf = rtf
+            self.timer.timer_period_ns = round(self._timer_period() * _NS)
+            self._anchor = None
+        self.end_ns = round(self.get_parameter("end_time").value * _NS)
+        if self.paused or self.failure is not None:
+            self._anchor = None
+            return
+        if rtf == 0.0:
+            self.advance(max_steps=1_000_000, budget=self.AFAP_BUDGET)
+        else:
+            now = time.monotonic()
+            if self._anchor is None or self.waiting:
+                self._anchor = (now, self.t_ns)
+            wall0, sim0 = self._anchor
+            target = sim0 + round((now - wall0) * rtf * _NS)
+            self.advance(max_steps=max(1, round(0.05 * rtf * _NS / self.dt_ns)) + 1, until_ns=target)
+            if target - self.t_ns > 0.5 * rtf * _NS:
+                self._anchor = None  # cannot keep up: do not try to catch up later
+        self._measure_rtf()
+
+    def _measure_rtf(self) -> None:
+        now = time.monotonic()
+        wall0, sim0 = self._rtf_window
+        if now - wall0 >= 0.5:
+            self.achieved_rtf = (self.t_ns - sim0) * 1e-9 / (now - wall0)
+            self._rtf_window = (now, self.t_ns)
+
+    # ------------------------------------------------------------------ publishing
+    def current_sample(self) -> tuple[float, float, float]:
+        try:
+            return self._actuation()(self.sim_time)
+        except ActuationGap:
+            return _at_rest(self.sim_time)
+
+    def publish_tick(self) -> None:
+        """Publish every state topic at the current sim time."""
+        sample = self.current_sample()
+        try:
+            kin = self.model.kinematics(self.state, sample)
+            out = self._cache.fill(self.t_ns, self.state, kin, sample)
+        except (ArithmeticError, ValueError) as err:
+            self.get_logger().error(f"not publishing at t = {self.sim_time:.6f} s: {err}")
+            out = [("/clock", messages.clock(self.t_ns))] if self.publish_clock else []
+        for topic, msg in out:
+            self.pubs[topic].publish(msg)
+        period = self.pub_period_ns
+        while self.next_pub_ns <= self.t_ns:
+            self.next_pub_ns += period
+
+    def _set_waiting(self, waiting: bool) -> None:
+        if waiting != self.waiting:
+            self.waiting = waiting
+            if waiting:
+                # Tell the driver where we are, so it extends the horizon.
+                if self.publish_clock:
+                    self.pubs["/clock"].publish(messages.clock(self.t_ns))
+            self.publish_diagnostics()
+
+    def status(self) -> tuple[str, str]:
+        if self.failure is not None:
+            return "ERROR", self.failure
+        if self.waiting:
+            return "WARN", "waiting for tail_actuation"
+        if self.paused:
+            return "OK", "paused"
+        if self.finished:
+            return "OK", "finished: end_time reached"
+        return "OK", "running" if self.driver_seen else "running, tail at rest (no tail_actuation yet)"
+
+    def publish_diagnostics(self) -> None:
+        level, text = self.status()
+        self._level = level
+        values = {
+            "sim_time": self.sim_time,
+            "steps": self.steps,
+            "real_time_factor_target": self._rtf,
+            "real_time_factor_achieved": self.achieved_rtf,
+            "fixed_step": self.dt_ns * 1e-9,
+            "paused": self.paused,
+            "waiting_for_actuation": self.waiting,
+            "actuation": "tail_actuation" if self.driver_seen else "at rest",
+            "actuation_held_until": (self.buffer.end_ns * 1e-9 if self.buffer.end_ns is not None
+                                     else "none"),
+        }
+        self.diag_pub.publish(messages.diagnostics(
+            self.t_ns, name=f"{self.get_name()}: simulation", level=level, message=text, values=values))
+
+    # ------------------------------------------------------------------ services
+    def on_reset(self, request, response):
+        was_zero = self.t_ns == 0
+        if self._dirty:
+            self._rebuild()
+        self._reset_time()
+        self.failure = None
+        self.waiting = False
+        self.finished = False
+        if not was_zero:
+            self.buffer.clear()  # the driver restarts its trajectory when /clock jumps back
+        self.publish_tick()
+        self.publish_diagnostics()
+        response.success = True
+        response.message = "reset to the initial state at t = 0 s"
+        return response
+
+    def on_pause(self, request, response):
+        self.paused = bool(request.data)
+        self._anchor = None
+        if not self.paused and self.publish_clock:
+            self.pubs["/clock"].publish(messages.clock(self.t_ns))
+        self.publish_diagnostics()
+        response.success = True
+        response.message = ("paused" if self.paused else "running") + f" at t = {self.sim_time:.6f} s"
+        return response
+
+
+def main(args=None) -> None:
+    from ucika_ros.bridge.dds import ensure_loopback_dds
+
+    ensure_loopback_dds()
+    rclpy.init(args=args)
+    node = None
+    try:
+        node = FishSim()
+        rclpy.spin(node)
+    except (KeyboardInterrupt, ExternalShutdownException):
+        pass
+    finally:
+        if node is not None:
+            node.destroy_node()
+        rclpy.try_shutdown()
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,208 @@
+"""Run the node graph in one process: fish_sim + motor_driver (+ recorder) + a scenario node.
+
+Every node is a real ROS 2 node on its own rclpy Context, talking over DDS (loopback only,
+``ensure_loopback_dds``) and spun by one SingleThreadedExecutor. The scenario node publishes
+the torque on /motor_torque; fish_sim waits for the driver's first trajectory
+(``wait_for_actuation``), so the run starts at t = 0 with the torque in force, runs as fast as
+possible and stops at ``duration`` (``end_time``). A monitor node collects odom over DDS.
+
+    from ucika_ros.nodes.graph import run_graph
+    result = run_graph(duration=5.0, torque=4.5546)   # GraphResult: t, x, y, yaw, ...
+"""
+
+from __future__ import annotations
+
+import importlib.util
+import math
+import sys
+import time
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Callable
+
+import numpy as np
+
+__all__ = ["GraphResult", "run_graph", "ScenarioNode", "OdomMonitor", "recorder_available"]
+
+_NS = 1_000_000_000
+
+
+@dataclass
+class GraphResult:
+    """What the monitor received on ``odom`` (sim-time stamps) plus run figures."""
+
+    t: np.ndarray
+    x: np.ndarray
+    y: np.ndarray
+    yaw: np.ndarray
+    surge: np.ndarray
+    sway: np.ndarray
+    yaw_rate: np.ndarray
+    duration: float
+    torque: float
+    wall_time: float
+    steps: int
+    final_state: list = field(default_factory=list)
+    params: object = None
+
+    @property
+    def real_time_factor(self) -> float:
+        return self.duration / self.wall_time if self.wall_time > 0 else math.inf
+
+
+def recorder_available() -> bool:
+    return importlib.util.find_spec("ucika_ros.nodes.recorder") is not None
+
+
+def _make_nodes(context, params_file, duration, torque, real_time_factor):
+    from rclpy.node import Node
+    from rclpy.parameter import Parameter
+    from std_msgs.msg import Float64
+    from nav_msgs.msg import Odometry
+
+    from ucika_ros.nodes.fish_sim import FishSim
+    from ucika_ros.nodes.motor_driver import MotorDriver
+
+    cli = ["--ros-args", "--params-file", str(params_file)] if params_file else None
+    sim = FishSim(context=context, cli_args=cli, parameter_overrides=[
+        Parameter("real_time_factor", value=float(real_time_factor)),
+        Parameter("wait_for_actuation", value=True),
+        Parameter("end_time", value=float(duration))])
+    driver = MotorDriver(context=context, cli_args=cli)
+    scenario = ScenarioNode(torque, context=context)
+    monitor = OdomMonitor(context=context)
+    return sim, driver, scenario, monitor
+
+
+def _node_classes():
+    from rclpy.node import Node
+    from std_msgs.msg import Float64
+    from nav_msgs.msg import Odometry
+
+    class _Scenario(Node):
+        """Publishes a constant torque on /motor_torque once the driver listens."""
+
+        def __init__(self, torque: float, node_name: str = "scenario", **kwargs):
+            super().__init__(node_name, **kwargs)
+            self.torque = float(torque)
+            self.pub = self.create_publisher(Float64, "/motor_torque", 10)
+            self.sent = False
+            self.create_timer(0.01, self._tick)
+
+        def _tick(self):
+            if not self.sent and self.pub.get_subscription_count() > 0:
+                self.pub.publish(Float64(data=self.torque))
+                self.sent = True
+
+    class _Monitor(Node):
+        """Collects odom (sim-time stamp, pose, body twist)."""
+
+        def __init__(self, node_name: str = "monitor", topic: str = "odom", **kwargs):
+            super().__init__(node_name, **kwargs)
+            self.rows: list[tuple] = []
+            self.create_subscription(Odometry, topic, self._on_odom, 1000)
+
+        def _on_odom(self, msg):
+            from ucika_ros.bridge.messages import stamp_to_ns
+
+            q = msg.pose.pose.orientation
+            yaw = 2.0 * math.atan2(q.z, q.w)
+            self.rows.append((stamp_to_ns(msg.header.stamp), msg.pose.pose.position.x,
+                              msg.pose.pose.position.y, yaw, msg.twist.twist.linear.x,
+                              msg.twist.twist.linear.y, msg.twist.twist.angular.z))
+
+        @property
+        def last_stamp_ns(self) -> int:
+            return self.rows[-1][0] if self.rows else -1
+
+    return _Scenario, _Monitor
+
+
+def ScenarioNode(torque: float, **kwargs):  # noqa: N802 (a class factory: rclpy imported lazily)
+    return _node_classes()[0](torque, **kwargs)
+
+
+def OdomMonitor(**kwargs):  # noqa: N802
+    return _node_classes()[1](**kwargs)
+
+
+def run_graph(duration: float = 5.0, torque: float | None = None, params_file: str | Path | None = None,
+              bag: str | Path | None = None, real_time_factor: float = 0.0, progress: bool = False,
+              timeout: float | None = None, domain_id: int | None = None,
+              on_start: Callable | None = None) -> GraphResult:
+    """Start the graph, run to ``duration`` s of sim time, return what the monitor received."""
+    from ucika_ros.bridge.dds import ensure_loopback_dds
+
+    ensure_loopback_dds(domain_id=domain_id)
+    import rclpy
+    from rclpy.context import Context
+    from rclpy.executors import SingleThreadedExecutor
+
+    from ucika_ros.model.parameters import load_parameters
+
+    params = load_parameters(params_file)
+    if torque is None:
+        torque = params["scenario.torque"]
+    if not (math.isfinite(duration) and duration > 0):
+        raise ValueError(f"duration = {duration!r} s: allowed: a finite number > 0")
+    context = Context()
+    rclpy.init(context=context)
+    nodes = []
+    executor = SingleThreadedExecutor(context=context)
+    bar = None
+    try:
+        sim, driver, scenario, monitor = _make_nodes(context, params_file, duration, torque, real_time_factor)
+        nodes = [sim, driver, scenario, monitor]
+        if bag is not None:
+            nodes.append(_make_recorder(context, bag, params_file))
+        for node in nodes:
+            executor.add_node(node)
+        if on_start is not None:
+            on_start(nodes, executor)
+        if progress:
+            from tqdm import tqdm
+
+            bar = tqdm(total=round(duration, 6), unit="sim s", file=sys.stderr, dynamic_ncols=True,
+                       bar_format="{l_bar}{bar}| {n:.2f}/{total:.2f} sim s [{elapsed}<{remaining}, {rate_fmt}]")
+        end_ns = round(duration * _NS)
+        wall0 = time.monotonic()
+        shown = 0.0
+        while monitor.last_stamp_ns < end_ns:
+            if sim.failure is not None:
+                raise RuntimeError(sim.failure)
+            if timeout is not None and time.monotonic() - wall0 > timeout:
+                raise TimeoutError(f"the graph did not reach {duration} s of sim time within "
+                                   f"{timeout} s (sim time {sim.sim_time:.3f} s)")
+            executor.spin_once(timeout_sec=0.1)
+            if bar is not None and sim.sim_time - shown >= 0.05:
+                bar.update(sim.sim_time - shown)
+                shown = sim.sim_time
+        wall = time.monotonic() - wall0
+        if bar is not None:
+            bar.update(max(0.0, duration - shown))
+        rows = np.array([r for r in monitor.rows if r[0] <= end_ns], dtype=float)
+        return GraphResult(t=rows[:, 0] * 1e-9, x=rows[:, 1], y=rows[:, 2], yaw=rows[:, 3],
+                           surge=rows[:, 4], sway=rows[:, 5], yaw_rate=rows[:, 6],
+                           duration=duration, torque=float(torque), wall_time=wall,
+                           steps=sim.steps, final_state=list(sim.state), params=params)
+    finally:
+        if bar is not None:
+            bar.close()
+        executor.shutdown(timeout_sec=1.0)
+        for node in nodes:
+            node.destroy_node()
+        rclpy.try_shutdown(context=context)
+
+
+def _make_recorder(context, bag, params_file):
+    """Hook for the bag engineer's recorder node (ucika_ros/nodes/recorder.py)."""
+    if not recorder_available():
+        raise RuntimeError("recording needs ucika_ros.nodes.recorder, which is not installed yet")
+    from rclpy.parameter import Parameter
+
+    module = importlib.import_module("ucika_ros.nodes.recorder")
+    factory = getattr(module, "make_recorder", None)
+    if factory is not None:
+        return factory(context=context, output=str(bag))
+    cls = getattr(module, "Recorder")
+    return cls(context=context, parameter_overrides=[Parameter("output", value=str(bag))])

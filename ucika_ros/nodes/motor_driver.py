@@ -1,0 +1,261 @@
+"""motor_driver: /motor_torque (std_msgs/Float64, N m) -> tail_actuation (JointTrajectory).
+
+The motor turns a torque command into a tail-beat frequency by eq. 22 (``MotorCurve``,
+clamped to [0, stall]) and drives link 1 as theta1 = A sin(phase), phase' = 2 pi f, with the
+phase continuous across commands. The driver publishes that motion ahead of the simulation
+as a JointTrajectory of points ``point_period`` apart (position, velocity, acceleration of
+``tail_link1_joint``); fish_sim interpolates them (quintic Hermite, exact to ~1e-11 rad).
+
+Horizon rule: on each /clock message the driver keeps at least ``horizon / 2`` of trajectory
+ahead of the clock, extending it to ``clock + horizon`` (rounded up to the point grid). Each
+message holds only the new points, from the end of what was already sent; its header stamp
+is its first point's time, and it replaces whatever the receiver held from that time on (as
+joint_trajectory_controller does).
+
+Latency rule: points already published are never changed (fish_sim may have used them).
+A torque command received when the driver has published up to sim time ``H`` takes effect
+at ``H`` exactly: the next message starts with two points 1 ns apart, ``H - 1 ns`` (the old
+frequency's left limit) and ``H`` (the new frequency). The first command after start or
+after a reset (nothing published yet) takes effect at the first grid point at or after the
+current clock, with phase 0. A sim-time latency of between horizon/2 and horizon (plus one
+point) follows; a shorter ``horizon`` lowers it, at the risk of fish_sim waiting.
+
+A clock that jumps backwards (fish_sim's ~/reset) restarts the trajectory from the new clock
+time with phase 0 and the last command.
+"""
+
+from __future__ import annotations
+
+import math
+import time
+
+import rclpy
+from rcl_interfaces.msg import FloatingPointRange, ParameterDescriptor
+from rclpy.executors import ExternalShutdownException
+from rclpy.node import Node
+from rclpy.parameter import Parameter
+from rclpy.qos import QoSProfile, ReliabilityPolicy
+from rosgraph_msgs.msg import Clock
+from std_msgs.msg import Float64
+from trajectory_msgs.msg import JointTrajectory
+from diagnostic_msgs.msg import DiagnosticArray
+
+from ucika_ros.bridge import messages
+from ucika_ros.bridge.ros_parameters import declare_model_parameters, make_validator, parameters_from_node, specs_named
+from ucika_ros.model.motor import MotorCurve
+
+__all__ = ["MotorDriver", "PhaseSegments", "main"]
+
+MOTOR_PARAMETERS = ("motor.amplitude", "motor.curve_slope", "motor.curve_intercept")
+_NS = 1_000_000_000
+
+
+class PhaseSegments:
+    """theta1(t) = A sin(phase(t)) as segments of constant angular frequency, times in ns."""
+
+    def __init__(self, amplitude: float):
+        self.amplitude = amplitude
+        self.segments: list[tuple[int, float, float]] = []  # (start_ns, phase at start, omega)
+
+    def clear(self) -> None:
+        self.segments.clear()
+
+    def _index(self, t_ns: int, left: bool = False) -> int:
+        i = len(self.segments) - 1
+        while i > 0 and (self.segments[i][0] >= t_ns if left else self.segments[i][0] > t_ns):
+            i -= 1
+        return i
+
+    def phase(self, t_ns: int, left: bool = False) -> float:
+        start, phase0, omega = self.segments[self._index(t_ns, left)]
+        return phase0 + omega * ((t_ns - start) * 1e-9)
+
+    def sample(self, t_ns: int, left: bool = False) -> tuple[float, float, float]:
+        """(theta1, rate, accel) at t_ns; ``left``: the limit from before a segment start."""
+        start, phase0, omega = self.segments[self._index(t_ns, left)]
+        phase = phase0 + omega * ((t_ns - start) * 1e-9)
+        s, c = math.sin(phase), math.cos(phase)
+        a = self.amplitude
+        return a * s, a * omega * c, -a * omega * omega * s
+
+    def start(self, t_ns: int, omega: float, phase: float = 0.0) -> None:
+        self.segments = [(t_ns, phase, omega)]
+
+    def change(self, t_ns: int, omega: float) -> None:
+        """New frequency from t_ns on, phase continuous."""
+        phase = self.phase(t_ns)
+        self.segments = [s for s in self.segments if s[0] < t_ns] + [(t_ns, phase, omega)]
+
+    def prune(self, before_ns: int) -> None:
+        """Forget segments that ended before ``before_ns``."""
+        while len(self.segments) > 1 and self.segments[1][0] <= before_ns:
+            self.segments.pop(0)
+
+
+def _ceil(t_ns: int, grid_ns: int) -> int:
+    return -(-t_ns // grid_ns) * grid_ns
+
+
+class MotorDriver(Node):
+    """Torque command -> phase-continuous tail actuation published ahead of the sim clock."""
+
+    def __init__(self, node_name: str = "motor_driver", **kwargs):
+        super().__init__(node_name, **kwargs)
+        # The horizon follows /clock through the driver's own subscription (whatever
+        # use_sim_time says; an extra TimeSource subscription would only cost time).
+        self.add_on_set_parameters_callback(make_validator(specs_named(MOTOR_PARAMETERS)))
+        declare_model_parameters(self, MOTOR_PARAMETERS, read_only=MOTOR_PARAMETERS)
+        self.declare_parameter("horizon", 0.5, ParameterDescriptor(
+            description="trajectory kept ahead of /clock [s]; a torque command takes effect "
+                        "at the end of what was already sent (latency horizon/2..horizon)",
+            floating_point_range=[FloatingPointRange(from_value=0.005, to_value=10.0)],
+            read_only=True))
+        self.declare_parameter("point_period", 0.01, ParameterDescriptor(
+            description="time between trajectory points [s] (quintic Hermite between them)",
+            floating_point_range=[FloatingPointRange(from_value=0.0001, to_value=0.1)],
+            read_only=True))
+        self.declare_parameter("diagnostics_period", 1.0, ParameterDescriptor(
+            description="wall time between /diagnostics messages [s]",
+            floating_point_range=[FloatingPointRange(from_value=0.01, to_value=3600.0)],
+            read_only=True))
+        params = parameters_from_node(self, MOTOR_PARAMETERS)
+        self.curve = MotorCurve.from_parameters(params)
+        self.phase = PhaseSegments(params["motor.amplitude"])
+        self.grid_ns = max(1, round(self.get_parameter("point_period").value * _NS))
+        self.horizon_ns = max(self.grid_ns, round(self.get_parameter("horizon").value * _NS))
+
+        self.clock_ns = 0           # latest /clock seen
+        self.sent_end_ns: int | None = None  # time of the last point published
+        self.command: float | None = None    # last accepted torque command (clamped) [N m]
+        self.requested: float | None = None  # last finite torque received [N m]
+        self.last_effect_ns: int | None = None
+        self.last_command_clock_ns: int | None = None
+        self.rejected = 0
+        self.clamped = 0
+        self.messages_sent = 0
+        self._warned: dict[str, float] = {}
+
+        self.pub = self.create_publisher(JointTrajectory, "tail_actuation", QoSProfile(depth=100))
+        self.diag_pub = self.create_publisher(DiagnosticArray, "/diagnostics", 10)
+        self.create_subscription(Float64, "/motor_torque", self.on_torque, 10)
+        self.create_subscription(Clock, "/clock", self.on_clock,
+                                 QoSProfile(depth=10, reliability=ReliabilityPolicy.BEST_EFFORT))
+        self.create_timer(self.get_parameter("diagnostics_period").value, self.publish_diagnostics,
+                          clock=rclpy.clock.Clock())  # wall time: works while the sim waits
+
+    # -------------------------------------------------------------------- helpers
+    def _warn(self, key: str, text: str, period: float = 2.0) -> None:
+        now = time.monotonic()
+        if now - self._warned.get(key, -math.inf) >= period:
+            self._warned[key] = now
+            self.get_logger().warning(text)
+
+    def frequency(self) -> float:
+        return self.curve.frequency(self.command) if self.command is not None else 0.0
+
+    # -------------------------------------------------------------------- callbacks
+    def on_torque(self, msg: Float64) -> None:
+        torque = float(msg.data)
+        if not math.isfinite(torque):
+            self.rejected += 1
+            self._warn("nonfinite", f"ignoring non-finite motor torque {torque!r} N m; actuation unchanged")
+            return
+        clamped = self.curve.clamp(torque)
+        if clamped != torque:
+            self.clamped += 1
+            self._warn("clamp", f"motor torque {torque:g} N m outside eq. 22's range "
+                                f"[0, {self.curve.stall_torque:g}] N m; using {clamped:g} N m")
+        self.requested = torque
+        self.command = clamped
+        omega = 2.0 * math.pi * self.curve.frequency(clamped)
+        self.last_command_clock_ns = self.clock_ns
+        if self.sent_end_ns is None:
+            effect = _ceil(self.clock_ns, self.grid_ns)
+            self.phase.start(effect, omega)
+            self.last_effect_ns = effect
+            self._publish(effect, max(effect + self.grid_ns, _ceil(self.clock_ns + self.horizon_ns, self.grid_ns)))
+        else:
+            effect = self.sent_end_ns
+            self.phase.change(effect, omega)
+            self.last_effect_ns = effect
+            self._publish(effect, max(effect + self.grid_ns, _ceil(self.clock_ns + self.horizon_ns, self.grid_ns)),
+                          left_limit=True)
+
+    def on_clock(self, msg: Clock) -> None:
+        t = messages.stamp_to_ns(msg.clock)
+        if t < self.clock_ns:
+            # fish_sim was reset: start over from the new time, phase 0, last command.
+            self.clock_ns = t
+            self.sent_end_ns = None
+            if self.command is not None:
+                effect = _ceil(t, self.grid_ns)
+                self.phase.start(effect, 2.0 * math.pi * self.curve.frequency(self.command))
+                self.last_effect_ns = effect
+                self._publish(effect, max(effect + self.grid_ns, _ceil(t + self.horizon_ns, self.grid_ns)))
+            return
+        self.clock_ns = t
+        if self.sent_end_ns is not None and self.sent_end_ns - t < self.horizon_ns // 2:
+            self._publish(self.sent_end_ns, _ceil(t + self.horizon_ns, self.grid_ns))
+
+    # -------------------------------------------------------------------- publishing
+    def _publish(self, start_ns: int, end_ns: int, left_limit: bool = False) -> None:
+        """Points from start_ns to end_ns (both included) on the grid (start may be off it)."""
+        times = []
+        samples = []
+        if left_limit and start_ns > 0:
+            times.append(start_ns - 1)
+            samples.append(self.phase.sample(start_ns, left=True))
+        t = start_ns
+        while True:
+            times.append(t)
+            samples.append(self.phase.sample(t))
+            if t >= end_ns:
+                break
+            t = min(_ceil(t + 1, self.grid_ns), end_ns)
+        msg = messages.joint_trajectory(times[0], times, samples)
+        self.pub.publish(msg)
+        self.messages_sent += 1
+        self.sent_end_ns = end_ns
+        self.phase.prune(min(self.clock_ns, start_ns))
+
+    def publish_diagnostics(self) -> None:
+        level = "WARN" if (self.rejected or self.clamped) else "OK"
+        text = ("no torque command yet" if self.command is None else
+                f"{self.frequency():.4g} Hz from {self.command:.6g} N m")
+        if self.rejected or self.clamped:
+            text += f" ({self.rejected} non-finite commands ignored, {self.clamped} clamped)"
+        values = {
+            "torque_requested": self.requested if self.requested is not None else "none",
+            "torque_applied": self.command if self.command is not None else "none",
+            "frequency": self.frequency(),
+            "clock": self.clock_ns * 1e-9,
+            "horizon_end": self.sent_end_ns * 1e-9 if self.sent_end_ns is not None else "none",
+            "last_command_clock": (self.last_command_clock_ns * 1e-9
+                                   if self.last_command_clock_ns is not None else "none"),
+            "last_command_effect": self.last_effect_ns * 1e-9 if self.last_effect_ns is not None else "none",
+            "rejected_commands": self.rejected,
+            "clamped_commands": self.clamped,
+        }
+        self.diag_pub.publish(messages.diagnostics(
+            self.clock_ns, name=f"{self.get_name()}: motor", level=level, message=text, values=values))
+
+
+def main(args=None) -> None:
+    from ucika_ros.bridge.dds import ensure_loopback_dds
+
+    ensure_loopback_dds()
+    rclpy.init(args=args)
+    node = None
+    try:
+        node = MotorDriver()
+        rclpy.spin(node)
+    except (KeyboardInterrupt, ExternalShutdownException):
+        pass
+    finally:
+        if node is not None:
+            node.destroy_node()
+        rclpy.try_shutdown()
+
+
+if __name__ == "__main__":
+    main()
