@@ -404,3 +404,18 @@ def test_uninstall_removes_the_layout(venv, wheel):
     # Put it back for any test that runs later in this module.
     _run([sys.executable, "-m", "pip", "--python", venv / "bin" / "python", "install", "--no-deps",
           "--no-index", "--disable-pip-version-check", wheel], stdin=subprocess.DEVNULL)
+
+
+def test_every_imported_python_lib_is_a_pip_requirement(wheel):
+    sources = sorted((REPO / PACKAGE).rglob("*.py"))
+    _, python, _ = _classify(_imports(sources))
+    with zipfile.ZipFile(wheel) as zf:
+        (meta,) = [n for n in zf.namelist() if n.endswith(".dist-info/METADATA")]
+        metadata = zf.read(meta).decode()
+    hard = {
+        name.lower()
+        for name, rest in re.findall(r"^Requires-Dist: ([A-Za-z0-9_.-]+)(.*)$", metadata, re.M)
+        if "extra ==" not in rest
+    }
+    wanted = {PYTHON_LIBS[m][1] for m in python}
+    assert wanted <= hard, f"setup.py install_requires lacks {sorted(wanted - hard)}"
