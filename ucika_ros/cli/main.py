@@ -16,6 +16,7 @@ SUBCOMMANDS = (
     "reproduce",
     "bag",
     "simulate",
+    "run",
     "compare",
 )
 
