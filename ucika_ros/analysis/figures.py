@@ -1,0 +1,195 @@
+"""The paper's Figures 7-14 from a SimResult, as PNG files.
+
+=========  ==================================================================  =====================
+file       content                                                             paper
+=========  ==================================================================  =====================
+fig07      theta1 and theta3 (angle, rate, acceleration) over two cycles       Fig. 7
+fig08      path of point F in the tail's frame (eq. 6): (a) X_F-Y_F, (b) vs t  Fig. 8
+fig09      X(t) of the centre of mass                                          Fig. 9
+fig10      Y(t): (a) whole run, (b) zoom 38-40 s                               Fig. 10
+fig11      speed along X: (a) whole run, (b) zoom                              Fig. 11
+fig12      speed along Y: (a) whole run, (b) zoom                              Fig. 12
+fig13      swing (yaw) about the centre of mass: (a), (b) zoom                 Fig. 13
+fig14      caudal fin angle: (a) envelope over the run, (b) zoom               Fig. 14
+=========  ==================================================================  =====================
+
+The zoom is 38-40 s as in the paper when the run reaches 40 s, else its last 2 s. Each
+figure states the amplitude measured on the run next to the paper's number. Figures are
+drawn with matplotlib's object API on the Agg canvas (no pyplot state, safe in workers).
+"""
+
+from __future__ import annotations
+
+import math
+from pathlib import Path
+
+import numpy as np
+
+__all__ = ["write_paper_figures", "PAPER_VALUES", "point_f"]
+
+#: The numbers the paper reports for its run (NOTES.md), for the annotations.
+PAPER_VALUES = {
+    "theta1_amplitude_deg": 7.5, "theta3_amplitude_deg": 16.177,
+    "theta1_rate_amplitude_deg_s": 47.124, "theta3_rate_amplitude_deg_s": 101.113,
+    "theta1_accel_amplitude_deg_s2": 296.088, "theta3_accel_amplitude_deg_s2": 645.373,
+    "cruise_speed_m_s": 0.29, "transient_s": 30.0, "lateral_amplitude_m": 0.025,
+    "swing_amplitude_deg": 5.56, "fin_amplitude_deg": 18.7,
+}
+
+_DEG = 180.0 / math.pi
+
+
+def _canvas(size=(7.0, 4.0)):
+    from matplotlib.backends.backend_agg import FigureCanvasAgg
+    from matplotlib.figure import Figure
+
+    fig = Figure(figsize=size)
+    FigureCanvasAgg(fig)
+    return fig
+
+
+def _figure(nrows=1, ncols=1, size=(7.0, 4.0)):
+    fig = _canvas(size)
+    return fig, fig.subplots(nrows, ncols, squeeze=False)
+
+
+def _save(fig, path: Path) -> Path:
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    return path
+
+
+def point_f(result) -> tuple[np.ndarray, np.ndarray]:
+    """X_F, Y_F of eq. 6 (the fin joint F in the tail's frame at O, M at the origin)."""
+    p = result.params
+    xf = p["linkage.mo"] + p["linkage.oc"] * np.cos(result.theta1) + p["linkage.cf"] * np.cos(result.theta3)
+    yf = p["linkage.oc"] * np.sin(result.theta1) + p["linkage.cf"] * np.sin(result.theta3)
+    return xf, yf
+
+
+def _half_ptp(values: np.ndarray) -> float:
+    return 0.5 * float(np.max(values) - np.min(values)) if values.size else float("nan")
+
+
+def _zoom(t: np.ndarray) -> tuple[float, float]:
+    if t[-1] >= 40.0 - 1e-9:
+        return 38.0, 40.0
+    return max(float(t[0]), float(t[-1]) - 2.0), float(t[-1])
+
+
+def _two_panel(result, values, label, title, paper_text, path, measured_text=""):
+    t = result.t
+    z0, z1 = _zoom(t)
+    fig, axes = _figure(2, 1, (7.5, 5.5))
+    a, b = axes[0, 0], axes[1, 0]
+    a.plot(t, values, lw=0.8)
+    a.set_xlabel("time [s]")
+    a.set_ylabel(label)
+    a.set_title(f"(a) {title}", fontsize=10)
+    sel = (t >= z0 - 1e-9) & (t <= z1 + 1e-9)
+    b.plot(t[sel], values[sel], lw=1.0)
+    b.set_xlabel("time [s]")
+    b.set_ylabel(label)
+    b.set_title(f"(b) between {z0:g} and {z1:g} s", fontsize=10)
+    for ax in (a, b):
+        ax.grid(True, alpha=0.3)
+    note = "; ".join(s for s in (measured_text, paper_text) if s)
+    if note:
+        fig.suptitle(note, fontsize=9)
+    return _save(fig, path)
+
+
+def write_paper_figures(result, outdir: str | Path) -> list[Path]:
+    """Draw Figures 7-14 of the paper from ``result`` (a SimResult) into ``outdir``."""
+    from .metrics import compute_metrics
+    from .trajectory import from_sim_result
+
+    outdir = Path(outdir)
+    outdir.mkdir(parents=True, exist_ok=True)
+    t = np.asarray(result.t, float)
+    paths: list[Path] = []
+    freq = float(np.median(result.frequency)) if len(result.frequency) else 1.0
+    metrics = None
+    try:
+        metrics = compute_metrics(from_sim_result(result))
+        freq = metrics.tail_beat_frequency
+    except Exception:  # a run too short for the metrics still gets its figures
+        metrics = None
+
+    # Fig. 7: theta1, theta3 over two cycles (angle, rate, acceleration).
+    cycles = (t <= t[0] + 2.0 / max(freq, 1e-9) + 1e-9)
+    tc = t[cycles]
+    th3_accel = np.gradient(np.asarray(result.theta3_rate, float), t)
+    rows = [("angle [deg]", result.theta1, result.theta3, "theta1_amplitude_deg", "theta3_amplitude_deg"),
+            ("rate [deg/s]", result.theta1_rate, result.theta3_rate, "theta1_rate_amplitude_deg_s",
+             "theta3_rate_amplitude_deg_s"),
+            ("acceleration [deg/s$^2$]", result.theta1_accel, th3_accel, "theta1_accel_amplitude_deg_s2",
+             "theta3_accel_amplitude_deg_s2")]
+    fig, axes = _figure(3, 1, (7.5, 8.0))
+    for ax, (label, v1, v3, k1, k3) in zip(axes[:, 0], rows):
+        v1 = np.asarray(v1, float)[cycles] * _DEG
+        v3 = np.asarray(v3, float)[cycles] * _DEG
+        ax.plot(tc, v1, label=f"link 1: amplitude {_half_ptp(v1):.4g} (paper {PAPER_VALUES[k1]:g})")
+        ax.plot(tc, v3, label=f"link 3: amplitude {_half_ptp(v3):.4g} (paper {PAPER_VALUES[k3]:g})")
+        ax.set_ylabel(label)
+        ax.grid(True, alpha=0.3)
+        ax.legend(fontsize=8, loc="upper right")
+    axes[-1, 0].set_xlabel("time [s]")
+    lam = _half_ptp(np.asarray(result.theta3)[cycles]) / max(_half_ptp(np.asarray(result.theta1)[cycles]), 1e-12)
+    fig.suptitle(f"Fig. 7: angular motion of link 1 and link 3 (lambda = {lam:.4g}, paper 2.146)", fontsize=10)
+    paths.append(_save(fig, outdir / "fig07_link_angles.png"))
+
+    # Fig. 8: point F (eq. 6).
+    xf, yf = point_f(result)
+    fig = _canvas((10.0, 4.2))
+    a = fig.add_subplot(1, 2, 1)
+    a.plot(yf[cycles], xf[cycles])
+    a.set_xlabel("$Y_F$ [m]")
+    a.set_ylabel("$X_F$ [m]")
+    a.set_title("(a) path of point F", fontsize=10)
+    a.grid(True, alpha=0.3)
+    b = fig.add_subplot(1, 2, 2, projection="3d")
+    b.plot(xf[cycles], yf[cycles], tc)
+    b.set_xlabel("$X_F$ [m]")
+    b.set_ylabel("$Y_F$ [m]")
+    b.set_zlabel("t [s]")
+    b.set_title("(b) 3D plot considering time", fontsize=10)
+    fig.suptitle(f"Fig. 8: displacement of point F; lateral amplitude {_half_ptp(yf):.4g} m", fontsize=10)
+    paths.append(_save(fig, outdir / "fig08_point_f.png"))
+
+    # Fig. 9: X(t).
+    fig, axes = _figure(1, 1, (7.0, 4.0))
+    ax = axes[0, 0]
+    ax.plot(t, result.x)
+    ax.set_xlabel("time [s]")
+    ax.set_ylabel("X [m]")
+    ax.grid(True, alpha=0.3)
+    speed = f"cruise speed {metrics.cruise_speed:.3g} m/s (paper 0.29 m/s)" if metrics else ""
+    ax.set_title(f"Fig. 9: translational motion along X; {speed}", fontsize=10)
+    paths.append(_save(fig, outdir / "fig09_x.png"))
+
+    m = metrics
+    paths.append(_two_panel(
+        result, np.asarray(result.y, float), "Y [m]", "lateral motion",
+        "paper: amplitude 0.025 m", outdir / "fig10_y.png",
+        f"Fig. 10: lateral amplitude {m.lateral_amplitude:.3g} m" if m else "Fig. 10"))
+    transient = f", transient {m.transient_time:.3g} s" if m and m.transient_time is not None else ""
+    paths.append(_two_panel(
+        result, np.asarray(result.x_rate, float), "speed along X [m/s]", "speed along X",
+        "paper: 0.29 m/s after a 30 s transient", outdir / "fig11_speed_x.png",
+        f"Fig. 11: cruise speed {m.cruise_speed:.3g} m/s{transient}" if m else "Fig. 11"))
+    vy = np.asarray(result.y_rate, float)
+    z0, z1 = _zoom(t)
+    zsel = (t >= z0 - 1e-9) & (t <= z1 + 1e-9)
+    paths.append(_two_panel(
+        result, vy, "speed along Y [m/s]", "lateral speed", "", outdir / "fig12_speed_y.png",
+        f"Fig. 12: lateral speed amplitude {_half_ptp(vy[zsel]):.3g} m/s"))
+    paths.append(_two_panel(
+        result, np.asarray(result.yaw, float) * _DEG, "swing [deg]", "swing about the centre of mass",
+        "paper: 5.56 deg", outdir / "fig13_swing.png",
+        f"Fig. 13: swing amplitude {math.degrees(m.yaw_amplitude):.3g} deg" if m else "Fig. 13"))
+    paths.append(_two_panel(
+        result, np.asarray(result.fin_angle, float) * _DEG, "fin angle [deg]",
+        "envelope of the caudal fin's oscillation", "paper: 18.7 deg", outdir / "fig14_fin.png",
+        f"Fig. 14: fin amplitude {math.degrees(m.fin_amplitude):.3g} deg" if m and m.fin_amplitude else "Fig. 14"))
+    return paths
