@@ -419,3 +419,32 @@ def test_every_imported_python_lib_is_a_pip_requirement(wheel):
     }
     wanted = {PYTHON_LIBS[m][1] for m in python}
     assert wanted <= hard, f"setup.py install_requires lacks {sorted(wanted - hard)}"
+
+
+def test_colcon_style_install_puts_console_scripts_in_lib(tmp_path):
+    """What `colcon build` (no --symlink-install) runs: `setup.py ... install`, no launchers."""
+    pytest.importorskip("setuptools")
+    src = tmp_path / "src"
+    src.mkdir()
+    ignore = shutil.ignore_patterns("__pycache__", "*.pyc", "*.egg-info")
+    for name in ("setup.py", "setup.cfg", "package.xml", "README.md"):
+        if (REPO / name).exists():
+            shutil.copy2(REPO / name, src / name)
+    for name in ("resource", "config", "launch", PACKAGE):
+        shutil.copytree(REPO / name, src / name, ignore=ignore)
+    build, install = tmp_path / "build", tmp_path / "install"
+    build.mkdir()
+    purelib = Path(sysconfig.get_paths(vars={"base": str(install), "platbase": str(install)})["purelib"])
+    purelib.mkdir(parents=True)
+    env = dict(os.environ, PYTHONPATH=str(purelib), PYTHONWARNINGS="ignore")
+    _run([sys.executable, "setup.py", "egg_info", "--egg-base", build, "build", "--build-base",
+          build / "build", "install", "--prefix", install, "--record", build / "install.log",
+          "--single-version-externally-managed"], cwd=src, env=env, stdin=subprocess.DEVNULL)
+    for name in CONSOLE_SCRIPTS:
+        exe = install / "lib" / PACKAGE / name
+        assert os.access(exe, os.X_OK), name
+        assert exe.read_text().startswith("#!") and "/bin/sh" not in exe.read_text().splitlines()[0]
+    assert not (install / "bin").exists()
+    assert (install / "share/ament_index/resource_index/packages" / PACKAGE).is_file()
+    assert (install / "share" / PACKAGE / "config" / "ucika1.yaml").is_file()
+    assert (purelib / PACKAGE / "config" / "ucika1.yaml").is_file()
