@@ -64,48 +64,91 @@ class _Scan:
     compression: set[str] = field(default_factory=set)
     complete: bool = False          # reached the footer
     bad_chunks: int = 0
-    stopped_at: str = ""            # why the pass ended early
+    bad_records: int = 0            # unreadable metadata or attachment records
+    stopped_at: str = ""            # where damage ended the pass ("" for a cut file)
+
+
+_READ_ERRORS = (McapError, EOFError, struct.error, ValueError, UnicodeDecodeError, zlib.error,
+                MemoryError, OverflowError, IndexError, KeyError, TypeError, AttributeError)
+
+
+def _take(out: _Scan, record) -> None:
+    if isinstance(record, Schema):
+        out.schemas[record.id] = record
+    elif isinstance(record, Channel):
+        out.channels[record.id] = record
+    elif isinstance(record, Message):
+        out.messages.append(record)
+    elif isinstance(record, Metadata):
+        out.metadata.append(record)
+    elif isinstance(record, Attachment):
+        out.attachments.append(record)
+
+
+def _take_chunk(out: _Scan, chunk: Chunk) -> None:
+    try:
+        inner = breakup_chunk(chunk, validate_crc=True)
+    except _READ_ERRORS + (Exception,):  # corrupt compressed data or CRC mismatch
+        out.bad_chunks += 1
+        return
+    if chunk.compression:
+        out.compression.add(chunk.compression)
+    for item in inner:
+        _take(out, item)
 
 
 def _scan(path: Path) -> _Scan:
+    """Read the file record by record from the start, up to the footer or the first damage."""
     out = _Scan()
     size = path.stat().st_size
     with open(path, "rb") as stream:
         reader = StreamReader(stream, emit_chunks=True, validate_crcs=False,
                               record_size_limit=max(size, 1))
-
-        def take(record) -> None:
-            if isinstance(record, Schema):
-                out.schemas[record.id] = record
-            elif isinstance(record, Channel):
-                out.channels[record.id] = record
-            elif isinstance(record, Message):
-                out.messages.append(record)
-            elif isinstance(record, Metadata):
-                out.metadata.append(record)
-            elif isinstance(record, Attachment):
-                out.attachments.append(record)
-
+        last_good = len(_MAGIC)
         try:
             for record in reader.records:
                 if isinstance(record, Chunk):
-                    try:
-                        inner = breakup_chunk(record, validate_crc=True)
-                    except Exception:  # corrupt compressed data or CRC mismatch
-                        out.bad_chunks += 1
-                        continue
-                    if record.compression:
-                        out.compression.add(record.compression)
-                    for item in inner:
-                        take(item)
+                    _take_chunk(out, record)
                 elif isinstance(record, Footer):
                     out.complete = True
                 else:
-                    take(record)
-        except (McapError, EOFError, struct.error, ValueError, UnicodeDecodeError,
-                zlib.error, MemoryError, OverflowError, IndexError, KeyError) as err:
-            out.stopped_at = type(err).__name__
+                    _take(out, record)
+                last_good = stream.tell()
+        except _READ_ERRORS as err:
             out.complete = False
+            # Running out of bytes near the end is a cut; anything else is damage.
+            if isinstance(err, (EOFError, struct.error)) or "EndOfFile" in type(err).__name__:
+                out.stopped_at = ""
+            else:
+                out.stopped_at = f"byte {last_good}"
+    return out
+
+
+def _scan_indexed(path: Path, summary) -> _Scan:
+    """Read every chunk, metadata and attachment record the summary points to, skipping
+    the damaged ones (the summary itself is intact)."""
+    from mcap.data_stream import ReadDataStream
+
+    out = _Scan(complete=True)
+    out.schemas.update(summary.schemas)
+    out.channels.update(summary.channels)
+    with open(path, "rb") as stream:
+        for index in summary.chunk_indexes:
+            try:
+                stream.seek(index.chunk_start_offset + 1 + 8)
+                chunk = Chunk.read(ReadDataStream(stream))
+            except _READ_ERRORS:
+                out.bad_chunks += 1
+                continue
+            _take_chunk(out, chunk)
+        for kind, indexes in ((Metadata, summary.metadata_indexes),
+                              (Attachment, summary.attachment_indexes)):
+            for index in indexes:
+                try:
+                    stream.seek(index.offset + 1 + 8)
+                    _take(out, kind.read(ReadDataStream(stream)))
+                except _READ_ERRORS:
+                    out.bad_records += 1
     return out
 
 
@@ -152,23 +195,26 @@ class _File:
         self.scan: _Scan | None = None
         self.summary = None
         self.compression: set[str] = set()
-        if not force_scan:
-            self._read_summary()
-        if self.summary is None:
-            self._do_scan(forced=force_scan)
+        self.header_library = ""
+        summary = self._read_summary()
+        if summary is not None and not force_scan:
+            self._use_summary(summary)
+        else:
+            self._do_scan(summary, forced=force_scan)
 
-    def _read_summary(self) -> None:
+    def _read_summary(self):
         try:
             with open(self.path, "rb") as stream:
                 reader = make_reader(stream, validate_crcs=True)
                 summary = reader.get_summary()
-                if summary is None or summary.statistics is None:
-                    return
-                self.metadata = list(reader.iter_metadata())
-                self.attachments = list(reader.iter_attachments())
                 self.header_library = reader.get_header().library
         except Exception:  # a cut or damaged end of file: fall back to the scan
-            return
+            return None
+        if summary is None or summary.statistics is None:
+            return None
+        return summary
+
+    def _use_summary(self, summary) -> None:
         self.summary = summary
         self.schemas = dict(summary.schemas)
         self.channels = dict(summary.channels)
@@ -177,13 +223,22 @@ class _File:
         self.message_count = int(stats.message_count)
         self.start_ns = int(stats.message_start_time) if self.message_count else None
         self.end_ns = int(stats.message_end_time) if self.message_count else None
-        self.compression = {c.compression for c in summary.chunk_indexes.values()
-                            if c.compression} if isinstance(summary.chunk_indexes, dict) else {
-            c.compression for c in summary.chunk_indexes if c.compression}
+        self.compression = {c.compression for c in summary.chunk_indexes if c.compression}
         self.chunk_count = len(summary.chunk_indexes)
+        self.metadata, self.attachments = [], []
+        try:
+            with open(self.path, "rb") as stream:
+                reader = make_reader(stream)
+                self.metadata = list(reader.iter_metadata())
+                self.attachments = list(reader.iter_attachments())
+        except Exception:
+            extra = _scan_indexed(self.path, summary)
+            self.metadata, self.attachments = extra.metadata, extra.attachments
+            self.notes.append(f"'{self.path.name}': {extra.bad_records} metadata or attachment "
+                              f"record(s) are damaged and were skipped")
 
-    def _do_scan(self, forced: bool = False) -> None:
-        scan = _scan(self.path)
+    def _do_scan(self, summary, forced: bool = False) -> None:
+        scan = _scan_indexed(self.path, summary) if summary is not None else _scan(self.path)
         self.scan = scan
         scan.messages.sort(key=lambda m: m.log_time)
         self.schemas = scan.schemas
@@ -191,7 +246,6 @@ class _File:
         self.metadata = scan.metadata
         self.attachments = scan.attachments
         self.compression = set(scan.compression)
-        self.header_library = ""
         self.counts = {}
         for msg in scan.messages:
             self.counts[msg.channel_id] = self.counts.get(msg.channel_id, 0) + 1
@@ -200,15 +254,17 @@ class _File:
         self.end_ns = scan.messages[-1].log_time if scan.messages else None
         self.chunk_count = None
         n = self.message_count
-        if not scan.complete:
-            note = (f"'{self.path.name}' is cut short or was not closed: its summary is "
-                    f"missing; recovered {n} messages")
-            if scan.bad_chunks:
-                note += f", skipped {scan.bad_chunks} damaged chunk(s)"
-            self.notes.append(note)
-        elif scan.bad_chunks:
-            self.notes.append(f"'{self.path.name}' is damaged: skipped {scan.bad_chunks} "
-                              f"damaged chunk(s); recovered {n} messages")
+        skipped = f", skipped {scan.bad_chunks} damaged chunk(s)" if scan.bad_chunks else ""
+        if scan.bad_records:
+            skipped += f", skipped {scan.bad_records} damaged metadata/attachment record(s)"
+        if not scan.complete and scan.stopped_at:
+            self.notes.append(f"'{self.path.name}' is damaged at {scan.stopped_at}: its summary "
+                              f"is missing; recovered {n} messages before the damage{skipped}")
+        elif not scan.complete:
+            self.notes.append(f"'{self.path.name}' is cut short or was not closed: its summary "
+                              f"is missing; recovered {n} messages{skipped}")
+        elif skipped:
+            self.notes.append(f"'{self.path.name}' is damaged: recovered {n} messages{skipped}")
         elif not forced:
             self.notes.append(f"'{self.path.name}' has an unreadable summary; read it record "
                               f"by record ({n} messages)")
