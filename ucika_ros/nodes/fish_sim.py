@@ -104,7 +104,7 @@ class TrajectoryBuffer:
             and t_ns < self.times[-1]
 
     def __call__(self, t: float) -> tuple[float, float, float]:
-        t_ns = round(t * _NS)
+        t_ns = t * 1e9  # a float: no rounding, exact point times compare equal
         times = self.times
         i = bisect.bisect_right(times, t_ns) - 1
         if i < 0:

@@ -204,7 +204,7 @@ class MotorDriver(Node):
         samples = []
         if left_limit and start_ns > 0:
             times.append(start_ns - 1)
-            samples.append(self.phase.sample(start_ns, left=True))
+            samples.append(self.phase.sample(start_ns - 1))  # old frequency
         t = start_ns
         while True:
             times.append(t)

@@ -1,0 +1,174 @@
+"""motor_driver: eq. 22, phase continuity, exact actuation, horizon and latency rules, bad torques."""
+
+from __future__ import annotations
+
+import math
+import random
+
+import pytest
+
+pytestmark = pytest.mark.ros
+rclpy = pytest.importorskip("rclpy")
+
+from rclpy.node import Node  # noqa: E402
+from rosgraph_msgs.msg import Clock  # noqa: E402
+from std_msgs.msg import Float64  # noqa: E402
+from trajectory_msgs.msg import JointTrajectory  # noqa: E402
+
+from ucika_ros.bridge import messages  # noqa: E402
+from ucika_ros.model.motor import MotorCurve  # noqa: E402
+from ucika_ros.model.parameters import Parameters  # noqa: E402
+from ucika_ros.nodes.fish_sim import TrajectoryBuffer  # noqa: E402
+from ucika_ros.nodes.motor_driver import MotorDriver, PhaseSegments  # noqa: E402
+
+NS = 1_000_000_000
+P = Parameters.defaults()
+A = P["motor.amplitude"]
+CURVE = MotorCurve.from_parameters(P)
+
+
+class Harness(Node):
+    """Publishes /motor_torque and /clock, collects tail_actuation into a TrajectoryBuffer."""
+
+    def __init__(self, **kwargs):
+        super().__init__("harness", **kwargs)
+        self.torque = self.create_publisher(Float64, "/motor_torque", 10)
+        self.clock = self.create_publisher(Clock, "/clock", 10)
+        self.msgs: list[JointTrajectory] = []
+        self.buffer = TrajectoryBuffer()
+        self.create_subscription(JointTrajectory, "tail_actuation", self._on, 100)
+
+    def _on(self, msg):
+        self.msgs.append(msg)
+        stamp = messages.stamp_to_ns(msg.header.stamp)
+        self.buffer.replace([stamp + messages.duration_to_ns(p.time_from_start) for p in msg.points],
+                            [(p.positions[0], p.velocities[0], p.accelerations[0]) for p in msg.points])
+
+    def send_clock(self, t_ns):
+        self.clock.publish(messages.clock(t_ns))
+
+
+@pytest.fixture
+def graph(ros_context, ros_executor, spin_until):
+    driver = MotorDriver(context=ros_context)
+    harness = Harness(context=ros_context)
+    for n in (driver, harness):
+        ros_executor.add_node(n)
+    assert spin_until(ros_executor, lambda: harness.torque.get_subscription_count() > 0
+                      and harness.clock.get_subscription_count() > 0
+                      and driver.pub.get_subscription_count() > 0)
+    yield driver, harness, ros_executor
+    for n in (driver, harness):
+        n.destroy_node()
+
+
+def _analytic(t, omega, t0=0.0, phase0=0.0):
+    ph = phase0 + omega * (t - t0)
+    return A * math.sin(ph), A * omega * math.cos(ph), -A * omega * omega * math.sin(ph)
+
+
+def _assert_exact(buffer, start, end, omega, t0=0.0, phase0=0.0, n=400):
+    rng = random.Random(1)
+    for _ in range(n):
+        t = rng.uniform(start, end)
+        got = buffer(t)
+        want = _analytic(t, omega, t0, phase0)
+        # Required: 1e-6 rad, and the matching 1e-6 omega rad/s, 1e-6 omega^2 rad/s^2.
+        # Measured at 10 ms points, 2.67 Hz: ~1e-11 rad, ~3e-9 rad/s, ~1e-5 rad/s^2.
+        assert abs(got[0] - want[0]) < 1e-9
+        assert abs(got[1] - want[1]) < 1e-7
+        assert abs(got[2] - want[2]) < 1e-6 * max(1.0, omega * omega)
+
+
+def test_phase_segments_continuous():
+    seg = PhaseSegments(A)
+    seg.start(0, 10.0)
+    seg.change(NS // 2, 5.0)
+    left, right = seg.sample(NS // 2, left=True), seg.sample(NS // 2)
+    assert left[0] == pytest.approx(right[0], abs=1e-15)
+    assert left[1] == pytest.approx(A * 10.0 * math.cos(5.0))
+    assert right[1] == pytest.approx(A * 5.0 * math.cos(5.0))
+
+
+def test_torque_gives_eq22_frequency_and_exact_trajectory(graph, spin_until):
+    driver, harness, ex = graph
+    torque = 3.0
+    harness.torque.publish(Float64(data=torque))
+    assert spin_until(ex, lambda: harness.msgs)
+    first = harness.msgs[0]
+    assert list(first.joint_names) == ["tail_link1_joint"]
+    assert messages.stamp_to_ns(first.header.stamp) == 0          # effect at the clock (0)
+    omega = 2 * math.pi * (P["motor.curve_slope"] * torque + P["motor.curve_intercept"])
+    assert driver.frequency() == pytest.approx(omega / (2 * math.pi), rel=1e-15)
+    assert harness.buffer.end_ns >= 0.5 * NS                      # the horizon
+    # Any sub-step time: quintic Hermite between 10 ms points is exact to ~1e-11 rad.
+    _assert_exact(harness.buffer, 0.0, harness.buffer.end_ns * 1e-9, omega)
+
+
+def test_horizon_follows_clock(graph, spin_until):
+    driver, harness, ex = graph
+    harness.torque.publish(Float64(data=2.0))
+    assert spin_until(ex, lambda: harness.msgs)
+    end0 = harness.buffer.end_ns
+    harness.send_clock(end0 - driver.horizon_ns // 4)  # less than horizon/2 left: extend
+    assert spin_until(ex, lambda: harness.buffer.end_ns > end0)
+    assert harness.buffer.end_ns >= end0 - driver.horizon_ns // 4 + driver.horizon_ns
+    omega = 2 * math.pi * CURVE.frequency(2.0)
+    _assert_exact(harness.buffer, 0.0, harness.buffer.end_ns * 1e-9, omega)
+
+
+def test_command_takes_effect_at_the_horizon_boundary(graph, spin_until):
+    driver, harness, ex = graph
+    harness.torque.publish(Float64(data=2.0))
+    assert spin_until(ex, lambda: harness.msgs)
+    harness.send_clock(200_000_000)
+    assert spin_until(ex, lambda: driver.clock_ns == 200_000_000)
+    boundary = driver.sent_end_ns
+    count = len(harness.msgs)
+    harness.torque.publish(Float64(data=5.0))
+    assert spin_until(ex, lambda: len(harness.msgs) > count)
+    msg = harness.msgs[-1]
+    times = [messages.stamp_to_ns(msg.header.stamp) + messages.duration_to_ns(p.time_from_start)
+             for p in msg.points]
+    assert times[:2] == [boundary - 1, boundary]                   # left limit, new frequency
+    assert driver.last_effect_ns == boundary
+    w1, w2 = (2 * math.pi * CURVE.frequency(q) for q in (2.0, 5.0))
+    b = boundary * 1e-9
+    _assert_exact(harness.buffer, 0.0, b - 1e-9, w1)
+    _assert_exact(harness.buffer, b, harness.buffer.end_ns * 1e-9, w2, t0=b, phase0=w1 * b)
+    assert harness.buffer(b)[1] == pytest.approx(A * w2 * math.cos(w1 * b), abs=1e-12)
+
+
+@pytest.mark.parametrize("bad", [math.nan, math.inf, -math.inf])
+def test_non_finite_torque_is_ignored(graph, spin_until, bad):
+    driver, harness, ex = graph
+    harness.torque.publish(Float64(data=2.0))
+    assert spin_until(ex, lambda: harness.msgs)
+    count = len(harness.msgs)
+    harness.torque.publish(Float64(data=bad))
+    assert spin_until(ex, lambda: driver.rejected == 1)
+    assert spin_until(ex, lambda: False, timeout=0.2) is False
+    assert len(harness.msgs) == count and driver.command == 2.0
+
+
+@pytest.mark.parametrize("torque, frequency", [(-3.0, 2.667), (100.0, 0.0)])
+def test_out_of_range_torque_is_clamped(graph, spin_until, torque, frequency):
+    driver, harness, ex = graph
+    harness.torque.publish(Float64(data=torque))
+    assert spin_until(ex, lambda: harness.msgs)
+    assert driver.clamped == 1
+    assert driver.frequency() == pytest.approx(frequency, abs=1e-12)
+    _assert_exact(harness.buffer, 0.0, 0.5, 2 * math.pi * frequency)
+
+
+def test_clock_jumping_back_restarts_from_phase_zero(graph, spin_until):
+    driver, harness, ex = graph
+    harness.torque.publish(Float64(data=2.0))
+    assert spin_until(ex, lambda: harness.msgs)
+    harness.send_clock(400_000_000)
+    assert spin_until(ex, lambda: driver.clock_ns == 400_000_000)
+    count = len(harness.msgs)
+    harness.send_clock(0)                                          # fish_sim's ~/reset
+    assert spin_until(ex, lambda: len(harness.msgs) > count and
+                      messages.stamp_to_ns(harness.msgs[-1].header.stamp) == 0)
+    _assert_exact(harness.buffer, 0.0, 0.5, 2 * math.pi * CURVE.frequency(2.0))
