@@ -448,3 +448,24 @@ def test_colcon_style_install_puts_console_scripts_in_lib(tmp_path):
     assert (install / "share/ament_index/resource_index/packages" / PACKAGE).is_file()
     assert (install / "share" / PACKAGE / "config" / "ucika1.yaml").is_file()
     assert (purelib / PACKAGE / "config" / "ucika1.yaml").is_file()
+
+
+@pytest.mark.ros
+def test_ros_fixtures_round_trip(ros_context, ros_executor, spin_until, ros_domain_id):
+    """conftest's fixtures: a fresh context on the per-run domain, pub/sub over loopback DDS."""
+    import rclpy
+    from std_msgs.msg import String
+
+    assert ros_context.ok() and ros_context.get_domain_id() == ros_domain_id != 0
+    node = rclpy.create_node("fixture_check", context=ros_context)
+    try:
+        received = []
+        node.create_subscription(String, "fixture_check", lambda msg: received.append(msg.data), 10)
+        pub = node.create_publisher(String, "fixture_check", 10)
+        ros_executor.add_node(node)
+        assert spin_until(ros_executor, lambda: pub.get_subscription_count() > 0, timeout=5.0)
+        pub.publish(String(data="hello"))
+        assert spin_until(ros_executor, lambda: received, timeout=5.0)
+        assert received == ["hello"]
+    finally:
+        node.destroy_node()
