@@ -1,0 +1,228 @@
+"""fish_sim: topics, frames, sim-time stamps, services, parameters, waiting, blow-up, /clock."""
+
+from __future__ import annotations
+
+import math
+
+import pytest
+
+pytestmark = pytest.mark.ros
+rclpy = pytest.importorskip("rclpy")
+
+from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus  # noqa: E402
+from geometry_msgs.msg import PoseStamped, TwistStamped  # noqa: E402
+from nav_msgs.msg import Odometry  # noqa: E402
+from rclpy.exceptions import InvalidParameterValueException  # noqa: E402
+from rclpy.node import Node  # noqa: E402
+from rclpy.parameter import Parameter  # noqa: E402
+from rosgraph_msgs.msg import Clock  # noqa: E402
+from sensor_msgs.msg import JointState  # noqa: E402
+from std_srvs.srv import SetBool, Trigger  # noqa: E402
+from trajectory_msgs.msg import JointTrajectory  # noqa: E402
+from visualization_msgs.msg import MarkerArray  # noqa: E402
+
+from ucika_ros.bridge import messages  # noqa: E402
+from ucika_ros.model.parameters import load_parameters  # noqa: E402
+from ucika_ros.nodes.fish_sim import FishSim  # noqa: E402
+
+NS = 1_000_000_000
+TOPICS = {"odom": Odometry, "pose": PoseStamped, "twist": TwistStamped, "joint_states": JointState,
+          "fin_angle": JointState, "markers": MarkerArray, "/clock": Clock,
+          "/diagnostics": DiagnosticArray}
+
+
+class Collector(Node):
+    def __init__(self, ns: str = "", **kwargs):
+        super().__init__("collector", **kwargs)
+        self.msgs = {t: [] for t in TOPICS}
+        prefix = f"/{ns}/" if ns else ""
+        for topic, kind in TOPICS.items():
+            name = topic if topic.startswith("/") else prefix + topic
+            self.create_subscription(kind, name, lambda m, t=topic: self.msgs[t].append(m), 1000)
+        self.traj = self.create_publisher(JointTrajectory, prefix + "tail_actuation", 10)
+
+    def last_stamp(self, topic="odom") -> int:
+        return messages.stamp_to_ns(self.msgs[topic][-1].header.stamp) if self.msgs[topic] else -1
+
+    def statuses(self, name="simulation"):
+        return [s for a in self.msgs["/diagnostics"] for s in a.status if name in s.name]
+
+
+def _sim(ctx, **params):
+    overrides = [Parameter(k, value=v) for k, v in {"real_time_factor": 0.0, **params}.items()]
+    return FishSim(context=ctx, parameter_overrides=overrides)
+
+
+@pytest.fixture
+def nodes(ros_context, ros_executor):
+    made = []
+
+    def make(*new):
+        for n in new:
+            ros_executor.add_node(n)
+            made.append(n)
+        return new
+
+    yield make
+    for n in made:
+        n.destroy_node()
+
+
+def _call(executor, spin_until, node, kind, name, request):
+    client = node.create_client(kind, name)
+    assert spin_until(executor, client.service_is_ready)
+    future = client.call_async(request)
+    assert spin_until(executor, future.done)
+    return future.result()
+
+
+def test_topics_types_frames_and_sim_time_stamps(ros_context, ros_executor, nodes, spin_until):
+    col, = nodes(Collector(context=ros_context))
+    sim, = nodes(_sim(ros_context, end_time=1.0))
+    assert spin_until(ros_executor, lambda: col.last_stamp() >= NS and col.msgs["/clock"] and
+                      messages.stamp_to_ns(col.msgs["/clock"][-1].clock) >= NS, timeout=20)
+    spin_until(ros_executor, lambda: False, timeout=0.1)            # the rest of the last tick
+    names = dict(col.get_topic_names_and_types())
+    for topic, kind in TOPICS.items():
+        full = topic if topic.startswith("/") else "/" + topic
+        assert names[full] == [f"{kind.__module__.split('.')[0]}/msg/{kind.__name__}"]
+    odom = col.msgs["odom"]
+    assert all(m.header.frame_id == "odom" and m.child_frame_id == "base_link" for m in odom)
+    assert all(m.header.frame_id == "odom" for m in col.msgs["pose"])
+    assert all(m.header.frame_id == "base_link" for m in col.msgs["twist"])
+    assert all(mk.header.frame_id == "odom" for a in col.msgs["markers"] for mk in a.markers)
+    stamps = [messages.stamp_to_ns(m.header.stamp) for m in odom]
+    assert all(s % (NS // 50) == 0 for s in stamps)                 # 50 Hz of sim time
+    assert stamps == sorted(stamps) and stamps[-1] == NS            # end_time reached exactly
+    clock = [messages.stamp_to_ns(c.clock) for c in col.msgs["/clock"]]
+    assert set(stamps) <= set(clock)
+    for topic in ("pose", "twist", "joint_states", "fin_angle"):
+        assert {messages.stamp_to_ns(m.header.stamp) for m in col.msgs[topic]} <= set(clock)
+    js = col.msgs["joint_states"][-1]
+    assert list(js.name) == ["tail_link1_joint", "tail_link3_joint", "caudal_fin_joint"]
+    assert js.position[0] == 0.0 and js.velocity[0] == 0.0          # alone: tail at rest
+    assert sim.steps == 500 and sim.t_ns == NS
+    assert spin_until(ros_executor, lambda: any("finished" in s.message for s in col.statuses()))
+
+
+def test_namespace_and_remapping(ros_context, ros_executor, nodes, spin_until):
+    col, = nodes(Collector("fish1", context=ros_context))
+    sim = FishSim(context=ros_context, namespace="fish1",
+                  cli_args=["--ros-args", "-r", "markers:=viz"],
+                  parameter_overrides=[Parameter("real_time_factor", value=0.0),
+                                       Parameter("end_time", value=0.2)])
+    nodes(sim)
+    assert spin_until(ros_executor, lambda: col.last_stamp() >= NS // 5)
+    names = dict(col.get_topic_names_and_types())
+    assert "/fish1/odom" in names and "/fish1/viz" in names and "/clock" in names
+    assert "/fish1/markers" not in names or not col.count_publishers("/fish1/markers")
+    services = dict(sim.get_service_names_and_types())
+    assert "/fish1/fish_sim/reset" in services and "/fish1/fish_sim/pause" in services
+
+
+def test_pause_and_reset(ros_context, ros_executor, nodes, spin_until):
+    col, sim = nodes(Collector(context=ros_context), _sim(ros_context))
+    assert spin_until(ros_executor, lambda: sim.t_ns >= NS // 2, timeout=20)
+    res = _call(ros_executor, spin_until, col, SetBool, "/fish_sim/pause", SetBool.Request(data=True))
+    assert res.success and "paused" in res.message
+    t = sim.t_ns
+    spin_until(ros_executor, lambda: False, timeout=0.3)
+    assert sim.t_ns == t
+    res = _call(ros_executor, spin_until, col, Trigger, "/fish_sim/reset", Trigger.Request())
+    assert res.success and sim.t_ns == 0 and sim.state == [0.0] * 8
+    assert spin_until(ros_executor, lambda: col.last_stamp() == 0)
+    spin_until(ros_executor, lambda: False, timeout=0.2)
+    assert sim.t_ns == 0                                            # still paused
+    _call(ros_executor, spin_until, col, SetBool, "/fish_sim/pause", SetBool.Request(data=False))
+    assert spin_until(ros_executor, lambda: sim.t_ns >= NS // 5)
+
+
+def _trajectory(t0_ns, t1_ns, omega=10.0, a=0.1, step=10_000_000):
+    times = list(range(t0_ns, t1_ns + 1, step))
+    samples = [(a * math.sin(omega * t * 1e-9), a * omega * math.cos(omega * t * 1e-9),
+                -a * omega * omega * math.sin(omega * t * 1e-9)) for t in times]
+    return messages.joint_trajectory(t0_ns, times, samples)
+
+
+def test_waits_when_actuation_runs_out(ros_context, ros_executor, nodes, spin_until):
+    col, sim = nodes(Collector(context=ros_context), _sim(ros_context, wait_for_actuation=True))
+    assert spin_until(ros_executor, lambda: any(s.message == "waiting for tail_actuation"
+                                                 and s.level == DiagnosticStatus.WARN
+                                                 for s in col.statuses()))
+    assert sim.t_ns == 0                                             # never extrapolates
+    assert spin_until(ros_executor, lambda: sim.count_publishers("tail_actuation") == 1 and
+                      col.traj.get_subscription_count() == 1)
+    col.traj.publish(_trajectory(0, 300_000_000))
+    assert spin_until(ros_executor, lambda: sim.waiting and sim.t_ns > 0)
+    assert sim.t_ns < 300_000_000 and sim.t_ns + sim.dt_ns >= 300_000_000
+    before = len(col.statuses())
+    col.traj.publish(_trajectory(300_000_000, 600_000_000))
+    assert spin_until(ros_executor, lambda: sim.t_ns > 300_000_000 and sim.waiting)
+    js = col.msgs["joint_states"][-1]
+    t = messages.stamp_to_ns(js.header.stamp) * 1e-9
+    assert js.position[0] == pytest.approx(0.1 * math.sin(10.0 * t), abs=1e-9)
+    assert any(s.level == DiagnosticStatus.OK for s in col.statuses()[before - 1:])
+
+
+def test_non_finite_state_stops_and_reset_recovers(ros_context, ros_executor, nodes, spin_until):
+    col, sim = nodes(Collector(context=ros_context), _sim(ros_context))
+    assert spin_until(ros_executor, lambda: sim.t_ns >= NS // 5)
+    good_step = sim.model.step
+    sim.model.step = lambda *a, **k: [math.nan] * 8                 # a blow-up
+    assert spin_until(ros_executor, lambda: any(s.level == DiagnosticStatus.ERROR for s in col.statuses()))
+    t, state = sim.t_ns, list(sim.state)
+    assert all(math.isfinite(v) for v in state)
+    spin_until(ros_executor, lambda: False, timeout=0.2)
+    assert sim.t_ns == t                                             # integration stopped
+    for m in col.msgs["odom"]:
+        assert math.isfinite(m.pose.pose.position.x) and math.isfinite(m.twist.twist.linear.x)
+    sim.model.step = good_step
+    res = _call(ros_executor, spin_until, col, Trigger, "/fish_sim/reset", Trigger.Request())
+    assert res.success and sim.failure is None
+    assert spin_until(ros_executor, lambda: sim.t_ns >= NS // 5)
+
+
+def test_parameters_run_time_change(ros_context, ros_executor, nodes, spin_until):
+    sim, = nodes(_sim(ros_context))
+    r = sim.set_parameters([Parameter("fin.span", value=-1.0)])[0]
+    assert not r.successful and "fin.span" in r.reason
+    r = sim.set_parameters([Parameter("motor.amplitude", value=1.5)])[0]  # linkage cannot close
+    assert not r.successful and "motor.amplitude" in r.reason
+    r = sim.set_parameters([Parameter("linkage.solution", value="bent")])[0]
+    assert not r.successful and "'exact'" in r.reason
+    assert sim.set_parameters([Parameter("body.mass", value=5.0)])[0].successful
+    spin_until(ros_executor, lambda: sim.model.params["body.mass"] == 5.0)
+    assert sim.model.params["body.mass"] == 5.0                      # rebuilt at the next step
+    assert not sim.set_parameters([Parameter("publish_clock", value=False)])[0].successful  # read-only
+
+
+def test_params_file(ros_context, repo_root, tmp_path):
+    path = repo_root / "config" / "ucika1.yaml"
+    sim = FishSim(context=ros_context, cli_args=["--ros-args", "--params-file", str(path)])
+    try:
+        assert sim.params == load_parameters(path)
+    finally:
+        sim.destroy_node()
+    bad = tmp_path / "bad.yaml"
+    bad.write_text("/**:\n  ros__parameters:\n    drag:\n      cx: -0.5\n")
+    with pytest.raises(InvalidParameterValueException, match="drag.cx"):
+        FishSim(context=ros_context, cli_args=["--ros-args", "--params-file", str(bad)])
+
+
+def test_use_sim_time_node_follows_clock(ros_context, ros_executor, nodes, spin_until):
+    listener = Node("listener", context=ros_context,
+                    parameter_overrides=[Parameter("use_sim_time", value=True)])
+    nodes(listener)
+    sim, = nodes(_sim(ros_context, end_time=0.6))
+    assert spin_until(ros_executor, lambda: listener.get_clock().now().nanoseconds == 600_000_000,
+                      timeout=20)
+    assert sim.t_ns == 600_000_000
+
+
+def test_real_time_factor_paces_the_simulation(ros_context, ros_executor, nodes, spin_until):
+    import time
+
+    sim, = nodes(_sim(ros_context, real_time_factor=2.0))
+    start = time.monotonic()
+    spin_until(ros_executor, lambda: time.monotonic() - start > 1.0, timeout=2.0)
+    assert 1.0 * NS < sim.t_ns < 2.6 * NS                            # about 2 s of sim time
