@@ -44,8 +44,8 @@
       fin_inertia: absolute         # eq. 26 theta4'' absolute (or: relative to the body)
     integrator:         # Section 6: Runge-Kutta-Fehlberg 4(5)
       method: rkf45     # rkf45 (adaptive) or rkf45_fixed
-      rtol: 1.0e-5
-      atol: 1.0e-7
+      rtol: 1.0e-3
+      atol: 1.0e-5
       fixed_step: 0.002 # s
       max_step: 0.05    # s
     scenario:           # Section 7: the paper's run

@@ -151,3 +151,17 @@ def test_bad_run_arguments():
         simulate(PARAMS, duration=-1.0)
     with pytest.raises(ValueError, match="finite"):
         simulate(PARAMS, duration=1.0, torque=float("nan"))
+
+
+def test_fast_right_hand_side_matches_the_direct_numpy_transcription():
+    """dynamics.py (hand-eliminated, plain floats) against reference.py (arrays, fsolve, 4x4 solve)."""
+    from ucika_ros.model.reference import ReferenceModel
+
+    model, reference = FishModel(PARAMS), ReferenceModel(PARAMS)
+    rng = np.random.default_rng(7)
+    for _ in range(50):
+        state = rng.normal(size=8) * [1, 1, 0.3, 0.2, 0.3, 0.1, 0.5, 1]
+        sample = (rng.uniform(-0.13, 0.13), rng.normal() * 0.8, rng.normal() * 5)
+        fast = np.array(model.derivatives(list(state), sample))
+        slow = reference.derivatives(state, sample)
+        assert np.allclose(fast, slow, rtol=1e-9, atol=1e-12)

@@ -114,6 +114,10 @@ class FishModel:
         """theta3 and its rate and acceleration (eqs. 2-8 or eq. 12)."""
         return self._tail.evaluate(theta1, theta1_rate, theta1_accel)
 
+    def tail_angles_array(self, theta1, theta1_rate, theta1_accel):
+        """tail_angles() over numpy arrays."""
+        return self._tail.evaluate_array(theta1, theta1_rate, theta1_accel)
+
     # ------------------------------------------------------------------------------------------
     def derivatives(self, state: Sequence[float], sample: Sequence[float]) -> list[float]:
         """d(state)/dt for a tail actuation sample (theta1, rate, accel): eqs. 9-26."""

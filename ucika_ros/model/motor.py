@@ -165,3 +165,20 @@ class PhaseActuation:
         return a * s, a * omega * c, -a * omega * omega * s
 
     __call__ = sample
+
+    def sample_array(self, t):
+        """sample() over an array of times: arrays (theta1, rate, accel)."""
+        import numpy as np
+
+        t = np.asarray(t, dtype=float)
+        seg = np.clip(np.searchsorted(self.schedule.times, t, side="right") - 1, 0, None)
+        omega = 2.0 * math.pi * np.asarray(self.frequencies)[seg]
+        phase = np.asarray(self.start_phases)[seg] + omega * (t - np.asarray(self.schedule.times)[seg])
+        s, c = np.sin(phase), np.cos(phase)
+        return self.amplitude * s, self.amplitude * omega * c, -self.amplitude * omega * omega * s
+
+    def frequency_array(self, t):
+        import numpy as np
+
+        seg = np.clip(np.searchsorted(self.schedule.times, np.asarray(t, float), side="right") - 1, 0, None)
+        return np.asarray(self.frequencies)[seg]

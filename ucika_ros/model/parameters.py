@@ -160,8 +160,8 @@ PARAMETER_SPECS: tuple[ParameterSpec, ...] = (
     # Integrator (Section 6: Runge-Kutta-Fehlberg).
     _spec("integrator.method", "rkf45", "", "adaptive Runge-Kutta-Fehlberg 4(5), or its 5th-order formula at a fixed step",
           "Section 6", choices=("rkf45", "rkf45_fixed")),
-    _spec("integrator.rtol", 1.0e-5, "", "relative tolerance of the adaptive steps", "this project", **_POSITIVE, maximum=0.1),
-    _spec("integrator.atol", 1.0e-7, "", "absolute tolerance of the adaptive steps", "this project", **_POSITIVE, maximum=0.1),
+    _spec("integrator.rtol", 1.0e-3, "", "relative tolerance of the adaptive steps", "this project", **_POSITIVE, maximum=0.1),
+    _spec("integrator.atol", 1.0e-5, "", "absolute tolerance of the adaptive steps", "this project", **_POSITIVE, maximum=0.1),
     _spec("integrator.fixed_step", 0.002, "s", "step of the fixed-step mode (and of fish_sim)", "this project",
           **_POSITIVE, maximum=0.1),
     _spec("integrator.max_step", 0.05, "s", "largest adaptive step", "this project", **_POSITIVE, maximum=1.0),

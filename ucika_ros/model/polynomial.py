@@ -40,7 +40,7 @@ class OddPolynomialLinkage:
         # A little margin past the amplitude, inside the closing range.
         limit = min(1.02 * amplitude, linkage.max_theta1)
         error: LinkageError | None = None
-        for degree in (9, 13, 17, 21, 25, 31):
+        for degree in (7, 9, 11, 13, 17, 21, 25, 31):
             try:
                 return cls._fit_degree(linkage, limit, degree)
             except LinkageError as err:
@@ -92,6 +92,22 @@ class OddPolynomialLinkage:
         dp = (q + 2.0 * x2 * dq) * inv
         d2p = (6.0 * x * dq + 4.0 * x * x2 * d2q) * inv * inv
         return p, dp * rate, d2p * rate * rate + dp * accel
+
+    def evaluate_array(self, theta1, rate, accel):
+        """evaluate() over numpy arrays."""
+        import numpy as np
+
+        theta1, rate, accel = (np.asarray(v, dtype=float) for v in (theta1, rate, accel))
+        if self.limit == math.inf:
+            lam = self.coefficients[0]
+            return lam * theta1, lam * rate, lam * accel
+        out = [np.asarray(v, dtype=float).copy() for v in self._polynomial(theta1, rate, accel)]
+        outside = np.abs(theta1) > self.limit
+        for i in np.flatnonzero(outside):
+            values = self.evaluate(float(theta1[i]), float(rate[i]), float(accel[i]))
+            for k in range(3):
+                out[k][i] = values[k]
+        return tuple(out)
 
     def evaluate(self, theta1: float, rate: float, accel: float) -> tuple[float, float, float]:
         """(theta3, theta3_rate, theta3_accel) for the link-1 motion (rad, rad/s, rad/s^2)."""

@@ -98,17 +98,21 @@ def simulate(params: Parameters, duration: float | None = None,
         states, steps = _integrate_fixed(rhs, y0, t_out, params["integrator.fixed_step"], on_progress)
 
     arr = np.asarray(states, dtype=float)
+    if arr.shape != (n_out, 8):
+        raise IntegrationError(f"integrator returned {arr.shape} states for {n_out} output times")
     if not np.all(np.isfinite(arr)):
         raise IntegrationError("the state became non-finite; the parameter set is not physical")
-    samples = np.array([actuation.sample(t) for t in t_out])
-    tail = np.array([model.tail_angles(*s) for s in samples])
+    t_arr = np.asarray(t_out)
+    theta1, theta1_rate, theta1_accel = actuation.sample_array(t_arr)
+    theta3, theta3_rate, _ = model.tail_angles_array(theta1, theta1_rate, theta1_accel)
+    segment = np.clip(np.searchsorted(schedule.times, t_arr, side="right") - 1, 0, None)
     return SimResult(
-        t=np.asarray(t_out), x=arr[:, 0], y=arr[:, 1], yaw=arr[:, 2], fin_angle=arr[:, 3],
+        t=t_arr, x=arr[:, 0], y=arr[:, 1], yaw=arr[:, 2], fin_angle=arr[:, 3],
         x_rate=arr[:, 4], y_rate=arr[:, 5], yaw_rate=arr[:, 6], fin_rate=arr[:, 7],
-        theta1=samples[:, 0], theta1_rate=samples[:, 1], theta1_accel=samples[:, 2],
-        theta3=tail[:, 0], theta3_rate=tail[:, 1],
-        torque=np.array([schedule.torque_at(t) for t in t_out]),
-        frequency=np.array([actuation.frequency(t) for t in t_out]),
+        theta1=theta1, theta1_rate=theta1_rate, theta1_accel=theta1_accel,
+        theta3=theta3, theta3_rate=theta3_rate,
+        torque=np.asarray(schedule.torques)[segment],
+        frequency=actuation.frequency_array(t_arr),
         params=params, steps=steps)
 
 
