@@ -86,10 +86,13 @@ def test_reruns_are_bit_identical(paper_run):
 
 
 def test_fixed_and_adaptive_agree():
-    a = simulate(PARAMS, duration=5.0, method="rkf45")
+    tight = PARAMS.replace({"integrator.rtol": 1e-8, "integrator.atol": 1e-10})
+    a = simulate(tight, duration=5.0, method="rkf45")
     f = simulate(PARAMS, duration=5.0, method="rkf45_fixed")
-    assert np.max(np.abs(a.x - f.x)) < 1e-5
-    assert np.max(np.abs(a.yaw - f.yaw)) < 1e-4
+    assert np.max(np.abs(a.x - f.x)) < 1e-6
+    assert np.max(np.abs(a.yaw - f.yaw)) < 1e-6
+    loose = simulate(PARAMS, duration=5.0, method="rkf45")  # the default rtol 1e-3
+    assert np.max(np.abs(loose.x - f.x)) < 5e-4  # 0.2 mm over 5 s at the default tolerance
 
 
 def test_the_robot_swims_forward_along_x(paper_run):
