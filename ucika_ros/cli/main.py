@@ -18,6 +18,7 @@ SUBCOMMANDS = (
     "simulate",
     "run",
     "compare",
+    "fit",
 )
 
 

@@ -1,0 +1,80 @@
+"""``ucika fit``: least-squares identification of model parameters from tank data."""
+
+from __future__ import annotations
+
+import argparse
+
+from ucika_ros.cli.main import UserError
+
+
+def add_parser(subparsers) -> argparse.ArgumentParser:
+    parser = subparsers.add_parser(
+        "fit", help="fit model parameters to tank data (least squares, with uncertainties)",
+        description="Fits chosen model parameters to a tank trial (or a bag) with "
+                    "scipy.optimize.least_squares within bounds: time-series residuals (x, y, yaw, fin "
+                    "angle) and/or metric residuals (cruise speed, amplitudes, ...; a summary YAML has "
+                    "only these). Prints the fitted values with standard errors (covariance "
+                    "inv(J^T J) s^2), the metrics before and after, and writes a ROS 2 params file "
+                    "that fish_sim loads, plus <out>.fit.json and <out>.fit.md beside it.")
+    parser.add_argument("target", metavar="RUN_OR_TANK",
+                        help="a bag, a pose CSV, a tracking export or a summary YAML")
+    parser.add_argument("--params", required=True, metavar="NAME,...",
+                        help="parameters to fit, e.g. drag.cx,fin.spring_stiffness")
+    parser.add_argument("--bounds", metavar="NAME=LO:HI,...",
+                        help="bounds (default: value/10 .. value*10 within the allowed range)")
+    parser.add_argument("--out", required=True, metavar="FILE.yaml", help="fitted params file to write")
+    parser.add_argument("--base", metavar="FILE", help="starting params file (default: config/ucika1.yaml)")
+    parser.add_argument("--use", default="series,metrics", metavar="KINDS",
+                        help="residuals to use: series, metrics or both (default series,metrics)")
+    parser.add_argument("--metrics", metavar="NAME,...",
+                        help="metrics to match (default: every one the target has, except transient_time)")
+    parser.add_argument("--duration", type=float, metavar="S",
+                        help="model run length (default: the target's span, or scenario.duration for a summary)")
+    parser.add_argument("--torque", type=float, metavar="T", help="motor torque [N m] (default: scenario.torque)")
+    parser.add_argument("--rate", type=float, default=10.0, metavar="HZ",
+                        help="sampling of the time-series residuals (default 10)")
+    parser.add_argument("--max-evals", type=int, default=60, metavar="N", help="model runs per pass (default 60)")
+    parser.set_defaults(func=run)
+    return parser
+
+
+def _names(text: str) -> list[str]:
+    return [n.strip() for n in text.split(",") if n.strip()]
+
+
+def run(args) -> int:
+    from ucika_ros.analysis.errors import AnalysisError
+    from ucika_ros.analysis.fit import fit_parameters, write_fit_outputs
+    from ucika_ros.analysis.trajectory import TrajectoryError
+    from ucika_ros.model import load_parameters
+    from ucika_ros.model.integrator import IntegrationError
+
+    use = _names(args.use)
+    bad = [u for u in use if u not in ("series", "metrics")]
+    if bad or not use:
+        raise UserError(f"--use {args.use!r}: give series, metrics or both")
+    base = load_parameters(args.base)
+    try:
+        fit = fit_parameters(args.target, _names(args.params), bounds=args.bounds, base_params=base,
+                             duration=args.duration, torque=args.torque, use=use,
+                             metrics=_names(args.metrics) if args.metrics else None, rate=args.rate,
+                             max_nfev=args.max_evals)
+        paths = write_fit_outputs(fit, args.out, source=str(args.target))
+    except (AnalysisError, TrajectoryError, IntegrationError) as err:
+        raise UserError(str(err)) from None
+    except OSError as err:
+        raise UserError(f"cannot write '{args.out}': {err}") from None
+    print(fit.table())
+    print(f"cost {fit.cost_before:.5g} -> {fit.cost_after:.5g} ({fit.n_residuals} residuals, "
+          f"{fit.nfev} model runs): {fit.message}")
+    for key in fit.metrics_target:
+        target = fit.metrics_target[key]
+        if target is None:
+            continue
+        before, after = fit.metrics_before.get(key), fit.metrics_after.get(key)
+        fmt = lambda v: "-" if v is None else f"{v:.4g}"  # noqa: E731
+        print(f"  {key:>20}: target {fmt(target)}  before {fmt(before)}  after {fmt(after)}")
+    for note in fit.notes:
+        print(f"note: {note}")
+    print("wrote " + ", ".join(str(p) for p in paths))
+    return 0 if fit.success else 1
