@@ -469,3 +469,47 @@ def test_ros_fixtures_round_trip(ros_context, ros_executor, spin_until, ros_doma
         assert received == ["hello"]
     finally:
         node.destroy_node()
+
+
+def test_launch_file_against_stub_launch_and_the_installed_share(venv, monkeypatch):
+    """Without launch_ros here: run generate_launch_description() on recording stand-ins."""
+    import importlib.util
+    import types
+
+    class Recorded:
+        def __init__(self, *args, **kwargs):
+            self.args, self.kwargs = args, kwargs
+
+    kinds = {
+        "launch": ["LaunchDescription"],
+        "launch.actions": ["DeclareLaunchArgument", "SetEnvironmentVariable"],
+        "launch.conditions": ["IfCondition"],
+        "launch.substitutions": ["EnvironmentVariable", "LaunchConfiguration"],
+        "launch_ros": [],
+        "launch_ros.actions": ["Node"],
+    }
+    for module_name, classes in kinds.items():
+        module = types.ModuleType(module_name)
+        for cls in classes:
+            setattr(module, cls, type(cls, (Recorded,), {}))
+        monkeypatch.setitem(sys.modules, module_name, module)
+    monkeypatch.setenv("AMENT_PREFIX_PATH", str(venv))
+    path = venv / "share" / PACKAGE / "launch" / "sim.launch.py"
+    spec = importlib.util.spec_from_file_location("sim_launch_stub", path)
+    module = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(module)
+    (entities,) = module.generate_launch_description().args
+    nodes = [e for e in entities if type(e).__name__ == "Node"]
+    assert {n.kwargs["executable"] for n in nodes} == {"fish_sim", "motor_driver"}
+    assert all(n.kwargs["package"] == PACKAGE for n in nodes)
+    assert {n.kwargs["executable"] for n in nodes} <= set(CONSOLE_SCRIPTS)
+    defaults = {
+        e.args[0]: e.kwargs.get("default_value")
+        for e in entities
+        if type(e).__name__ == "DeclareLaunchArgument"
+    }
+    assert Path(defaults["params_file"]) == venv / "share" / PACKAGE / "config" / "ucika1.yaml"
+    assert Path(defaults["params_file"]).is_file()
+    (env_action,) = [e for e in entities if type(e).__name__ == "SetEnvironmentVariable"]
+    assert env_action.args[0] == "FASTRTPS_DEFAULT_PROFILES_FILE"
+    assert Path(env_action.args[1].kwargs["default_value"]).is_file()
