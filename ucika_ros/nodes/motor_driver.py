@@ -139,7 +139,9 @@ class MotorDriver(Node):
         self.diag_pub = self.create_publisher(DiagnosticArray, "/diagnostics", 10)
         self.create_subscription(Float64, "/motor_torque", self.on_torque, 10)
         self.create_subscription(Clock, "/clock", self.on_clock,
-                                 QoSProfile(depth=10, reliability=ReliabilityPolicy.BEST_EFFORT))
+                                 # depth 1: always the latest clock, however far behind
+                                 # the executor serves this subscription
+                                 QoSProfile(depth=1, reliability=ReliabilityPolicy.BEST_EFFORT))
         self.create_timer(self.get_parameter("diagnostics_period").value, self.publish_diagnostics,
                           clock=rclpy.clock.Clock())  # wall time: works while the sim waits
 

@@ -1,0 +1,91 @@
+"""The node graph over DDS: same trajectory as the offline model; torque -> eq. 22 frequency."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+
+pytestmark = pytest.mark.ros
+rclpy = pytest.importorskip("rclpy")
+
+from rclpy.node import Node  # noqa: E402
+from rclpy.parameter import Parameter  # noqa: E402
+from sensor_msgs.msg import JointState  # noqa: E402
+from std_msgs.msg import Float64  # noqa: E402
+
+from ucika_ros.bridge import messages  # noqa: E402
+from ucika_ros.model import MotorCurve, load_parameters, simulate  # noqa: E402
+from ucika_ros.nodes.fish_sim import FishSim  # noqa: E402
+from ucika_ros.nodes.graph import run_graph  # noqa: E402
+from ucika_ros.nodes.motor_driver import MotorDriver  # noqa: E402
+
+NS = 1_000_000_000
+
+
+def test_graph_matches_offline_fixed_step_model(ros_domain_id):
+    params = load_parameters()
+    torque = params["scenario.torque"]
+    result = run_graph(duration=3.0, torque=torque, timeout=60, domain_id=ros_domain_id)
+    offline = simulate(params, duration=3.0, torque=torque, method="rkf45_fixed", output_rate=50.0)
+    assert result.t[-1] == pytest.approx(3.0, abs=1e-12)
+    index = {round(t * 50): i for i, t in enumerate(offline.t)}
+    rows = [index[round(t * 50)] for t in result.t]
+    assert len(rows) >= 140
+    assert np.max(np.abs(result.x - offline.x[rows])) < 1e-6
+    assert np.max(np.abs(result.y - offline.y[rows])) < 1e-6
+    yaw_err = np.angle(np.exp(1j * (result.yaw - offline.yaw[rows])))
+    assert np.max(np.abs(yaw_err)) < 1e-6
+    assert abs(result.x[-1] - offline.x[-1]) < 1e-6 and abs(result.y[-1] - offline.y[-1]) < 1e-6
+    assert result.x[-1] > 0.1                                        # it swims forward
+
+
+class TorqueHarness(Node):
+    def __init__(self, **kwargs):
+        super().__init__("harness", **kwargs)
+        self.pub = self.create_publisher(Float64, "/motor_torque", 10)
+        self.joints: list[JointState] = []
+        self.create_subscription(JointState, "joint_states", self.joints.append, 1000)
+
+
+def test_motor_torque_sets_the_tail_frequency(ros_context, ros_executor, spin_until):
+    params = load_parameters()
+    curve = MotorCurve.from_parameters(params)
+    amplitude = params["motor.amplitude"]
+    sim = FishSim(context=ros_context, parameter_overrides=[
+        Parameter("real_time_factor", value=0.0), Parameter("wait_for_actuation", value=True)])
+    driver = MotorDriver(context=ros_context)
+    harness = TorqueHarness(context=ros_context)
+    nodes = (sim, driver, harness)
+    try:
+        for n in nodes:
+            ros_executor.add_node(n)
+        assert spin_until(ros_executor, lambda: harness.pub.get_subscription_count() == 1)
+        harness.pub.publish(Float64(data=1.0))
+        assert spin_until(ros_executor, lambda: sim.t_ns >= NS, timeout=20)
+        t_cmd = driver.clock_ns
+        harness.pub.publish(Float64(data=6.0))
+        assert spin_until(ros_executor, lambda: driver.command == 6.0)
+        effect = driver.last_effect_ns
+        # the latency rule: the end of what was already sent, horizon/2 .. horizon ahead
+        assert driver.horizon_ns // 2 <= effect - t_cmd <= driver.horizon_ns + driver.grid_ns
+        end = effect + NS
+        sim.set_parameters([Parameter("end_time", value=end * 1e-9)])
+        # A subscriber gets one message per executor cycle: wait until it has caught up.
+        assert spin_until(ros_executor, lambda: harness.joints and
+                          messages.stamp_to_ns(harness.joints[-1].header.stamp) >= end, timeout=20)
+        w1, w2 = (2 * math.pi * curve.frequency(q) for q in (1.0, 6.0))
+        assert w1 / (2 * math.pi) == pytest.approx(2.667 - 0.366, rel=1e-12)  # eq. 22
+        e = effect * 1e-9
+        for js in harness.joints:
+            t = messages.stamp_to_ns(js.header.stamp) * 1e-9
+            phase = w1 * t if t < e else w1 * e + w2 * (t - e)
+            omega = w1 if t < e else w2
+            assert js.position[0] == pytest.approx(amplitude * math.sin(phase), abs=1e-9)
+            assert js.velocity[0] == pytest.approx(amplitude * omega * math.cos(phase), abs=1e-7)
+        stamps = [messages.stamp_to_ns(js.header.stamp) for js in harness.joints]
+        assert stamps == sorted(stamps) and stamps[-1] == end and len(stamps) >= round(50 * end * 1e-9)
+    finally:
+        for n in nodes:
+            n.destroy_node()
