@@ -7,7 +7,6 @@ from pathlib import Path
 import pytest
 
 from ucika_ros.bag import open_bag
-from ucika_ros.model.parameters import PARAMETER_SPECS
 
 SAMPLE = Path(__file__).resolve().parents[1] / "bags" / "sample_paper_scenario"
 
@@ -20,7 +19,6 @@ def test_sample_bag_is_the_paper_scenario():
     for topic in ("/odom", "/pose", "/twist", "/joint_states", "/fin_angle", "/markers", "/clock"):
         assert bag.topics[topic].message_count == 801  # 40 s at 20 Hz, both ends
     stored = bag.parameters
-    assert set(stored) <= {s.name for s in PARAMETER_SPECS} | set(stored)
     assert stored["scenario.duration"] == 40.0
     assert stored["scenario.torque"] == pytest.approx((2.667 - 1.0) / 0.366)
     last = list(bag.decoded("/odom"))[-1][1]
