@@ -68,8 +68,8 @@ def test_motor_torque_sets_the_tail_frequency(ros_context, ros_executor, spin_un
         harness.pub.publish(Float64(data=6.0))
         assert spin_until(ros_executor, lambda: driver.command == 6.0)
         effect = driver.last_effect_ns
-        # the latency rule: the end of what was already sent, horizon/2 .. horizon ahead
-        assert driver.horizon_ns // 2 <= effect - t_cmd <= driver.horizon_ns + driver.grid_ns
+        # the latency rule: the end of what was already sent, horizon - refill .. horizon ahead
+        assert driver.low_water_ns <= effect - t_cmd <= driver.horizon_ns + driver.grid_ns
         end = effect + NS
         sim.set_parameters([Parameter("end_time", value=end * 1e-9)])
         # A subscriber gets one message per executor cycle: wait until it has caught up.

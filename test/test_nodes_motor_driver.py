@@ -110,9 +110,13 @@ def test_horizon_follows_clock(graph, spin_until):
     harness.torque.publish(Float64(data=2.0))
     assert spin_until(ex, lambda: harness.msgs)
     end0 = harness.buffer.end_ns
-    harness.send_clock(end0 - driver.horizon_ns // 4)  # less than horizon/2 left: extend
+    harness.send_clock(end0 - driver.low_water_ns - driver.grid_ns // 2)
+    spin_until(ex, lambda: False, timeout=0.2)
+    assert harness.buffer.end_ns == end0          # still more than horizon - refill ahead
+    clock = end0 - driver.low_water_ns + driver.grid_ns // 2
+    harness.send_clock(clock)                     # less than horizon - refill left: extend
     assert spin_until(ex, lambda: harness.buffer.end_ns > end0)
-    assert harness.buffer.end_ns >= end0 - driver.horizon_ns // 4 + driver.horizon_ns
+    assert harness.buffer.end_ns >= clock + driver.horizon_ns
     omega = 2 * math.pi * CURVE.frequency(2.0)
     _assert_exact(harness.buffer, 0.0, harness.buffer.end_ns * 1e-9, omega)
 
@@ -122,7 +126,8 @@ def test_command_takes_effect_at_the_horizon_boundary(graph, spin_until):
     harness.torque.publish(Float64(data=2.0))
     assert spin_until(ex, lambda: harness.msgs)
     harness.send_clock(200_000_000)
-    assert spin_until(ex, lambda: driver.clock_ns == 200_000_000)
+    assert spin_until(ex, lambda: driver.clock_ns == 200_000_000
+                      and harness.buffer.end_ns == driver.sent_end_ns == 700_000_000)
     boundary = driver.sent_end_ns
     count = len(harness.msgs)
     harness.torque.publish(Float64(data=5.0))

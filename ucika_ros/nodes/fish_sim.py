@@ -188,6 +188,7 @@ class FishSim(Node):
         self.failure: str | None = None
         self.waiting = False
         self.steps = 0
+        self.wait_count = 0  # times the integration had to wait for tail_actuation
         self.finished = False
         self.end_ns = round(self.get_parameter("end_time").value * _NS)
         self._reset_time()
@@ -406,6 +407,7 @@ class FishSim(Node):
         if waiting != self.waiting:
             self.waiting = waiting
             if waiting:
+                self.wait_count += 1
                 # Tell the driver where we are, so it extends the horizon.
                 if self.publish_clock:
                     self.pubs["/clock"].publish(messages.clock(self.t_ns))
@@ -433,6 +435,7 @@ class FishSim(Node):
             "fixed_step": self.dt_ns * 1e-9,
             "paused": self.paused,
             "waiting_for_actuation": self.waiting,
+            "actuation_waits": self.wait_count,
             "actuation": "tail_actuation" if self.driver_seen else "at rest",
             "actuation_held_until": (self.buffer.end_ns * 1e-9 if self.buffer.end_ns is not None
                                      else "none"),

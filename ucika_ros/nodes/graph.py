@@ -43,6 +43,7 @@ class GraphResult:
     wall_time: float
     steps: int
     final_state: list = field(default_factory=list)
+    actuation_waits: int = 0  # times fish_sim waited for tail_actuation after t = 0
     params: object = None
 
     @property
@@ -129,8 +130,12 @@ def OdomMonitor(**kwargs):  # noqa: N802
 def run_graph(duration: float = 5.0, torque: float | None = None, params_file: str | Path | None = None,
               bag: str | Path | None = None, real_time_factor: float = 0.0, progress: bool = False,
               timeout: float | None = None, domain_id: int | None = None,
-              on_start: Callable | None = None) -> GraphResult:
-    """Start the graph, run to ``duration`` s of sim time, return what the monitor received."""
+              on_start: Callable | None = None, monitor: bool = True) -> GraphResult:
+    """Start the graph, run to ``duration`` s of sim time, return what the monitor received.
+
+    ``monitor=False`` leaves the odom monitor out (the benchmark: only fish_sim and
+    motor_driver work); the result then holds the final state only.
+    """
     from ucika_ros.bridge.dds import ensure_loopback_dds
 
     ensure_loopback_dds(domain_id=domain_id)
@@ -152,7 +157,9 @@ def run_graph(duration: float = 5.0, torque: float | None = None, params_file: s
     bar = None
     try:
         sim, driver, scenario, monitor = _make_nodes(context, params_file, duration, torque, real_time_factor)
-        nodes = [sim, driver, scenario, monitor]
+        nodes = [sim, driver, scenario] + ([monitor] if monitor else [])
+        if not monitor:
+            monitor.destroy_node()
         if bag is not None:
             nodes.append(_make_recorder(context, bag, params_file))
         for node in nodes:
@@ -167,7 +174,10 @@ def run_graph(duration: float = 5.0, torque: float | None = None, params_file: s
         end_ns = round(duration * _NS)
         wall0 = time.monotonic()
         shown = 0.0
-        while monitor.last_stamp_ns < end_ns:
+        def done():
+            return monitor.last_stamp_ns >= end_ns if monitor else sim.t_ns >= end_ns
+
+        while not done():
             if sim.failure is not None:
                 raise RuntimeError(sim.failure)
             if timeout is not None and time.monotonic() - wall0 > timeout:
@@ -180,11 +190,18 @@ def run_graph(duration: float = 5.0, torque: float | None = None, params_file: s
         wall = time.monotonic() - wall0
         if bar is not None:
             bar.update(max(0.0, duration - shown))
-        rows = np.array([r for r in monitor.rows if r[0] <= end_ns], dtype=float)
+        if monitor:
+            rows = np.array([r for r in monitor.rows if r[0] <= end_ns], dtype=float)
+        else:
+            from ucika_ros.bridge.messages import body_velocity
+
+            s = sim.state
+            rows = np.array([(sim.t_ns, s[0], s[1], s[2], *body_velocity(s))], dtype=float)
         return GraphResult(t=rows[:, 0] * 1e-9, x=rows[:, 1], y=rows[:, 2], yaw=rows[:, 3],
                            surge=rows[:, 4], sway=rows[:, 5], yaw_rate=rows[:, 6],
                            duration=duration, torque=float(torque), wall_time=wall,
-                           steps=sim.steps, final_state=list(sim.state), params=params)
+                           steps=sim.steps, final_state=list(sim.state), params=params,
+                           actuation_waits=max(0, sim.wait_count - 1))
     finally:
         if bar is not None:
             bar.close()

@@ -6,8 +6,9 @@ phase continuous across commands. The driver publishes that motion ahead of the 
 as a JointTrajectory of points ``point_period`` apart (position, velocity, acceleration of
 ``tail_link1_joint``); fish_sim interpolates them (quintic Hermite, exact to ~1e-11 rad).
 
-Horizon rule: on each /clock message the driver keeps at least ``horizon / 2`` of trajectory
-ahead of the clock, extending it to ``clock + horizon`` (rounded up to the point grid). Each
+Horizon rule: on each /clock message, when less than ``horizon - refill`` (0.4 s) of
+trajectory is left ahead of the clock, the driver extends it to ``clock + horizon`` (0.5 s,
+rounded up to the point grid). Each
 message holds only the new points, from the end of what was already sent; its header stamp
 is its first point's time, and it replaces whatever the receiver held from that time on (as
 joint_trajectory_controller does).
@@ -17,8 +18,9 @@ A torque command received when the driver has published up to sim time ``H`` tak
 at ``H`` exactly: the next message starts with two points 1 ns apart, ``H - 1 ns`` (the old
 frequency's left limit) and ``H`` (the new frequency). The first command after start or
 after a reset (nothing published yet) takes effect at the first grid point at or after the
-current clock, with phase 0. A sim-time latency of between horizon/2 and horizon (plus one
-point) follows; a shorter ``horizon`` lowers it, at the risk of fish_sim waiting.
+current clock, with phase 0. So the sim-time latency, counted from the last /clock the driver
+received, is between ``horizon - refill`` and ``horizon`` plus one point period; a shorter
+``horizon`` lowers it, at the risk of fish_sim waiting.
 
 A clock that jumps backwards (fish_sim's ~/reset) restarts the trajectory from the new clock
 time with phase 0 and the last command.
@@ -110,6 +112,11 @@ class MotorDriver(Node):
                         "at the end of what was already sent (latency horizon/2..horizon)",
             floating_point_range=[FloatingPointRange(from_value=0.005, to_value=10.0)],
             read_only=True))
+        self.declare_parameter("refill", 0.1, ParameterDescriptor(
+            description="the trajectory is extended to clock + horizon as soon as less than "
+                        "horizon - refill is left ahead of /clock [s]",
+            floating_point_range=[FloatingPointRange(from_value=0.0, to_value=10.0)],
+            read_only=True))
         self.declare_parameter("point_period", 0.01, ParameterDescriptor(
             description="time between trajectory points [s] (quintic Hermite between them)",
             floating_point_range=[FloatingPointRange(from_value=0.0001, to_value=0.1)],
@@ -123,6 +130,8 @@ class MotorDriver(Node):
         self.phase = PhaseSegments(params["motor.amplitude"])
         self.grid_ns = max(1, round(self.get_parameter("point_period").value * _NS))
         self.horizon_ns = max(self.grid_ns, round(self.get_parameter("horizon").value * _NS))
+        # extend when less than low_water_ns is left ahead of the clock
+        self.low_water_ns = max(0, self.horizon_ns - round(self.get_parameter("refill").value * _NS))
 
         self.clock_ns = 0           # latest /clock seen
         self.sent_end_ns: int | None = None  # time of the last point published
@@ -196,7 +205,7 @@ class MotorDriver(Node):
                 self._publish(effect, max(effect + self.grid_ns, _ceil(t + self.horizon_ns, self.grid_ns)))
             return
         self.clock_ns = t
-        if self.sent_end_ns is not None and self.sent_end_ns - t < self.horizon_ns // 2:
+        if self.sent_end_ns is not None and self.sent_end_ns - t < self.low_water_ns:
             self._publish(self.sent_end_ns, _ceil(t + self.horizon_ns, self.grid_ns))
 
     # -------------------------------------------------------------------- publishing
