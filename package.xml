@@ -4,7 +4,7 @@
   <name>ucika_ros</name>
   <version>0.1.0</version>
   <description>
-    Simulator of the UC-Ika 1 tuna-inspired fish robot (Chen et al. 2015) for ROS 2 Jazzy:
+    Simulator of the UC-Ika 1 tuna-inspired fish robot (IJARS 2015, DOI 10.5772/60059) for ROS 2 Jazzy:
     the dynamic model, simulator and motor-driver nodes, rosbag2-compatible MCAP recording and
     playback, and the analysis tools behind the `ucika` command.
   </description>

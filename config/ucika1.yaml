@@ -1,6 +1,6 @@
 # UC-Ika 1 model parameters (ROS 2 params-file format).
 # One file feeds the model core, every node (--ros-args --params-file) and the offline tools.
-# Sources: Chen et al., Int. J. Adv. Robotic Systems 2015 (DOI 10.5772/60059), Tables 1-2, eq. 22.
+# Sources: Int. J. Adv. Robotic Systems 2015, DOI 10.5772/60059, Tables 1-2, eq. 22.
 # Units are SI; docs/model.md explains every value and each interpretation.
 /**:
   ros__parameters:
