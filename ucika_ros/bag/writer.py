@@ -53,6 +53,15 @@ class QosProfile:
     durability: str = "volatile"        # volatile | transient_local | ...
     liveliness: str = "automatic"
     avoid_ros_namespace_conventions: bool = False
+    deadline_ns: int | None = None                    # None: infinite
+    lifespan_ns: int | None = None
+    liveliness_lease_duration_ns: int | None = None
+
+    @staticmethod
+    def _time(ns: int | None) -> dict[str, int]:
+        if ns is None:
+            return dict(_INFINITE)
+        return {"sec": int(ns) // 1_000_000_000, "nsec": int(ns) % 1_000_000_000}
 
     def to_dict(self) -> dict[str, Any]:
         return {
@@ -60,12 +69,29 @@ class QosProfile:
             "depth": int(self.depth),
             "reliability": self.reliability,
             "durability": self.durability,
-            "deadline": dict(_INFINITE),
-            "lifespan": dict(_INFINITE),
+            "deadline": self._time(self.deadline_ns),
+            "lifespan": self._time(self.lifespan_ns),
             "liveliness": self.liveliness,
-            "liveliness_lease_duration": dict(_INFINITE),
+            "liveliness_lease_duration": self._time(self.liveliness_lease_duration_ns),
             "avoid_ros_namespace_conventions": bool(self.avoid_ros_namespace_conventions),
         }
+
+    @classmethod
+    def from_rclpy(cls, qos: Any) -> "QosProfile":
+        """From an ``rclpy.qos.QoSProfile`` (e.g. ``TopicEndpointInfo.qos_profile``)."""
+        def name(policy: Any) -> str:
+            return str(getattr(policy, "name", policy)).lower()
+
+        def ns(duration: Any) -> int | None:
+            value = getattr(duration, "nanoseconds", duration)
+            return None if value is None else int(value)
+
+        return cls(history=name(qos.history), depth=int(qos.depth),
+                   reliability=name(qos.reliability), durability=name(qos.durability),
+                   liveliness=name(qos.liveliness),
+                   avoid_ros_namespace_conventions=bool(qos.avoid_ros_namespace_conventions),
+                   deadline_ns=ns(qos.deadline), lifespan_ns=ns(qos.lifespan),
+                   liveliness_lease_duration_ns=ns(qos.liveliness_lease_duration))
 
 
 #: rclpy's default publisher profile (depth 10, reliable, volatile).
@@ -234,6 +260,14 @@ class BagWriter:
             f"run 'ucika bag repair {self.path}' once there is space") from None
 
     # -- parameters -----------------------------------------------------------------------
+    def set_parameters(self, parameters: Any) -> None:
+        """Store the run's parameter set (once; for a writer opened without one)."""
+        if self.closed:
+            raise BagError(f"bag '{self.path}' is closed")
+        if self.parameters:
+            raise BagError(f"bag '{self.path}' already holds a parameter set")
+        self._store_parameters(parameters)
+
     def _store_parameters(self, parameters: Any) -> None:
         from ucika_ros.model.parameters import Parameters, dump_parameters
 

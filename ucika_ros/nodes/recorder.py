@@ -1,0 +1,248 @@
+"""recorder: records topics of the live graph into a rosbag2 (MCAP) bag, like ``ros2 bag record``.
+
+* ``output`` (string): the bag directory; it must not exist. Empty: ``ucika_<UTC time>``.
+* ``topics`` (string array): what to record; relative names resolve in the node's namespace.
+  Default: fish_sim's and motor_driver's topics (docs/CONTRACTS.md). ``all_topics`` records
+  every topic seen.
+* Topics are subscribed as they appear (checked every ``discovery_period`` s), with the type
+  the graph reports, raw (the CDR bytes as DDS delivers them) and a QoS compatible with every
+  publisher (reliable/transient_local only when all offer it, as rosbag2 adapts); the
+  publishers' offered profiles are stored in the bag.
+* Log time is the receive time on the node's clock (sim time with ``use_sim_time``), publish
+  time the source timestamp DDS reports, as rosbag2 does.
+* The model parameter set goes into the bag: fetched from ``parameters_from`` (default
+  ``fish_sim``) over its parameter services, else the recorder's own model parameters (from
+  the same ``--params-file``).
+* Chunks are flushed every ``flush_period`` wall seconds (0: only when full), so a killed
+  recorder loses at most that much; ``ucika bag repair`` completes such a bag.
+"""
+
+from __future__ import annotations
+
+import datetime as _dt
+import functools
+import importlib
+import time
+from typing import Any
+
+import rclpy
+from rclpy.executors import ExternalShutdownException
+from rclpy.node import Node
+from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
+
+from ucika_ros.bag.errors import BagError
+from ucika_ros.bag.writer import DEFAULT_CHUNK_SIZE, BagWriter, QosProfile
+from ucika_ros.bridge.ros_parameters import declare_model_parameters, parameters_from_node
+from ucika_ros.model.parameters import PARAMETER_SPECS, ParameterError
+
+__all__ = ["Recorder", "make_recorder", "DEFAULT_TOPICS", "main"]
+
+DEFAULT_TOPICS = ("odom", "pose", "twist", "joint_states", "fin_angle", "markers",
+                  "tail_actuation", "/motor_torque", "/diagnostics", "/clock")
+
+
+def message_class(type_name: str):
+    """``nav_msgs/msg/Odometry`` -> the rclpy message class (ImportError if not installed)."""
+    pkg, kind, name = type_name.split("/")
+    return getattr(importlib.import_module(f"{pkg}.{kind}"), name)
+
+
+class Recorder(Node):
+    def __init__(self, node_name: str = "recorder", **kwargs):
+        super().__init__(node_name, **kwargs)
+        self.declare_parameter("output", "")
+        self.declare_parameter("topics", list(DEFAULT_TOPICS))
+        self.declare_parameter("all_topics", False)
+        self.declare_parameter("discovery_period", 0.2)
+        self.declare_parameter("flush_period", 2.0)
+        self.declare_parameter("chunk_size", DEFAULT_CHUNK_SIZE)
+        self.declare_parameter("compression", "zstd")
+        self.declare_parameter("parameters_from", "fish_sim")
+        declare_model_parameters(self)
+
+        output = self.get_parameter("output").value or (
+            "ucika_" + _dt.datetime.now(_dt.timezone.utc).strftime("%Y_%m_%d-%H_%M_%S"))
+        self.writer = BagWriter(output, chunk_size=int(self.get_parameter("chunk_size").value),
+                                compression=str(self.get_parameter("compression").value),
+                                custom_data={"ucika_ros.source": "recorder node"})
+        self.all_topics = bool(self.get_parameter("all_topics").value)
+        self.wanted = {self.resolve_topic_name(t) for t in self.get_parameter("topics").value}
+        self.subs: dict[str, Any] = {}
+        self.failed: dict[str, str] = {}
+        self.error: str | None = None
+        self._params_done = False
+        self._param_client = None
+        self._param_future = None
+        self._param_source = str(self.get_parameter("parameters_from").value)
+        self._last_flush = time.monotonic()
+        self._flush_period = float(self.get_parameter("flush_period").value)
+        period = float(self.get_parameter("discovery_period").value)
+        self.create_timer(max(period, 0.01), self._discover)
+        self._discover()
+        self.get_logger().info(f"recording to '{self.writer.path}'")
+
+    # ------------------------------------------------------------------ parameters
+    def _fetch_parameters(self) -> None:
+        if self._params_done or not self._param_source:
+            return
+        if self._param_client is None:
+            from rclpy.parameter_client import AsyncParameterClient
+
+            self._param_client = AsyncParameterClient(self, self._param_source)
+        if self._param_future is None:
+            if not self._param_client.services_are_ready():
+                return
+            self._param_future = self._param_client.get_parameters([s.name for s in PARAMETER_SPECS])
+            self._param_future.add_done_callback(self._on_parameters)
+
+    def _on_parameters(self, future) -> None:
+        from rclpy.parameter import parameter_value_to_python
+
+        try:
+            values = future.result().values
+            flat = {spec.name: parameter_value_to_python(v)
+                    for spec, v in zip(PARAMETER_SPECS, values)}
+            flat = {k: (float(v) if isinstance(v, int) and not isinstance(v, bool)
+                        and isinstance(next(s.default for s in PARAMETER_SPECS if s.name == k), float)
+                        else v) for k, v in flat.items() if v is not None}
+            self._store_parameters(flat, f"from {self._param_source}")
+        except Exception as err:  # a node without these parameters: use ours
+            self.get_logger().warn(f"parameters of '{self._param_source}' unusable ({err}); "
+                                   "storing the recorder's own")
+            self._store_own_parameters()
+
+    def _store_own_parameters(self) -> None:
+        try:
+            self._store_parameters(parameters_from_node(self).to_flat(), "own")
+        except ParameterError as err:
+            self.get_logger().error(f"cannot store the parameter set: {err}")
+            self._params_done = True
+
+    def _store_parameters(self, flat: dict, source: str) -> None:
+        if self._params_done or self.writer.closed:
+            return
+        self._params_done = True
+        try:
+            self.writer.set_parameters(flat)
+            self.writer.set_custom_data("ucika_ros.parameters_source", source)
+        except (BagError, ParameterError) as err:
+            self.get_logger().error(f"cannot store the parameter set: {err}")
+
+    # ------------------------------------------------------------------ topics
+    def _discover(self) -> None:
+        if self.writer.closed:
+            return
+        self._fetch_parameters()
+        for name, types in self.get_topic_names_and_types():
+            if name in self.subs or name in self.failed:
+                continue
+            if not self.all_topics and name not in self.wanted:
+                continue
+            if not types:
+                continue
+            self._subscribe(name, types[0])
+        if self._flush_period > 0 and time.monotonic() - self._last_flush >= self._flush_period:
+            self._last_flush = time.monotonic()
+            self._guard(self.writer.flush)
+
+    def _offered_qos(self, topic: str) -> list[QosProfile]:
+        return [QosProfile.from_rclpy(info.qos_profile)
+                for info in self.get_publishers_info_by_topic(topic)]
+
+    def _subscribe(self, topic: str, type_name: str) -> None:
+        try:
+            cls = message_class(type_name)
+        except (ImportError, AttributeError, ValueError) as err:
+            self.failed[topic] = f"type {type_name} not importable: {err}"
+            self.get_logger().warn(f"not recording '{topic}': {self.failed[topic]}")
+            return
+        offered = self._offered_qos(topic)
+        try:
+            self.writer.add_topic(topic, type_name, offered or None)
+        except BagError as err:
+            self.failed[topic] = str(err)
+            self.get_logger().warn(f"not recording '{topic}': {err}")
+            return
+        qos = QoSProfile(depth=1000)
+        if offered and all(p.reliability == "reliable" for p in offered):
+            qos.reliability = ReliabilityPolicy.RELIABLE
+        else:
+            qos.reliability = ReliabilityPolicy.BEST_EFFORT if offered else ReliabilityPolicy.RELIABLE
+        if offered and all(p.durability == "transient_local" for p in offered):
+            qos.durability = DurabilityPolicy.TRANSIENT_LOCAL
+
+        # Two free arguments: rclpy then passes the message info (source timestamp).
+        callback = functools.partial(self._on_message, topic, type_name)
+        self.subs[topic] = self.create_subscription(cls, topic, callback, qos, raw=True)
+        self.get_logger().info(f"recording '{topic}' ({type_name})")
+
+    def _on_message(self, topic: str, type_name: str, data: bytes, info: Any) -> None:
+        if self.writer.closed:
+            return
+        log_ns = self.get_clock().now().nanoseconds
+        publish_ns = None
+        if info is not None:
+            source = info.get("source_timestamp") if isinstance(info, dict) else getattr(
+                info, "source_timestamp", None)
+            if isinstance(source, int) and source > 0:
+                publish_ns = source
+        self._guard(self.writer.write, topic, type_name, bytes(data), max(log_ns, 0), publish_ns)
+
+    def _guard(self, func, *args) -> None:
+        try:
+            func(*args)
+        except BagError as err:
+            if self.error is None:
+                self.error = str(err)
+                self.get_logger().error(self.error)
+
+    # ------------------------------------------------------------------ lifetime
+    def close(self) -> None:
+        """Store the parameters (if not yet), write the summary and metadata.yaml."""
+        if self.writer.closed:
+            return
+        if not self._params_done:
+            self._store_own_parameters()
+        try:
+            self.writer.close()
+        except BagError as err:
+            self.get_logger().error(str(err))
+        self.get_logger().info(f"bag '{self.writer.path}': {self.writer.message_count} messages")
+
+    def destroy_node(self):
+        self.close()
+        return super().destroy_node()
+
+
+def make_recorder(context=None, output: str = "", **kwargs) -> Recorder:
+    """The recorder for ``ucika_ros.nodes.graph.run_graph(bag=...)``."""
+    from rclpy.parameter import Parameter
+
+    overrides = list(kwargs.pop("parameter_overrides", []))
+    overrides.append(Parameter("output", value=str(output)))
+    return Recorder(context=context, parameter_overrides=overrides, **kwargs)
+
+
+def main(args=None) -> None:
+    from ucika_ros.bridge.dds import ensure_loopback_dds
+
+    ensure_loopback_dds()
+    rclpy.init(args=args)
+    node = None
+    try:
+        node = Recorder()
+        rclpy.spin(node)
+    except BagError as err:
+        import sys
+
+        print(f"recorder: error: {err}", file=sys.stderr)
+    except (KeyboardInterrupt, ExternalShutdownException):
+        pass
+    finally:
+        if node is not None:
+            node.destroy_node()
+        rclpy.try_shutdown()
+
+
+if __name__ == "__main__":
+    main()
