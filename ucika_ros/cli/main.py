@@ -19,6 +19,7 @@ SUBCOMMANDS = (
     "run",
     "compare",
     "fit",
+    "sweep",
 )
 
 

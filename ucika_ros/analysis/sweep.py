@@ -1,0 +1,320 @@
+"""Parameter sweeps: cruise speed, Strouhal number and efficiency over a grid of model runs.
+
+Each grid point is one ``simulate`` run from rest (``duration``, default scenario.duration)
+whose metrics are taken over the cruising window (the last ``periods`` tail-beat periods,
+``ucika_ros.analysis.metrics``). Besides those metrics every point reports:
+
+froude_efficiency
+    eta = <F_fin . u> U / <P_fin>: the mean fin force along the mean course u times the
+    cruise speed U (useful power; at steady cruise it equals the mean body drag power)
+    over the mean hydrodynamic power the fin delivers to the water,
+    P_fin = -F_fin . v_G (F_fin the fluid force on the fin, eqs. 17-21; v_G the velocity of
+    the fin's point G). Means over the cruising window. ``None`` if P_fin <= 0.
+motor_power, cost_of_transport
+    P_motor = T 2 pi f (the commanded torque of eq. 22 at the shaft, the shaft turning once
+    per tail beat) and COT = P_motor / (m g U), dimensionless.
+
+Grid axes are ``NAME=START:STOP:N`` (N values, ends included, numpy.linspace) of model
+parameters; the pseudo-parameter ``frequency`` (Hz) sets ``scenario.torque`` through the
+inverse of the motor curve (eq. 22). The points run on all local cores
+(``concurrent.futures.ProcessPoolExecutor``), in this process (``workers=1``), or on a
+Dask cluster (``scheduler=ADDRESS``, ``dask.distributed.Client``).
+"""
+
+from __future__ import annotations
+
+import csv
+import itertools
+import math
+import os
+import sys
+import time
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any, Callable, Mapping, Sequence
+
+import numpy as np
+
+from .errors import AnalysisError
+
+__all__ = ["SweepAxis", "SweepResult", "parse_axis", "grid_points", "run_point", "sweep",
+           "write_sweep_csv", "write_sweep_plots", "RESULT_COLUMNS", "PSEUDO_PARAMETERS"]
+
+G = 9.80665
+PSEUDO_PARAMETERS = ("frequency",)
+RESULT_COLUMNS = ("cruise_speed", "strouhal", "froude_efficiency", "cost_of_transport", "tail_beat_frequency",
+                  "tail_amplitude", "lateral_amplitude", "yaw_amplitude", "fin_amplitude", "transient_time",
+                  "mean_thrust", "fin_power", "motor_power", "torque", "wall_time", "error")
+
+
+@dataclass(frozen=True)
+class SweepAxis:
+    name: str
+    values: tuple[float, ...]
+
+
+def parse_axis(text: str) -> SweepAxis:
+    """``drag.cx=0.2:0.8:7`` -> SweepAxis("drag.cx", 7 values from 0.2 to 0.8)."""
+    from ucika_ros.model.parameters import PARAMETER_SPECS
+
+    name, sep, rng = text.partition("=")
+    name = name.strip()
+    parts = rng.split(":")
+    if not sep or len(parts) != 3:
+        raise AnalysisError(f"--param '{text}': expected NAME=START:STOP:N")
+    try:
+        start, stop = float(parts[0]), float(parts[1])
+        count = int(parts[2])
+    except ValueError:
+        raise AnalysisError(f"--param '{text}': START and STOP must be numbers and N an integer") from None
+    if count < 1:
+        raise AnalysisError(f"--param '{text}': N must be at least 1")
+    if not (math.isfinite(start) and math.isfinite(stop)):
+        raise AnalysisError(f"--param '{text}': START and STOP must be finite")
+    specs = {s.name: s for s in PARAMETER_SPECS}
+    if name not in specs and name not in PSEUDO_PARAMETERS:
+        raise AnalysisError(f"--param '{text}': unknown parameter '{name}'")
+    if name in specs and specs[name].kind is not float:
+        raise AnalysisError(f"--param '{text}': '{name}' is not a numeric parameter")
+    values = tuple(float(v) for v in np.linspace(start, stop, count))
+    if name in specs:
+        for v in values:
+            specs[name].validate(v)      # ParameterError names the value and the range
+    return SweepAxis(name, values)
+
+
+def grid_points(axes: Sequence[SweepAxis]) -> list[dict[str, float]]:
+    """The Cartesian product of the axes (the last axis varies fastest)."""
+    names = [a.name for a in axes]
+    if len(set(names)) != len(names):
+        raise AnalysisError("a parameter is swept twice")
+    return [dict(zip(names, combo)) for combo in itertools.product(*(a.values for a in axes))]
+
+
+def _point_params(base_flat: Mapping[str, Any], point: Mapping[str, float]):
+    from ucika_ros.model.motor import MotorCurve
+    from ucika_ros.model.parameters import Parameters
+
+    values = dict(base_flat)
+    values.update({k: v for k, v in point.items() if k not in PSEUDO_PARAMETERS})
+    params = Parameters(values)
+    if "frequency" in point:
+        curve = MotorCurve.from_parameters(params)
+        try:
+            torque = curve.torque_for_frequency(float(point["frequency"]))
+        except ValueError as err:
+            raise AnalysisError(str(err)) from None
+        params = params.replace({"scenario.torque": torque})
+    return params
+
+
+def run_point(point: Mapping[str, float], base_flat: Mapping[str, Any], duration: float | None = None,
+              periods: float = 5, output_rate: float = 50.0) -> dict[str, Any]:
+    """One grid point: simulate, then the metrics and powers (see the module docstring).
+
+    A top-level function of plain data in and out, so that process pools and Dask workers
+    can run it. Errors of one point are reported in its ``error`` column, not raised.
+    """
+    from ucika_ros.model import FishModel, simulate
+
+    from .metrics import compute_metrics
+    from .trajectory import from_sim_result
+
+    started = time.perf_counter()
+    row: dict[str, Any] = dict(point)
+    row.update({k: None for k in RESULT_COLUMNS})
+    try:
+        params = _point_params(base_flat, point)
+        torque = float(params["scenario.torque"])
+        row["torque"] = torque
+        result = simulate(params, duration=duration, torque=torque, output_rate=output_rate)
+        freq = float(np.median(result.frequency))
+        if not freq > 0:
+            raise AnalysisError("the tail does not beat (frequency 0: torque at or past stall)")
+        m = compute_metrics(from_sim_result(result), periods=periods, frequency=freq)
+        for key in ("cruise_speed", "strouhal", "tail_beat_frequency", "tail_amplitude", "lateral_amplitude",
+                    "yaw_amplitude", "fin_amplitude", "transient_time"):
+            row[key] = getattr(m, key)
+        u = np.array([math.cos(m.mean_heading), math.sin(m.mean_heading)])
+        model = FishModel(params)
+        sel = np.flatnonzero((result.t >= m.cruise_window_start - 1e-9) & (result.t <= m.cruise_window_end + 1e-9))
+        force, power = [], []
+        for i in sel:
+            kin = model.kinematics(result.states[i], result.actuation(i))
+            c, s = math.cos(result.yaw[i]), math.sin(result.yaw[i])
+            fx = kin.thrust * c - kin.lateral_force * s
+            fy = kin.thrust * s + kin.lateral_force * c
+            force.append(fx * u[0] + fy * u[1])
+            vgx, vgy = kin.fin_point_velocity
+            power.append(-(fx * vgx + fy * vgy))
+        thrust, fin_power = float(np.mean(force)), float(np.mean(power))
+        row["mean_thrust"], row["fin_power"] = thrust, fin_power
+        row["froude_efficiency"] = thrust * m.cruise_speed / fin_power if fin_power > 0 else None
+        motor_power = torque * 2.0 * math.pi * freq
+        row["motor_power"] = motor_power
+        if m.cruise_speed > 0:
+            row["cost_of_transport"] = motor_power / (float(params["body.mass"]) * G * m.cruise_speed)
+    except Exception as err:  # one bad point must not end the sweep
+        row["error"] = f"{type(err).__name__}: {err}"
+    row["wall_time"] = time.perf_counter() - started
+    return row
+
+
+@dataclass
+class SweepResult:
+    axes: list[SweepAxis]
+    rows: list[dict[str, Any]]
+    duration: float
+    periods: float
+    backend: str
+    wall_time: float
+    notes: list[str] = field(default_factory=list)
+
+    @property
+    def columns(self) -> list[str]:
+        return [a.name for a in self.axes] + list(RESULT_COLUMNS)
+
+    def column(self, name: str) -> np.ndarray:
+        return np.array([np.nan if r.get(name) is None else float(r[name]) for r in self.rows])
+
+
+def _progress(total: int, show: bool | None):
+    from tqdm import tqdm
+
+    disable = (not sys.stderr.isatty()) if show is None else (not show)
+    return tqdm(total=total, unit="run", desc="sweep", file=sys.stderr, disable=disable)
+
+
+def sweep(axes: Sequence[SweepAxis | str], base_params=None, duration: float | None = None,
+          periods: float = 5, workers: int | None = None, scheduler: str | Any | None = None,
+          output_rate: float = 50.0, progress: bool | None = None,
+          on_result: Callable[[dict], None] | None = None) -> SweepResult:
+    """Run every grid point and collect the rows in grid order.
+
+    ``scheduler``: a Dask scheduler address (``tcp://127.0.0.1:8786``) or a
+    ``dask.distributed.Client``; otherwise a local process pool of ``workers`` processes
+    (default: all cores; 1 runs in this process).
+    """
+    from ucika_ros.model.parameters import load_parameters
+
+    axes = [parse_axis(a) if isinstance(a, str) else a for a in axes]
+    if not axes:
+        raise AnalysisError("give at least one --param NAME=START:STOP:N")
+    base = base_params if base_params is not None else load_parameters()
+    base_flat = base.to_flat() if hasattr(base, "to_flat") else dict(base)
+    duration = float(base_flat.get("scenario.duration", 40.0)) if duration is None else float(duration)
+    points = grid_points(axes)
+    for p in points:          # every point must make a valid parameter set before anything runs
+        _point_params(base_flat, p)
+    rows: list[dict[str, Any] | None] = [None] * len(points)
+    started = time.perf_counter()
+    args = (base_flat, duration, periods, output_rate)
+    bar = _progress(len(points), progress)
+
+    def done(i: int, row: dict) -> None:
+        rows[i] = row
+        bar.update(1)
+        if on_result is not None:
+            on_result(row)
+
+    try:
+        if scheduler is not None:
+            backend = _run_dask(points, args, scheduler, done)
+        elif (workers or os.cpu_count() or 1) <= 1 or len(points) == 1:
+            backend = "serial"
+            for i, p in enumerate(points):
+                done(i, run_point(p, *args))
+        else:
+            from concurrent.futures import ProcessPoolExecutor, as_completed
+
+            n = min(workers or os.cpu_count() or 1, len(points))
+            backend = f"process pool ({n} workers)"
+            with ProcessPoolExecutor(max_workers=n) as pool:
+                futures = {pool.submit(run_point, p, *args): i for i, p in enumerate(points)}
+                for fut in as_completed(futures):
+                    done(futures[fut], fut.result())
+    finally:
+        bar.close()
+    result = SweepResult(axes=list(axes), rows=[r for r in rows if r is not None], duration=duration,
+                         periods=periods, backend=backend, wall_time=time.perf_counter() - started)
+    failed = [r for r in result.rows if r.get("error")]
+    if failed:
+        result.notes.append(f"{len(failed)} of {len(result.rows)} runs failed; see the error column")
+    return result
+
+
+def _run_dask(points, args, scheduler, done) -> str:
+    try:
+        from dask.distributed import Client, as_completed
+    except ImportError:
+        raise AnalysisError("--scheduler needs dask.distributed (pip install 'dask[distributed]')") from None
+    import site
+
+    own = not hasattr(scheduler, "submit")
+    client = Client(scheduler, timeout=30) if own else scheduler
+    try:
+        # Workers on this machine may not have ucika_ros installed: put this source tree on
+        # their sys.path (harmless when it is installed).
+        root = str(Path(__file__).resolve().parents[2])
+        client.run(site.addsitedir, root)
+        futures = client.map(run_point, points, *[[a] * len(points) for a in args], pure=False)
+        index = {f.key: i for i, f in enumerate(futures)}
+        for fut in as_completed(futures):
+            done(index[fut.key], fut.result())
+        return f"dask ({client.scheduler.address})"
+    finally:
+        if own:
+            client.close()
+
+
+def write_sweep_csv(result: SweepResult, path: str | Path) -> Path:
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    with path.open("w", newline="") as handle:
+        writer = csv.DictWriter(handle, fieldnames=result.columns, extrasaction="ignore")
+        writer.writeheader()
+        for row in result.rows:
+            writer.writerow({k: ("" if row.get(k) is None else (f"{row[k]:.10g}" if isinstance(row[k], float)
+                                                                  else row[k])) for k in result.columns})
+    return path
+
+
+_PLOTTED = (("cruise_speed", "cruise speed [m/s]"), ("strouhal", "Strouhal number St = f A / U"),
+            ("froude_efficiency", "Froude efficiency"), ("cost_of_transport", "cost of transport"))
+
+
+def write_sweep_plots(result: SweepResult, outdir: str | Path) -> list[Path]:
+    """One PNG per result quantity against the first axis; one curve per value of the others."""
+    from matplotlib.backends.backend_agg import FigureCanvasAgg
+    from matplotlib.figure import Figure
+
+    outdir = Path(outdir)
+    outdir.mkdir(parents=True, exist_ok=True)
+    first, others = result.axes[0], result.axes[1:]
+    xs = result.column(first.name)
+    groups: dict[tuple, list[int]] = {}
+    for i, row in enumerate(result.rows):
+        groups.setdefault(tuple(row[a.name] for a in others), []).append(i)
+    paths = []
+    for key, label in _PLOTTED:
+        ys = result.column(key)
+        fig = Figure(figsize=(6.5, 4.2))
+        FigureCanvasAgg(fig)
+        ax = fig.add_subplot(1, 1, 1)
+        for n, (combo, idx) in enumerate(groups.items()):
+            if n >= 12:
+                break
+            idx = sorted(idx, key=lambda i: xs[i])
+            name = ", ".join(f"{a.name}={v:.4g}" for a, v in zip(others, combo)) or None
+            ax.plot(xs[idx], ys[idx], "o-", ms=3, label=name)
+        ax.set_xlabel(first.name)
+        ax.set_ylabel(label)
+        ax.grid(True, alpha=0.3)
+        if others:
+            ax.legend(fontsize=7)
+        ax.set_title(f"{label} ({result.duration:g} s runs, last {result.periods:g} periods)", fontsize=9)
+        fig.tight_layout()
+        path = outdir / f"{key}.png"
+        fig.savefig(path, dpi=110)
+        paths.append(path)
+    return paths

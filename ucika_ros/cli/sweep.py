@@ -1,0 +1,65 @@
+"""``ucika sweep``: cruise speed, Strouhal number and efficiency over a parameter grid."""
+
+from __future__ import annotations
+
+import argparse
+
+from ucika_ros.cli.main import UserError
+
+
+def add_parser(subparsers) -> argparse.ArgumentParser:
+    parser = subparsers.add_parser(
+        "sweep", help="sweep model parameters: cruise speed, Strouhal number, efficiency (CSV, PNG)",
+        description="Runs the model over the Cartesian grid of the --param axes and writes "
+                    "sweep.csv (one row per run: the swept values, cruise speed, Strouhal number, "
+                    "Froude efficiency, cost of transport, amplitudes, ...) and PNG curves into DIR. "
+                    "Runs use every local core (a process pool) unless --workers or --scheduler say "
+                    "otherwise. Definitions: docs/analysis.md.")
+    parser.add_argument("--param", action="append", required=True, metavar="NAME=START:STOP:N",
+                        help="a grid axis of N values from START to STOP (repeat for more axes); NAME is "
+                             "a model parameter (e.g. drag.cx, fin.spring_stiffness, scenario.torque) or "
+                             "'frequency' (Hz, sets the torque by eq. 22)")
+    parser.add_argument("--out", required=True, metavar="DIR", help="output directory (created)")
+    parser.add_argument("--scheduler", metavar="ADDRESS",
+                        help="run on this Dask scheduler (e.g. tcp://127.0.0.1:8786) instead of local processes")
+    parser.add_argument("--workers", type=int, metavar="N",
+                        help="local worker processes (default: all cores; 1 = in this process)")
+    parser.add_argument("--base", metavar="FILE", help="params file of the fixed values (default config/ucika1.yaml)")
+    parser.add_argument("--duration", type=float, metavar="S", help="length of each run (default scenario.duration)")
+    parser.add_argument("--periods", type=float, default=5, metavar="N",
+                        help="cruising window: the last N tail-beat periods (default 5)")
+    parser.add_argument("--progress", action=argparse.BooleanOptionalAction, default=None,
+                        help="progress bar on stderr (default: when stderr is a terminal)")
+    parser.set_defaults(func=run)
+    return parser
+
+
+def run(args) -> int:
+    from ucika_ros.analysis.errors import AnalysisError
+    from ucika_ros.analysis.sweep import parse_axis, sweep, write_sweep_csv, write_sweep_plots
+    from ucika_ros.model import load_parameters
+
+    if args.workers is not None and args.workers < 1:
+        raise UserError(f"--workers {args.workers}: give at least 1")
+    if args.duration is not None and not args.duration > 0:
+        raise UserError(f"--duration {args.duration}: give a positive number of seconds")
+    base = load_parameters(args.base)
+    try:
+        axes = [parse_axis(text) for text in args.param]
+        result = sweep(axes, base_params=base, duration=args.duration, periods=args.periods,
+                       workers=args.workers, scheduler=args.scheduler, progress=args.progress)
+    except AnalysisError as err:
+        raise UserError(str(err)) from None
+    except OSError as err:
+        raise UserError(f"cannot reach the Dask scheduler '{args.scheduler}': {err}") from None
+    try:
+        csv_path = write_sweep_csv(result, f"{args.out}/sweep.csv")
+        pngs = write_sweep_plots(result, args.out)
+    except OSError as err:
+        raise UserError(f"cannot write into '{args.out}': {err}") from None
+    print(f"{len(result.rows)} runs on {result.backend} in {result.wall_time:.1f} s")
+    for note in result.notes:
+        print(f"note: {note}")
+    print(f"wrote {csv_path} and {len(pngs)} figures")
+    failed = sum(1 for r in result.rows if r.get("error"))
+    return 1 if failed == len(result.rows) else 0
