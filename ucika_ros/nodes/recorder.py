@@ -223,12 +223,13 @@ def make_recorder(context=None, output: str = "", **kwargs) -> Recorder:
     return Recorder(context=context, parameter_overrides=overrides, **kwargs)
 
 
-def main(args=None) -> None:
+def main(args=None) -> int:
     from ucika_ros.bridge.dds import ensure_loopback_dds
 
     ensure_loopback_dds()
     rclpy.init(args=args)
     node = None
+    status = 0
     try:
         node = Recorder()
         rclpy.spin(node)
@@ -236,13 +237,15 @@ def main(args=None) -> None:
         import sys
 
         print(f"recorder: error: {err}", file=sys.stderr)
+        status = 2
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
     finally:
         if node is not None:
             node.destroy_node()
         rclpy.try_shutdown()
+    return status
 
 
 if __name__ == "__main__":
-    main()
+    raise SystemExit(main())

@@ -1,0 +1,150 @@
+"""player: publishes a bag's messages again, paced by their log times, like ``ros2 bag play``.
+
+* ``bag`` (string): a bag directory or ``.mcap`` file (any bag ``ucika bag info`` reads).
+* ``rate`` (float, > 0): playback speed factor (2.0: twice as fast). ``loop`` (bool): start
+  again at the end. ``topics`` (string array): only these (empty: all). ``start_paused``.
+* Each topic is published with its recorded type, the raw CDR bytes, and a QoS from the
+  profile stored in the bag (reliability, durability, depth; keep_last 10 when unknown).
+* A bag made by ``ucika simulate`` carries ``/clock``; it is replayed like any topic, so
+  nodes with ``use_sim_time`` follow the recorded sim time.
+* ``~/pause`` (std_srvs/SetBool) pauses and resumes. ``finished`` is true at the end.
+"""
+
+from __future__ import annotations
+
+import time
+from typing import Any
+
+import rclpy
+from rclpy.executors import ExternalShutdownException
+from rclpy.node import Node
+from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
+from std_srvs.srv import SetBool
+
+from ucika_ros.bag.errors import BagError
+from ucika_ros.bag.reader import open_bag
+from ucika_ros.nodes.recorder import message_class
+
+__all__ = ["Player", "qos_from_bag", "main"]
+
+
+def qos_from_bag(profiles: Any) -> QoSProfile:
+    """The publisher QoS for a topic from its stored offered profiles (rosbag2 v9 names)."""
+    first = profiles[0] if isinstance(profiles, list) and profiles and isinstance(
+        profiles[0], dict) else {}
+    depth = first.get("depth") if isinstance(first.get("depth"), int) else 0
+    qos = QoSProfile(depth=depth if depth > 0 else 10)
+    reliability = str(first.get("reliability", "reliable")).lower()
+    qos.reliability = (ReliabilityPolicy.BEST_EFFORT if reliability in ("best_effort", "2")
+                       else ReliabilityPolicy.RELIABLE)
+    durability = str(first.get("durability", "volatile")).lower()
+    qos.durability = (DurabilityPolicy.TRANSIENT_LOCAL if durability in ("transient_local", "1")
+                      else DurabilityPolicy.VOLATILE)
+    return qos
+
+
+class Player(Node):
+    def __init__(self, node_name: str = "player", **kwargs):
+        super().__init__(node_name, **kwargs)
+        self.declare_parameter("bag", "")
+        self.declare_parameter("rate", 1.0)
+        self.declare_parameter("loop", False)
+        self.declare_parameter("topics", [""])
+        self.declare_parameter("start_paused", False)
+        path = str(self.get_parameter("bag").value)
+        if not path:
+            raise BagError("parameter 'bag' is empty: give a bag directory or .mcap file")
+        self.rate = float(self.get_parameter("rate").value)
+        if not self.rate > 0:
+            raise BagError(f"parameter 'rate' = {self.rate!r}: allowed: a number > 0")
+        self.loop = bool(self.get_parameter("loop").value)
+        self.bag = open_bag(path)
+        for note in self.bag.notes:
+            self.get_logger().warn(note)
+        self.bag.require_messages()
+        wanted = [t for t in self.get_parameter("topics").value if t]
+        names = [self.bag.topic(t).name for t in wanted] if wanted else sorted(self.bag.topics)
+        self.pubs = {}
+        for name in names:
+            info = self.bag.topics[name]
+            try:
+                cls = message_class(info.type)
+            except (ImportError, AttributeError, ValueError):
+                self.get_logger().warn(f"not playing '{name}': type {info.type} is not installed")
+                continue
+            self.pubs[name] = self.create_publisher(cls, name, qos_from_bag(info.offered_qos_profiles))
+        self.messages = [(m.log_time, m.topic, m.data) for m in self.bag.messages(list(self.pubs))]
+        if not self.messages:
+            raise BagError(f"bag '{self.bag.path}' holds no messages on the chosen topics")
+        self.first_ns = self.messages[0][0]
+        self.index = 0
+        self.published = 0
+        self.loops = 0
+        self.finished = False
+        self.paused = bool(self.get_parameter("start_paused").value)
+        self._anchor: tuple[float, int] | None = None  # (wall time, bag time) of the last (re)start
+        self.create_service(SetBool, "~/pause", self._on_pause)
+        self.create_timer(0.002, self._tick)
+        self.get_logger().info(f"playing '{self.bag.path}': {len(self.messages)} messages on "
+                               f"{len(self.pubs)} topics at rate {self.rate:g}")
+
+    def _bag_now(self) -> int:
+        if self._anchor is None:
+            self._anchor = (time.monotonic(), self.messages[self.index][0] if self.index < len(
+                self.messages) else self.first_ns)
+        wall0, bag0 = self._anchor
+        return bag0 + int((time.monotonic() - wall0) * self.rate * 1e9)
+
+    def _tick(self) -> None:
+        if self.paused or self.finished:
+            return
+        now = self._bag_now()
+        while self.index < len(self.messages) and self.messages[self.index][0] <= now:
+            _, topic, data = self.messages[self.index]
+            self.pubs[topic].publish(data)
+            self.published += 1
+            self.index += 1
+        if self.index >= len(self.messages):
+            if self.loop:
+                self.loops += 1
+                self.index = 0
+                self._anchor = None
+            else:
+                self.finished = True
+                self.get_logger().info(f"finished: {self.published} messages published")
+
+    def _on_pause(self, request, response):
+        self.paused = bool(request.data)
+        self._anchor = None
+        response.success = True
+        response.message = "paused" if self.paused else "playing"
+        return response
+
+
+def main(args=None) -> int:
+    import sys
+
+    from ucika_ros.bridge.dds import ensure_loopback_dds
+
+    ensure_loopback_dds()
+    rclpy.init(args=args)
+    node = None
+    status = 0
+    try:
+        node = Player()
+        while rclpy.ok() and not node.finished:
+            rclpy.spin_once(node, timeout_sec=0.05)
+    except BagError as err:
+        print(f"player: error: {err}", file=sys.stderr)
+        status = 2
+    except (KeyboardInterrupt, ExternalShutdownException):
+        pass
+    finally:
+        if node is not None:
+            node.destroy_node()
+        rclpy.try_shutdown()
+    return status
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
