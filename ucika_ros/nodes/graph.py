@@ -55,7 +55,7 @@ def recorder_available() -> bool:
     return importlib.util.find_spec("ucika_ros.nodes.recorder") is not None
 
 
-def _make_nodes(context, params_file, duration, torque, real_time_factor):
+def _make_nodes(context, params_file, duration, torque, real_time_factor, monitor=True):
     from rclpy.node import Node
     from rclpy.parameter import Parameter
     from std_msgs.msg import Float64
@@ -71,8 +71,7 @@ def _make_nodes(context, params_file, duration, torque, real_time_factor):
         Parameter("end_time", value=float(duration))])
     driver = MotorDriver(context=context, cli_args=cli)
     scenario = ScenarioNode(torque, context=context)
-    monitor = OdomMonitor(context=context)
-    return sim, driver, scenario, monitor
+    return sim, driver, scenario, OdomMonitor(context=context) if monitor else None
 
 
 def _node_classes():
@@ -156,10 +155,9 @@ def run_graph(duration: float = 5.0, torque: float | None = None, params_file: s
     executor = SingleThreadedExecutor(context=context)
     bar = None
     try:
-        sim, driver, scenario, monitor = _make_nodes(context, params_file, duration, torque, real_time_factor)
-        nodes = [sim, driver, scenario] + ([monitor] if monitor else [])
-        if not monitor:
-            monitor.destroy_node()
+        sim, driver, scenario, odom_monitor = _make_nodes(context, params_file, duration, torque,
+                                                          real_time_factor, monitor)
+        nodes = [sim, driver, scenario] + ([odom_monitor] if monitor else [])
         if bag is not None:
             nodes.append(_make_recorder(context, bag, params_file))
         for node in nodes:
@@ -175,7 +173,7 @@ def run_graph(duration: float = 5.0, torque: float | None = None, params_file: s
         wall0 = time.monotonic()
         shown = 0.0
         def done():
-            return monitor.last_stamp_ns >= end_ns if monitor else sim.t_ns >= end_ns
+            return odom_monitor.last_stamp_ns >= end_ns if monitor else sim.t_ns >= end_ns
 
         while not done():
             if sim.failure is not None:
@@ -191,7 +189,7 @@ def run_graph(duration: float = 5.0, torque: float | None = None, params_file: s
         if bar is not None:
             bar.update(max(0.0, duration - shown))
         if monitor:
-            rows = np.array([r for r in monitor.rows if r[0] <= end_ns], dtype=float)
+            rows = np.array([r for r in odom_monitor.rows if r[0] <= end_ns], dtype=float)
         else:
             from ucika_ros.bridge.messages import body_velocity
 
