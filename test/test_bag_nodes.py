@@ -129,7 +129,8 @@ def test_graph_run_records_a_bag(tmp_path):
     for topic in ("/odom", "/fin_angle", "/clock", "/tail_actuation", "/motor_torque"):
         assert bag.topics[topic].message_count > 0
     stamps = [m.header.stamp.sec + m.header.stamp.nanosec * 1e-9 for _, m in bag.decoded("/odom")]
-    assert stamps[-1] == pytest.approx(result.t[-1])
+    # The run stops when the monitor has the last odom; the recorder may be a tick behind.
+    assert result.t[-1] - 0.1 <= stamps[-1] <= result.t[-1]
     assert bag.custom_data["ucika_ros.parameters_source"] == "from fish_sim"
     from rosbags.highlevel import AnyReader
 
