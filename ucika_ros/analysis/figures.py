@@ -10,7 +10,7 @@ fig10      Y(t): (a) whole run, (b) zoom 38-40 s                               F
 fig11      speed along X: (a) whole run, (b) zoom                              Fig. 11
 fig12      speed along Y: (a) whole run, (b) zoom                              Fig. 12
 fig13      swing (yaw) about the centre of mass: (a), (b) zoom                 Fig. 13
-fig14      caudal fin angle: (a) envelope over the run, (b) zoom               Fig. 14
+fig14      fin angle theta4 (to world X) and joint angle: (a) envelope, (b) zoom  Fig. 14
 =========  ==================================================================  =====================
 
 The zoom is 38-40 s as in the paper when the run reaches 40 s, else its last 2 s. Each
@@ -37,6 +37,7 @@ PAPER_VALUES = {
 }
 
 _DEG = 180.0 / math.pi
+_PAPER_WINDOW = (30.0, 40.0)
 
 
 def _canvas(size=(7.0, 4.0)):
@@ -111,7 +112,10 @@ def write_paper_figures(result, outdir: str | Path) -> list[Path]:
     freq = float(np.median(result.frequency)) if len(result.frequency) else 1.0
     metrics = None
     try:
-        metrics = compute_metrics(from_sim_result(result))
+        # The cruising window the paper reports on (30-40 s) when the run covers it, as in
+        # ``ucika reproduce``; else the last 5 tail-beat periods.
+        window = _PAPER_WINDOW if t[-1] >= _PAPER_WINDOW[1] - 1e-9 else None
+        metrics = compute_metrics(from_sim_result(result), window=window)
         freq = metrics.tail_beat_frequency
     except Exception:  # a run too short for the metrics still gets its figures
         metrics = None
@@ -188,8 +192,30 @@ def write_paper_figures(result, outdir: str | Path) -> list[Path]:
         result, np.asarray(result.yaw, float) * _DEG, "swing [deg]", "swing about the centre of mass",
         "paper: 5.56 deg", outdir / "fig13_swing.png",
         f"Fig. 13: swing amplitude {math.degrees(m.yaw_amplitude):.3g} deg" if m else "Fig. 13"))
-    paths.append(_two_panel(
-        result, np.asarray(result.fin_angle, float) * _DEG, "fin angle [deg]",
-        "envelope of the caudal fin's oscillation", "paper: 18.7 deg", outdir / "fig14_fin.png",
-        f"Fig. 14: fin amplitude {math.degrees(m.fin_amplitude):.3g} deg" if m and m.fin_amplitude else "Fig. 14"))
+    # Fig. 14: theta4 as eqs. 9-10 use it, the fin's angle to the world X axis (yaw + joint
+    # angle; docs/model.md point 2), with the joint angle (relative to the body) dashed.
+    theta4 = (np.asarray(result.yaw, float) + np.asarray(result.fin_angle, float)) * _DEG
+    joint = np.asarray(result.fin_angle, float) * _DEG
+    z0, z1 = _zoom(t)
+    fig, axes = _figure(2, 1, (7.5, 5.5))
+    for ax, sel, title in ((axes[0, 0], np.ones_like(t, dtype=bool), "(a) the envelope of oscillation of the caudal fin"),
+                           (axes[1, 0], zsel, f"(b) between {z0:g} and {z1:g} s")):
+        ax.plot(t[sel], theta4[sel], lw=0.9, label="theta4 (to the world X axis)")
+        ax.plot(t[sel], joint[sel], "--", lw=0.7, label="fin joint angle (to the body)")
+        ax.set_xlabel("time [s]")
+        ax.set_ylabel("fin angle [deg]")
+        ax.set_title(title, fontsize=10)
+        ax.grid(True, alpha=0.3)
+    axes[1, 0].legend(fontsize=8, loc="upper right")
+    if m is not None:
+        from .metrics import oscillation_amplitude
+
+        wsel = (t >= m.cruise_window_start - 1e-9) & (t <= m.cruise_window_end + 1e-9)
+        amp4 = oscillation_amplitude(t[wsel], theta4[wsel], m.tail_beat_frequency)
+        ampj = oscillation_amplitude(t[wsel], joint[wsel], m.tail_beat_frequency, detrend="mean")
+        fig.suptitle(f"Fig. 14: caudal fin rotation around F: amplitude {amp4:.3g} deg (joint {ampj:.3g} deg); "
+                     "paper: 18.7 deg", fontsize=9)
+    else:
+        fig.suptitle("Fig. 14: caudal fin rotation around F; paper: 18.7 deg", fontsize=9)
+    paths.append(_save(fig, outdir / "fig14_fin.png"))
     return paths
