@@ -115,3 +115,26 @@ def test_cli_compare(sim_bag, tmp_path, capsys):
                  "--report", str(tmp_path / "r3")]) == 2
     assert main(["compare", str(sim_bag), "--tank", str(PAPER), "--report", str(tmp_path / "r4"),
                  "--tolerance", "bogus=1"]) == 2
+
+
+def test_cli_compare_with_a_tracking_export_and_a_single_mcap_file(sim_result, sim_bag, tmp_path):
+    """A video track in pixels (image y down) of the run itself: small errors, all reported."""
+    from ucika_ros.analysis.trajectory import from_sim_result
+
+    tr = from_sim_result(sim_result)
+    scale = 0.001
+    hx, hy = tr.x + 0.2 * np.cos(tr.yaw), tr.y + 0.2 * np.sin(tr.yaw)
+    bx, by = tr.x - 0.2 * np.cos(tr.yaw), tr.y - 0.2 * np.sin(tr.yaw)
+    lines = ["time,head_x[px],head_y[px],tail_x[px],tail_y[px]"]
+    for i, t in enumerate(tr.t):
+        lines.append(f"{t:.4f},{hx[i] / scale:.3f},{-hy[i] / scale:.3f},{bx[i] / scale:.3f},{-by[i] / scale:.3f}")
+    track = tmp_path / "track.csv"
+    track.write_text("\n".join(lines) + "\n")
+    mcap = next(sim_bag.glob("*.mcap"))
+    report = tmp_path / "rep"
+    code = main(["compare", str(mcap), "--tank", str(track), "--report", str(report), "--scale", str(scale),
+                 "--y-down", "--smooth", "none", "--tolerance", "yaw_amplitude=2,cruise_speed=2"])
+    assert code == 0
+    data = json.loads((report / "metrics.json").read_text())
+    assert data["rmse"]["yaw"] < 0.01 and data["rmse"]["position"] < 0.01
+    assert data["tank"]["metrics"]["strouhal"] is None      # no fin-tip marker
