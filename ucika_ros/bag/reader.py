@@ -472,8 +472,12 @@ class Bag:
                 raise BagError(f"topic '{info.name}': cannot decode type '{info.type}': the bag "
                                f"stores no ros2msg definition and {err}") from None
             definition = installed.definition
+        import contextlib
+        import io
+
         try:
-            types = generate_dynamic(info.type, definition)
+            with contextlib.redirect_stderr(io.StringIO()):  # its parser prints on errors
+                types = generate_dynamic(info.type, definition)
             decoder = types[info.type]
         except Exception as err:
             raise BagError(f"topic '{info.name}': the stored definition of '{info.type}' "
