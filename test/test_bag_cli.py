@@ -51,7 +51,10 @@ def test_info_prints_what_ros2_bag_info_prints(capsys, bag_dir):
     assert "(0.000000000)" in out and "(9.900000001)" in out
     assert "body.mass" in out and "= 4.12" in out
     status, out, _ = run(capsys, "bag", "info", str(bag_dir / "run_0.mcap"), "--no-parameters")
-    assert status == 0 and "body.mass" not in out and "Parameters:        38 stored" in out
+    from ucika_ros.model.parameters import PARAMETER_SPECS
+
+    assert status == 0 and "body.mass" not in out
+    assert f"Parameters:        {len(PARAMETER_SPECS)} stored" in out
 
 
 def test_export_csv(capsys, bag_dir, tmp_path):
