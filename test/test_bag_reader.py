@@ -207,3 +207,26 @@ def test_bad_metadata_yaml(bag_dir):
         open_bag(bag_dir)
     meta.write_text(text.replace("message_count: 600", "message_count: 601", 1))
     assert "metadata.yaml lists 601 messages but the MCAP data holds 600" in open_bag(bag_dir).notes[0]
+
+
+def test_unchunked_file_like_rosbag2_fastwrite(tmp_path):
+    from mcap.writer import Writer
+
+    from ucika_ros.bag import type_info
+    from test_bag_writer import odom_cdr
+
+    path = tmp_path / "fast.mcap"
+    with open(path, "wb") as fh:
+        writer = Writer(fh, use_chunking=False)
+        writer.start(profile="ros2", library="test")
+        schema = writer.register_schema(ODOM, "ros2msg", type_info(ODOM).definition.encode())
+        channel = writer.register_channel("/odom", "cdr", schema, {})
+        for i in range(10):
+            writer.add_message(channel, i, odom_cdr(i), i)
+        writer.finish()
+    bag = open_bag(path)
+    assert bag.message_count == 10 and bag.notes == []
+    assert len(list(bag.decoded("/odom"))) == 10
+    report = repair(path)
+    assert report.messages == 10
+    assert open_bag(report.output).message_count == 10

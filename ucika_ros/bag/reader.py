@@ -238,7 +238,10 @@ class _File:
                               f"record(s) are damaged and were skipped")
 
     def _do_scan(self, summary, forced: bool = False) -> None:
-        scan = _scan_indexed(self.path, summary) if summary is not None else _scan(self.path)
+        if summary is not None and summary.chunk_indexes:
+            scan = _scan_indexed(self.path, summary)
+        else:  # no summary, or an unchunked file (rosbag2's "fastwrite" preset)
+            scan = _scan(self.path)
         self.scan = scan
         scan.messages.sort(key=lambda m: m.log_time)
         self.schemas = scan.schemas
