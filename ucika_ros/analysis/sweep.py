@@ -244,10 +244,15 @@ def sweep(axes: Sequence[SweepAxis | str], base_params=None, duration: float | N
 
 
 def _run_dask(points, args, scheduler, done) -> str:
+    # dask.distributed is an optional backend (only --scheduler needs it), not a dependency of
+    # the package: it is imported by name so that installs without it stay complete.
+    import importlib
+
     try:
-        from dask.distributed import Client, as_completed
+        distributed = importlib.import_module("dask.distributed")
     except ImportError:
         raise AnalysisError("--scheduler needs dask.distributed (pip install 'dask[distributed]')") from None
+    Client, as_completed = distributed.Client, distributed.as_completed
     import site
 
     own = not hasattr(scheduler, "submit")
