@@ -9,6 +9,14 @@ from ucika_ros.bag.reader import Bag
 __all__ = ["format_info", "format_size", "format_time"]
 
 
+_SERVICE_SUFFIX = "/_service_event"
+
+
+def is_service_event(name: str, type_name: str) -> bool:
+    return (len(name) > len(_SERVICE_SUFFIX) and name.endswith(_SERVICE_SUFFIX)
+            and "/srv/" in type_name and type_name.endswith("_Event"))
+
+
 def format_size(size: int) -> str:
     """Like rosbag2: B, KiB, MiB, GiB with one decimal."""
     value = float(size)
@@ -49,9 +57,13 @@ def format_info(bag: Bag, show_parameters: bool = True) -> str:
     row("Duration", _duration(bag.duration_ns))
     row("Start", format_time(bag.start_ns))
     row("End", format_time(bag.end_ns))
-    row("Messages", str(bag.message_count))
+    # As rosbag2_py's format_bag_metadata: topics in bag order, service event topics
+    # (<service>/_service_event, type .../srv/..._Event) listed as services instead.
+    topics = [t for t in bag.topics.values() if not is_service_event(t.name, t.type)]
+    services = [t for t in bag.topics.values() if is_service_event(t.name, t.type)]
+    service_messages = sum(t.message_count for t in services)
+    row("Messages", str(bag.message_count - service_messages))
     row("Compression", bag.compression)
-    topics = sorted(bag.topics.values(), key=lambda t: t.name)
     if not topics:
         row("Topic information", "")
     for i, t in enumerate(topics):
@@ -61,8 +73,17 @@ def format_info(bag: Bag, show_parameters: bool = True) -> str:
             row("Topic information", text)
         else:
             lines.append(" " * width + text)
-    row("Service", "0")
-    row("Service information", "")
+    row("Service", str(len(services)))
+    for i, t in enumerate(services):
+        text = (f"Service: {t.name[:-len(_SERVICE_SUFFIX)]} | "
+                f"Type: {t.type[:-len('_Event')]} | Event Count: {t.message_count} | "
+                f"Serialization Format: {t.serialization_format}")
+        if i == 0:
+            lines.append(f"Service information: {text}")
+        else:
+            lines.append(" " * (width + 2) + text)
+    if not services:
+        lines.append("Service information: ")
     params = bag.parameters
     if params:
         row("Parameters", f"{len(params)} stored (MCAP metadata 'ucika_ros/parameters', "

@@ -350,6 +350,10 @@ class Bag:
                         definition=schema.data.decode(errors="replace") if schema is not None else "")
                     self.topics[channel.topic] = info
                 info.message_count += f.counts.get(cid, 0)
+        if meta_topics:  # metadata.yaml's order, as ros2 bag info shows them
+            order = {name: i for i, name in enumerate(meta_topics)}
+            self.topics = dict(sorted(self.topics.items(),
+                                      key=lambda kv: order.get(kv[0], len(order))))
         if metadata is not None:
             listed = metadata.get("message_count")
             if isinstance(listed, int) and listed != self.message_count:
