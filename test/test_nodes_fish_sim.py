@@ -164,6 +164,17 @@ def test_waits_when_actuation_runs_out(ros_context, ros_executor, nodes, spin_un
     assert any(s.level == DiagnosticStatus.OK for s in col.statuses()[before - 1:])
 
 
+def test_actuation_rewriting_the_past_is_refused(ros_context, ros_executor, nodes, spin_until):
+    col, sim = nodes(Collector(context=ros_context), _sim(ros_context, wait_for_actuation=True))
+    assert spin_until(ros_executor, lambda: col.traj.get_subscription_count() == 1)
+    col.traj.publish(_trajectory(0, 300_000_000))
+    assert spin_until(ros_executor, lambda: sim.waiting and sim.t_ns > 0)
+    held = list(sim.buffer.samples)
+    col.traj.publish(_trajectory(100_000_000, 600_000_000, omega=3.0))  # starts in the past
+    spin_until(ros_executor, lambda: False, timeout=0.3)
+    assert sim.buffer.samples == held and sim.buffer.end_ns == 300_000_000
+
+
 def test_non_finite_state_stops_and_reset_recovers(ros_context, ros_executor, nodes, spin_until):
     col, sim = nodes(Collector(context=ros_context), _sim(ros_context))
     assert spin_until(ros_executor, lambda: sim.t_ns >= NS // 5)

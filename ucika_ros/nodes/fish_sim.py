@@ -156,6 +156,7 @@ class FishSim(Node):
     def __init__(self, node_name: str = "fish_sim", **kwargs):
         super().__init__(node_name, **kwargs)
         self._dirty = False
+        self._warned: dict[str, float] = {}
         self._declaring = True  # the whole set is checked once, by building the model below
         self.add_on_set_parameters_callback(self._on_set_parameters)
         declare_model_parameters(self)
@@ -210,6 +211,12 @@ class FishSim(Node):
         self._rtf_window = (time.monotonic(), 0)
         self.achieved_rtf = 0.0
         self.publish_tick()
+
+    def _warn(self, key: str, text: str, period: float = 2.0) -> None:
+        now = time.monotonic()
+        if now - self._warned.get(key, -math.inf) >= period:
+            self._warned[key] = now
+            self.get_logger().warning(text)
 
     # ------------------------------------------------------------------ time bookkeeping
     def _reset_time(self) -> None:
@@ -271,7 +278,7 @@ class FishSim(Node):
     # ------------------------------------------------------------------ actuation
     def on_actuation(self, msg: JointTrajectory) -> None:
         if list(msg.joint_names) != [messages.TAIL_JOINT]:
-            self.get_logger().warning(f"ignoring tail_actuation for joints {list(msg.joint_names)}")
+            self._warn("joints", f"ignoring tail_actuation for joints {list(msg.joint_names)}")
             return
         stamp = messages.stamp_to_ns(msg.header.stamp)
         times, samples = [], []
@@ -279,7 +286,7 @@ class FishSim(Node):
             vals = (p.positions[0], p.velocities[0] if p.velocities else 0.0,
                     p.accelerations[0] if p.accelerations else 0.0)
             if not all(math.isfinite(v) for v in vals):
-                self.get_logger().warning("ignoring tail_actuation with non-finite values")
+                self._warn("nonfinite", "ignoring tail_actuation with non-finite values")
                 return
             times.append(stamp + messages.duration_to_ns(p.time_from_start))
             samples.append(vals)
@@ -287,6 +294,13 @@ class FishSim(Node):
             return
         held_end = self.buffer.end_ns
         first = not self.driver_seen
+        if held_end is not None and times[0] < self.t_ns:
+            # It would rewrite actuation already integrated (never sent by motor_driver, which
+            # only appends after what it sent; another graph on the same domain?): refuse it.
+            self._warn("past", "ignoring tail_actuation starting at %.6f s, before the sim time "
+                               "%.6f s: it would change actuation already used"
+                       % (times[0] * 1e-9, self.sim_time))
+            return
         if held_end is None and times[0] > self.t_ns and not first or \
                 held_end is not None and times[0] > held_end:
             # Would leave a gap (a message sent before a reset): ignore it.
