@@ -187,3 +187,21 @@ def test_unwritable_output(capsys, bag_dir, tmp_path):
                          str(tmp_path / "missing_dir" / "x.csv"))
     assert_one_error_line(status, err, "cannot write")
     assert ODOM  # the bag itself was fine
+
+
+def test_info_lists_service_event_topics_as_services(capsys, tmp_path):
+    from test_bag_writer import odom_cdr
+
+    with BagWriter(tmp_path / "s") as writer:
+        writer.write("/odom", ODOM, odom_cdr(0), 1)
+        writer.add_raw_topic("/fish_sim/reset/_service_event", "std_srvs/srv/Trigger_Event",
+                             "", b"", "", [])
+        for i in range(3):
+            writer.write("/fish_sim/reset/_service_event", "std_srvs/srv/Trigger_Event",
+                         b"\x00\x01\x00\x00", 2 + i)
+    status, out, _ = run(capsys, "bag", "info", str(tmp_path / "s"))
+    assert status == 0
+    assert "Messages:          1\n" in out
+    assert "Service:           1\n" in out
+    assert ("Service information: Service: /fish_sim/reset | Type: std_srvs/srv/Trigger | "
+            "Event Count: 3 | Serialization Format: cdr") in out
