@@ -11,7 +11,7 @@ import pytest
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
-from ucika_ros.bag import BagError, open_bag, repair
+from ucika_ros.bag import BagError, BagWriter, open_bag, repair
 from test_bag_writer import write_sample
 
 _BASE = Path(tempfile.mkdtemp(prefix="ucika_bag_fuzz_"))
@@ -78,3 +78,23 @@ def test_every_cut_position_is_readable_or_a_clear_error(cut, tmp_path):
     path = tmp_path / "c.mcap"
     path.write_bytes(DATA[:cut])
     assert read_everything(path) <= 30
+
+
+@settings(max_examples=40, deadline=None)
+@given(st.lists(st.tuples(st.sampled_from(["/a", "/b", "/ns/c"]),
+                          st.integers(0, 2**62), st.binary(max_size=64)),
+                max_size=40),
+       st.sampled_from([64, 1024, 1 << 20]), st.sampled_from(["zstd", "lz4", "none"]))
+def test_written_messages_read_back_exactly(records, chunk_size, compression):
+    with tempfile.TemporaryDirectory() as tmp:
+        with BagWriter(Path(tmp) / "w", chunk_size=chunk_size, compression=compression) as bag:
+            for topic, t_ns, data in records:
+                bag.write(topic, "std_msgs/msg/String", data, t_ns, t_ns + 1)
+        for path in (Path(tmp) / "w", Path(tmp) / "w" / "w_0.mcap"):
+            read = open_bag(path)
+            assert read.message_count == len(records)
+            got = sorted((m.log_time, m.topic, m.data, m.publish_time) for m in read.messages())
+            assert got == sorted((t, topic, data, t + 1) for topic, t, data in records)
+            if records:
+                assert read.start_ns == min(t for _, t, _ in records)
+                assert read.end_ns == max(t for _, t, _ in records)
