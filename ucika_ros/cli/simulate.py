@@ -53,6 +53,11 @@ def run(args) -> int:
             raise UserError(f"torque schedule '{args.torque_schedule}': "
                             f"{getattr(err, 'strerror', None) or err}") from None
     try:
+        import ucika_ros.bridge.messages  # noqa: F401  (rclpy message classes)
+    except ImportError as err:
+        raise UserError(f"ucika simulate builds ROS messages and needs the ROS 2 Python "
+                        f"packages ({err}); install ucika_ros[ros]") from None
+    try:
         writer = simulate_to_bag(params, args.bag, duration=args.duration, torque=torque,
                                  rate=args.rate, show_progress=args.progress,
                                  namespace=args.namespace, markers=not args.no_markers,
