@@ -205,3 +205,28 @@ def test_info_lists_service_event_topics_as_services(capsys, tmp_path):
     assert "Service:           1\n" in out
     assert ("Service information: Service: /fish_sim/reset | Type: std_srvs/srv/Trigger | "
             "Event Count: 3 | Serialization Format: cdr") in out
+
+
+def test_bag_tools_work_without_ros(tmp_path):
+    """Reading needs no ROS packages: the definitions come from the bag."""
+    import subprocess
+    import sys
+
+    sample = Path(__file__).resolve().parents[1] / "bags" / "sample_paper_scenario"
+    code = (
+        "import sys\n"
+        "for m in ('rclpy', 'nav_msgs', 'std_msgs', 'builtin_interfaces', 'sensor_msgs',\n"
+        "          'geometry_msgs', 'ament_index_python', 'rosidl_runtime_py'):\n"
+        "    sys.modules[m] = None\n"
+        "from ucika_ros.cli.main import main\n"
+        f"assert main(['bag', 'info', {str(sample)!r}]) == 0\n"
+        f"assert main(['bag', 'export', {str(sample)!r}, '--topic', '/odom', '--csv',"
+        f" {str(tmp_path / 'o.csv')!r}]) == 0\n"
+        f"assert main(['bag', 'plot', {str(sample)!r}, '--out', {str(tmp_path / 'p.png')!r}]) == 0\n"
+        f"assert main(['simulate', '--bag', {str(tmp_path / 's')!r}]) == 2\n"
+    )
+    proc = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
+                          cwd=Path(__file__).resolve().parents[1], timeout=120)
+    assert proc.returncode == 0, proc.stderr
+    assert "needs the ROS 2 Python packages" in proc.stderr
+    assert (tmp_path / "o.csv").stat().st_size > 0 and (tmp_path / "p.png").stat().st_size > 0
