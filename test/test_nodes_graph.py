@@ -64,11 +64,11 @@ def test_motor_torque_sets_the_tail_frequency(ros_context, ros_executor, spin_un
         assert spin_until(ros_executor, lambda: harness.pub.get_subscription_count() == 1)
         harness.pub.publish(Float64(data=1.0))
         assert spin_until(ros_executor, lambda: sim.t_ns >= NS, timeout=20)
-        t_cmd = driver.clock_ns
         harness.pub.publish(Float64(data=6.0))
         assert spin_until(ros_executor, lambda: driver.command == 6.0)
         effect = driver.last_effect_ns
         # the latency rule: the end of what was already sent, horizon - refill .. horizon ahead
+        t_cmd = driver.last_command_clock_ns  # the last /clock the driver had seen
         assert driver.low_water_ns <= effect - t_cmd <= driver.horizon_ns + driver.grid_ns
         end = effect + NS
         sim.set_parameters([Parameter("end_time", value=end * 1e-9)])
@@ -89,3 +89,26 @@ def test_motor_torque_sets_the_tail_frequency(ros_context, ros_executor, spin_un
     finally:
         for n in nodes:
             n.destroy_node()
+
+
+def test_ucika_run_prints_the_table(capsys):
+    from ucika_ros.cli.main import main
+
+    assert main(["run", "--duration", "1.0", "--no-progress"]) == 0
+    out = capsys.readouterr().out
+    assert out.strip()                               # the reproduction table or the summary
+
+
+def test_ucika_run_records_a_bag(tmp_path, capsys):
+    pytest.importorskip("ucika_ros.nodes.recorder")
+    from ucika_ros.bag import open_bag
+    from ucika_ros.cli.main import main
+
+    bag = tmp_path / "run"
+    assert main(["run", "--duration", "1.0", "--bag", str(bag), "--no-progress"]) == 0
+    counts: dict[str, int] = {}
+    for msg in open_bag(bag).messages():
+        counts[msg.topic] = counts.get(msg.topic, 0) + 1
+    assert counts["/odom"] == 51                     # 0, 0.02, ..., 1.0 s: nothing missed
+    assert counts["/motor_torque"] == 1 and counts["/tail_actuation"] >= 1
+    assert counts["/clock"] >= 51

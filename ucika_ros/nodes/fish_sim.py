@@ -210,7 +210,6 @@ class FishSim(Node):
         self._level = "OK"
         self._rtf_window = (time.monotonic(), 0)
         self.achieved_rtf = 0.0
-        self.publish_tick()
 
     def _warn(self, key: str, text: str, period: float = 2.0) -> None:
         now = time.monotonic()
@@ -341,6 +340,8 @@ class FishSim(Node):
                 self._set_waiting(True)
                 break
             self._set_waiting(False)
+            if self.t_ns >= self.next_pub_ns:
+                self.publish_tick()  # the tick at t = 0 (or after a reset), as the run starts
             t = self.t_ns * 1e-9
             try:
                 new = self.model.step(self.state, t, dt_ns * 1e-9, self._actuation())

@@ -76,6 +76,7 @@ def _make_nodes(context, params_file, duration, torque, real_time_factor, monito
 
 def _node_classes():
     from rclpy.node import Node
+    from rclpy.qos import DurabilityPolicy, QoSProfile
     from std_msgs.msg import Float64
     from nav_msgs.msg import Odometry
 
@@ -85,12 +86,15 @@ def _node_classes():
         def __init__(self, torque: float, node_name: str = "scenario", **kwargs):
             super().__init__(node_name, **kwargs)
             self.torque = float(torque)
-            self.pub = self.create_publisher(Float64, "/motor_torque", 10)
+            # transient_local: a late subscriber (the recorder) still gets the command
+            self.pub = self.create_publisher(Float64, "/motor_torque", QoSProfile(
+                depth=1, durability=DurabilityPolicy.TRANSIENT_LOCAL))
             self.sent = False
+            self.go = True  # run_graph holds it back until the recorder listens
             self.create_timer(0.01, self._tick)
 
         def _tick(self):
-            if not self.sent and self.pub.get_subscription_count() > 0:
+            if self.go and not self.sent and self.pub.get_subscription_count() > 0:
                 self.pub.publish(Float64(data=self.torque))
                 self.sent = True
 
@@ -158,10 +162,16 @@ def run_graph(duration: float = 5.0, torque: float | None = None, params_file: s
         sim, driver, scenario, odom_monitor = _make_nodes(context, params_file, duration, torque,
                                                           real_time_factor, monitor)
         nodes = [sim, driver, scenario] + ([odom_monitor] if monitor else [])
+        recorder = None
         if bag is not None:
-            nodes.append(_make_recorder(context, bag, params_file))
+            recorder = _make_recorder(context, bag, params_file)
+            nodes.append(recorder)
+            scenario.go = False
         for node in nodes:
             executor.add_node(node)
+        if recorder is not None:
+            _wait_for_recorder(executor, recorder)
+            scenario.go = True
         if on_start is not None:
             on_start(nodes, executor)
         if progress:
@@ -186,6 +196,8 @@ def run_graph(duration: float = 5.0, torque: float | None = None, params_file: s
                 bar.update(sim.sim_time - shown)
                 shown = sim.sim_time
         wall = time.monotonic() - wall0
+        if recorder is not None:
+            _drain(executor, recorder)
         if bar is not None:
             bar.update(max(0.0, duration - shown))
         if monitor:
@@ -209,6 +221,33 @@ def run_graph(duration: float = 5.0, torque: float | None = None, params_file: s
         rclpy.try_shutdown(context=context)
 
 
+def _wait_for_recorder(executor, recorder, timeout: float = 10.0) -> None:
+    """Spin until the recorder subscribes to every wanted topic that has a publisher."""
+    deadline = time.monotonic() + timeout
+    while time.monotonic() < deadline:
+        existing = {name for name, _ in recorder.get_topic_names_and_types()}
+        wanted = set(getattr(recorder, "wanted", existing)) & existing
+        if wanted and wanted <= set(getattr(recorder, "subs", {})) | set(getattr(recorder, "failed", {})):
+            return
+        executor.spin_once(timeout_sec=0.05)
+    raise RuntimeError("the recorder did not subscribe to the graph's topics within "
+                       f"{timeout} s")
+
+
+def _drain(executor, recorder, quiet: float = 0.3, timeout: float = 30.0) -> None:
+    """Spin until the recorder has written everything in its queues (no new message for
+    ``quiet`` s)."""
+    deadline = time.monotonic() + timeout
+    last, since = -1, time.monotonic()
+    while time.monotonic() < deadline:
+        count = recorder.writer.message_count
+        if count != last:
+            last, since = count, time.monotonic()
+        elif time.monotonic() - since >= quiet:
+            return
+        executor.spin_once(timeout_sec=0.01)
+
+
 def _make_recorder(context, bag, params_file):
     """Hook for the bag engineer's recorder node (ucika_ros/nodes/recorder.py)."""
     if not recorder_available():
@@ -217,7 +256,8 @@ def _make_recorder(context, bag, params_file):
 
     module = importlib.import_module("ucika_ros.nodes.recorder")
     factory = getattr(module, "make_recorder", None)
+    cli = ["--ros-args", "--params-file", str(params_file)] if params_file else None
     if factory is not None:
-        return factory(context=context, output=str(bag))
+        return factory(context=context, output=str(bag), cli_args=cli)
     cls = getattr(module, "Recorder")
     return cls(context=context, parameter_overrides=[Parameter("output", value=str(bag))])
