@@ -137,3 +137,29 @@ def test_graph_run_records_a_bag(tmp_path):
     with AnyReader([tmp_path / "graph"]) as reader:
         assert sum(1 for c, _, raw in reader.messages()
                    if reader.deserialize(raw, c.msgtype)) == bag.message_count
+
+
+def test_player_publishes_clock_for_a_bag_without_one(ros_context, ros_executor, spin_until,
+                                                      tmp_path):
+    from rclpy.node import Node
+    from rclpy.parameter import Parameter
+    from rosgraph_msgs.msg import Clock
+
+    from ucika_ros.nodes.player import Player
+
+    bag_dir = tmp_path / "noclock"
+    assert main(["simulate", "--duration", "1", "--rate", "20", "--bag", str(bag_dir),
+                 "--no-clock", "--no-progress"]) == 0
+    sink = Node("clock_sink", context=ros_context)
+    clocks = []
+    sink.create_subscription(Clock, "/clock",
+                             lambda m: clocks.append(m.clock.sec + m.clock.nanosec * 1e-9), 100)
+    player = Player(context=ros_context, parameter_overrides=[
+        Parameter("bag", value=str(bag_dir)), Parameter("rate", value=5.0),
+        Parameter("clock_rate", value=100.0)])
+    ros_executor.add_node(sink)
+    ros_executor.add_node(player)
+    assert spin_until(ros_executor, lambda: player.finished, timeout=20)
+    assert clocks and clocks == sorted(clocks) and 0.0 <= clocks[-1] <= 1.05
+    sink.destroy_node()
+    player.destroy_node()

@@ -6,7 +6,9 @@
 * Each topic is published with its recorded type, the raw CDR bytes, and a QoS from the
   profile stored in the bag (reliability, durability, depth; keep_last 10 when unknown).
 * A bag made by ``ucika simulate`` carries ``/clock``; it is replayed like any topic, so
-  nodes with ``use_sim_time`` follow the recorded sim time.
+  nodes with ``use_sim_time`` follow the recorded sim time. For a bag without ``/clock``,
+  ``clock_rate`` > 0 (Hz of wall time) publishes ``/clock`` from the bag's log times, as
+  ``ros2 bag play --clock``.
 * ``~/pause`` (std_srvs/SetBool) pauses and resumes. ``finished`` is true at the end.
 """
 
@@ -51,6 +53,7 @@ class Player(Node):
         self.declare_parameter("loop", False)
         self.declare_parameter("topics", [""])
         self.declare_parameter("start_paused", False)
+        self.declare_parameter("clock_rate", 0.0)
         path = str(self.get_parameter("bag").value)
         if not path:
             raise BagError("parameter 'bag' is empty: give a bag directory or .mcap file")
@@ -85,6 +88,16 @@ class Player(Node):
         self._anchor: tuple[float, int] | None = None  # (wall time, bag time) of the last (re)start
         self.create_service(SetBool, "~/pause", self._on_pause)
         self.create_timer(0.002, self._tick)
+        self.clock_pub = None
+        clock_rate = float(self.get_parameter("clock_rate").value)
+        if clock_rate > 0:
+            if "/clock" in self.pubs:
+                self.get_logger().warn("the bag carries /clock; clock_rate is ignored")
+            else:
+                from rosgraph_msgs.msg import Clock
+
+                self.clock_pub = self.create_publisher(Clock, "/clock", 10)
+                self.create_timer(1.0 / clock_rate, self._publish_clock)
         self.get_logger().info(f"playing '{self.bag.path}': {len(self.messages)} messages on "
                                f"{len(self.pubs)} topics at rate {self.rate:g}")
 
@@ -112,6 +125,15 @@ class Player(Node):
             else:
                 self.finished = True
                 self.get_logger().info(f"finished: {self.published} messages published")
+
+    def _publish_clock(self) -> None:
+        if self.paused or self.finished or self.clock_pub is None:
+            return
+        from rosgraph_msgs.msg import Clock
+
+        from ucika_ros.bridge.messages import stamp
+
+        self.clock_pub.publish(Clock(clock=stamp(max(self._bag_now(), 0))))
 
     def _on_pause(self, request, response):
         self.paused = bool(request.data)
