@@ -31,36 +31,38 @@ def add_parser(subparsers) -> argparse.ArgumentParser:
     return parser
 
 
-def _table(result) -> str:
-    """The reproduction table when ucika_ros.model.reproduce provides it, else a summary."""
-    try:
-        from ucika_ros.model import reproduce  # written by the model's owner
-    except ImportError:
-        reproduce = None
-    if reproduce is not None:
-        for name in ("format_table", "reproduction_table", "table"):
-            fn = getattr(reproduce, name, None)
-            if fn is not None:
-                try:
-                    table = fn(result)
-                except (TypeError, AttributeError, KeyError, ValueError):
-                    break  # a different signature: fall back to the summary
-                return table if isinstance(table, str) else str(table)
+def _summary(result) -> str:
     t, x, y = result.t, result.x, result.y
     dist = float(math.hypot(x[-1] - x[0], y[-1] - y[0]))
-    lines = [
-        f"{'quantity':<28}{'value':>14}  unit",
-        f"{'sim time':<28}{t[-1]:>14.3f}  s",
-        f"{'torque':<28}{result.torque:>14.4f}  N m",
-        f"{'final x':<28}{x[-1]:>14.6f}  m",
-        f"{'final y':<28}{y[-1]:>14.6f}  m",
-        f"{'final yaw':<28}{result.yaw[-1]:>14.6f}  rad",
-        f"{'mean speed (displacement)':<28}{dist / (t[-1] - t[0]):>14.6f}  m/s",
-        f"{'mean surge':<28}{float(result.surge.mean()):>14.6f}  m/s",
-        f"{'wall time':<28}{result.wall_time:>14.3f}  s",
-        f"{'real-time factor':<28}{result.real_time_factor:>14.1f}  x",
+    span = t[-1] - t[0]
+    rows = [
+        ("sim time", f"{t[-1]:.3f}", "s"),
+        ("torque", f"{result.torque:.6g}", "N m"),
+        ("final x", f"{x[-1]:.6f}", "m"),
+        ("final y", f"{y[-1]:.6f}", "m"),
+        ("final yaw", f"{result.yaw[-1]:.6f}", "rad"),
+        ("mean speed (displacement)", f"{dist / span:.6f}" if span > 0 else "n/a", "m/s"),
+        ("mean surge", f"{float(result.surge.mean()):.6f}", "m/s"),
+        ("wall time", f"{result.wall_time:.3f}", "s"),
+        ("real-time factor", f"{result.real_time_factor:.1f}", "x"),
     ]
-    return "\n".join(lines)
+    return "\n".join(f"{name:<28}{value:>14}  {unit}" for name, value, unit in rows)
+
+
+def _table(result) -> str:
+    """The reproduction table (ucika_ros.analysis.reproduce) when the run allows it (the
+    metrics need enough cycles), then a summary of the run."""
+    parts = []
+    try:
+        from ucika_ros.analysis.reproduce import format_table, reproduce
+
+        parts.append(format_table(reproduce(result.params, result)))
+    except ImportError:
+        pass
+    except Exception as err:  # too short a run for the metrics, ...
+        parts.append(f"(no reproduction table: {err})")
+    parts.append(_summary(result))
+    return "\n\n".join(parts)
 
 
 def run(args) -> int:

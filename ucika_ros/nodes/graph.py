@@ -38,6 +38,9 @@ class GraphResult:
     surge: np.ndarray
     sway: np.ndarray
     yaw_rate: np.ndarray
+    fin_angle: np.ndarray
+    theta1: np.ndarray
+    theta3: np.ndarray
     duration: float
     torque: float
     wall_time: float
@@ -79,6 +82,7 @@ def _node_classes():
     from rclpy.qos import DurabilityPolicy, QoSProfile
     from std_msgs.msg import Float64
     from nav_msgs.msg import Odometry
+    from sensor_msgs.msg import JointState
 
     class _Scenario(Node):
         """Publishes a constant torque on /motor_torque once the driver listens."""
@@ -99,12 +103,19 @@ def _node_classes():
                 self.sent = True
 
     class _Monitor(Node):
-        """Collects odom (sim-time stamp, pose, body twist)."""
+        """Collects odom (sim-time stamp, pose, body twist) and joint_states."""
 
         def __init__(self, node_name: str = "monitor", topic: str = "odom", **kwargs):
             super().__init__(node_name, **kwargs)
             self.rows: list[tuple] = []
+            self.joints: dict[int, tuple] = {}
             self.create_subscription(Odometry, topic, self._on_odom, 1000)
+            self.create_subscription(JointState, "joint_states", self._on_joints, 1000)
+
+        def _on_joints(self, msg):
+            from ucika_ros.bridge.messages import stamp_to_ns
+
+            self.joints[stamp_to_ns(msg.header.stamp)] = tuple(msg.position)
 
         def _on_odom(self, msg):
             from ucika_ros.bridge.messages import stamp_to_ns
@@ -183,7 +194,9 @@ def run_graph(duration: float = 5.0, torque: float | None = None, params_file: s
         wall0 = time.monotonic()
         shown = 0.0
         def done():
-            return odom_monitor.last_stamp_ns >= end_ns if monitor else sim.t_ns >= end_ns
+            if not monitor:
+                return sim.t_ns >= end_ns
+            return odom_monitor.last_stamp_ns >= end_ns and end_ns in odom_monitor.joints
 
         while not done():
             if sim.failure is not None:
@@ -201,14 +214,20 @@ def run_graph(duration: float = 5.0, torque: float | None = None, params_file: s
         if bar is not None:
             bar.update(max(0.0, duration - shown))
         if monitor:
-            rows = np.array([r for r in odom_monitor.rows if r[0] <= end_ns], dtype=float)
+            joints = odom_monitor.joints
+            rows = np.array([r + joints[r[0]] for r in odom_monitor.rows
+                             if r[0] <= end_ns and r[0] in joints], dtype=float)
         else:
             from ucika_ros.bridge.messages import body_velocity
 
             s = sim.state
-            rows = np.array([(sim.t_ns, s[0], s[1], s[2], *body_velocity(s))], dtype=float)
+            th1, _, _ = sim.current_sample()
+            th3 = sim.model.tail_angles(*sim.current_sample())[0]
+            rows = np.array([(sim.t_ns, s[0], s[1], s[2], *body_velocity(s), th1, th3, s[3])],
+                            dtype=float)
         return GraphResult(t=rows[:, 0] * 1e-9, x=rows[:, 1], y=rows[:, 2], yaw=rows[:, 3],
                            surge=rows[:, 4], sway=rows[:, 5], yaw_rate=rows[:, 6],
+                           theta1=rows[:, 7], theta3=rows[:, 8], fin_angle=rows[:, 9],
                            duration=duration, torque=float(torque), wall_time=wall,
                            steps=sim.steps, final_state=list(sim.state), params=params,
                            actuation_waits=max(0, sim.wait_count - 1))
