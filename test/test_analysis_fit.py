@@ -81,10 +81,14 @@ def test_cli_fit(noisy_trial, tmp_path, capsys):
     csv = write_tank_csv(noisy_trial, tmp_path / "trial.csv")
     out = tmp_path / "fit" / "params.yaml"
     code = main(["fit", str(csv), "--params", "drag.cx,fin.spring_stiffness", "--bounds", "drag.cx=0.1:2",
-                 "--use", "series",
-                 "--out", str(out)])
+                 "--use", "series", "--out", str(out), "--report", str(tmp_path / "rep")])
     assert code == 0
     text = capsys.readouterr().out
     assert "drag.cx" in text and "time_offset" in text
     assert load_parameters(out)["drag.cx"] == pytest.approx(0.55, rel=0.03)
+    import json
+
+    before = json.loads((tmp_path / "rep" / "before" / "metrics.json").read_text())
+    after = json.loads((tmp_path / "rep" / "after" / "metrics.json").read_text())
+    assert after["rmse"]["position"] < 0.5 * before["rmse"]["position"]
     assert main(["fit", str(csv), "--params", "drag.cx", "--use", "both", "--out", str(out)]) == 2

@@ -36,7 +36,7 @@ from .tank import TankSummary
 from .trajectory import Trajectory, from_sim_result
 
 __all__ = ["FitResult", "fit_parameters", "parse_bounds", "default_bounds", "write_fit_outputs",
-           "FIT_METRICS"]
+           "write_fit_comparisons", "FIT_METRICS"]
 
 #: Metrics a fit may match (those a summary can give and a run can compute).
 FIT_METRICS = ("cruise_speed", "tail_beat_frequency", "lateral_amplitude", "yaw_amplitude",
@@ -67,6 +67,9 @@ class FitResult:
     message: str
     nfev: int
     notes: list[str] = field(default_factory=list)
+    base_params: Any = None           # the starting Parameters
+    duration: float = 0.0             # model run length used [s]
+    torque: float = 0.0               # motor torque used [N m]
 
     def table(self) -> str:
         lines = [f"{'parameter':<24} {'initial':>12} {'fitted':>12} {'std. error':>12}"]
@@ -367,7 +370,8 @@ def fit_parameters(target: Any, names: Sequence[str], bounds: Mapping[str, tuple
         cost_before=0.5 * float(r0 @ r0), cost_after=0.5 * float(r1 @ r1), n_residuals=n_res,
         residual_blocks=dict(problem.blocks), metrics_target=problem.target_metrics,
         metrics_before=m_before, metrics_after=m_after, rmse_before=rmse_before, rmse_after=rmse_after,
-        success=bool(sol.success), message=str(sol.message), nfev=nfev, notes=notes)
+        success=bool(sol.success), message=str(sol.message), nfev=nfev, notes=notes,
+        base_params=base, duration=problem.duration, torque=float(problem.torque))
 
 
 def write_fit_outputs(fit: FitResult, out: str | Path, source: str = "") -> list[Path]:
@@ -406,6 +410,23 @@ def write_fit_outputs(fit: FitResult, out: str | Path, source: str = "") -> list
         lines += ["", "Notes:", ""] + [f"- {n}" for n in fit.notes]
     md.write_text("\n".join(lines) + "\n")
     return [out, js, md]
+
+
+def write_fit_comparisons(fit: FitResult, target: Any, outdir: str | Path,
+                          tolerances: str | None = None) -> dict[str, Any]:
+    """``ucika compare`` reports of the model before (``outdir/before``) and after the fit."""
+    from ucika_ros.model import simulate
+
+    from .compare import compare, write_report
+
+    outdir = Path(outdir)
+    out = {}
+    for label, params in (("before", fit.base_params), ("after", fit.params)):
+        result = simulate(params, duration=fit.duration, torque=fit.torque, output_rate=50.0)
+        comp = compare(result, target, tolerances=tolerances)
+        write_report(comp, outdir / label)
+        out[label] = comp
+    return out
 
 
 def _clean(obj):

@@ -181,22 +181,26 @@ class Trajectory:
         return np.gradient(self.x, self.t), np.gradient(self.y, self.t)
 
     def motion_start(self, threshold: float = 0.005) -> float:
-        """First time the point has moved ``threshold`` metres from its first position [s].
+        """When the reference point starts to move away from where it rested [s].
 
-        Used to align two records at the start of motion; a record that starts moving at
-        once (a simulation from rest, whose tail starts at t = 0) gives about t[0].
+        The distance is taken from the first position, and the start is the last crossing of ``threshold`` (5 mm) before the distance first reaches
+        4 x ``threshold`` (interpolated): noise that crosses the threshold while the robot
+        rests does not count. Used to align two records at the start of motion; a simulation from
+        rest gives a time shortly after its t = 0.
         """
+        t = self.t
         dist = np.hypot(self.x - self.x[0], self.y - self.y[0])
-        moved = np.flatnonzero(dist >= threshold)
-        if moved.size == 0:
-            return float(self.t[0])
-        i = int(moved[0])
-        if i == 0:
-            return float(self.t[0])
-        # Interpolate the crossing, then step back to the last sample before it that was at rest.
-        d0, d1 = dist[i - 1], dist[i]
+        far = np.flatnonzero(dist >= 4.0 * threshold)
+        end = int(far[0]) if far.size else int(np.argmax(dist))
+        if dist[end] < threshold:
+            return float(t[0])
+        below = np.flatnonzero(dist[:end + 1] < threshold)
+        if below.size == 0:
+            return float(t[0])
+        i = int(below[-1])
+        d0, d1 = dist[i], dist[i + 1]
         frac = (threshold - d0) / (d1 - d0) if d1 > d0 else 1.0
-        return float(self.t[i - 1] + frac * (self.t[i] - self.t[i - 1]))
+        return float(t[i] + frac * (t[i + 1] - t[i]))
 
     def to_dict(self) -> dict[str, list[float]]:
         out = {"t": self.t.tolist()}

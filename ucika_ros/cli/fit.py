@@ -33,6 +33,9 @@ def add_parser(subparsers) -> argparse.ArgumentParser:
     parser.add_argument("--torque", type=float, metavar="T", help="motor torque [N m] (default: scenario.torque)")
     parser.add_argument("--rate", type=float, default=10.0, metavar="HZ",
                         help="sampling of the time-series residuals (default 10)")
+    parser.add_argument("--report", metavar="DIR",
+                        help="also write `ucika compare` reports of the model before and after the fit "
+                             "(DIR/before, DIR/after)")
     parser.add_argument("--max-evals", type=int, default=60, metavar="N", help="model runs per pass (default 60)")
     parser.set_defaults(func=run)
     return parser
@@ -44,7 +47,7 @@ def _names(text: str) -> list[str]:
 
 def run(args) -> int:
     from ucika_ros.analysis.errors import AnalysisError
-    from ucika_ros.analysis.fit import fit_parameters, write_fit_outputs
+    from ucika_ros.analysis.fit import fit_parameters, write_fit_comparisons, write_fit_outputs
     from ucika_ros.analysis.trajectory import TrajectoryError
     from ucika_ros.model import load_parameters
     from ucika_ros.model.integrator import IntegrationError
@@ -60,6 +63,7 @@ def run(args) -> int:
                              metrics=_names(args.metrics) if args.metrics else None, rate=args.rate,
                              max_nfev=args.max_evals)
         paths = write_fit_outputs(fit, args.out, source=str(args.target))
+        comparisons = write_fit_comparisons(fit, args.target, args.report) if args.report else {}
     except (AnalysisError, TrajectoryError, IntegrationError) as err:
         raise UserError(str(err)) from None
     except OSError as err:
@@ -76,5 +80,9 @@ def run(args) -> int:
         print(f"  {key:>20}: target {fmt(target)}  before {fmt(before)}  after {fmt(after)}")
     for note in fit.notes:
         print(f"note: {note}")
+    for label, comp in comparisons.items():
+        rmse = comp.rmse.get("position")
+        print(f"compare {label}: {args.report}/{label}/report.md"
+              + ("" if rmse is None else f" (position RMSE {rmse:.4g} m)"))
     print("wrote " + ", ".join(str(p) for p in paths))
     return 0 if fit.success else 1
