@@ -179,3 +179,15 @@ def test_summary_unit_conversion(tmp_path):
     assert s.quantities["cruise_speed"].value == pytest.approx(0.29)
     assert s.quantities["tail_beat_frequency"].value == pytest.approx(1.0, abs=1e-4)
     assert s.quantities["cruise_speed"].source == "lab book"
+
+
+def test_a_noisy_pose_csv_can_be_smoothed(tmp_path):
+    noisy = synthetic_trajectory(duration=30, rate=50, noise=0.002, fin=None, tail=None, seed=2)
+    path = write_tank_csv(noisy, tmp_path / "noisy.csv")
+    raw = compute_metrics(load_tank(path))
+    smooth = compute_metrics(load_tank(path, smooth="butter", cutoff_hz=3.0))
+    # Noise inflates the peak-to-peak amplitude; the smoothed record is close to the truth (0.1 rad).
+    assert abs(smooth.yaw_amplitude - 0.1) < 0.3 * abs(raw.yaw_amplitude - 0.1)
+    assert smooth.yaw_amplitude == pytest.approx(0.1, abs=0.01)
+    with pytest.raises(TankDataError, match="tracking exports only"):
+        load_tank(path, scale=0.01)

@@ -231,8 +231,14 @@ def _scale_from_header(table: _Table, scale: float | None) -> float | None:
 
 
 # --------------------------------------------------------------------------- readers
-def read_tank_csv(path: str | Path) -> Trajectory:
-    """Read a pose CSV (``time, x, y, yaw[, fin_angle]``) into a standard-frame Trajectory."""
+def read_tank_csv(path: str | Path, smooth: str | None = None, window_s: float = 0.25,
+                  cutoff_hz: float = 5.0, rate: float | None = None) -> Trajectory:
+    """Read a pose CSV (``time, x, y, yaw[, fin_angle]``) into a standard-frame Trajectory.
+
+    ``smooth`` (``savgol`` or ``butter``, see :func:`smooth_series`) first resamples the
+    record onto a uniform grid (``rate``, default the median rate) and smooths every series;
+    the default is to keep the samples as they are.
+    """
     table = _read_table(path)
     si = _convert(table, _POSE_COLUMNS, ("time", "x", "y", "yaw"),
                   {"time": "s", "length": "m", "angle": "rad"})
@@ -245,6 +251,13 @@ def read_tank_csv(path: str | Path) -> Trajectory:
         traj = traj.to_start_frame()
     elif not frame.startswith(("start", "odom")):
         raise TankDataError(f"{table.path}: unknown '# frame: {frame}' (use 'start' or 'world')")
+    if smooth not in (None, "none", ""):
+        uniform = traj.resample(rate)
+        fs = 1.0 / uniform.dt
+        values = {k: smooth_series(v, fs, smooth, window_s=window_s, cutoff_hz=cutoff_hz)
+                  for k, v in uniform.series().items()}
+        traj = Trajectory(t=uniform.t, frame=traj.frame, source=traj.source,
+                          meta={**traj.meta, "smooth": smooth}, **values)
     return traj
 
 
@@ -473,6 +486,7 @@ def load_tank(path: str | Path, **kwargs: Any) -> Trajectory | TankSummary:
             break
     if "head_x" in head:
         return read_tracking_export(path, **kwargs)
-    if kwargs:
-        raise TankDataError(f"{path}: options {sorted(kwargs)} apply to tracking exports only")
-    return read_tank_csv(path)
+    tracking_only = sorted(set(kwargs) - {"smooth", "window_s", "cutoff_hz", "rate"})
+    if tracking_only:
+        raise TankDataError(f"{path}: options {tracking_only} apply to tracking exports only")
+    return read_tank_csv(path, **kwargs)

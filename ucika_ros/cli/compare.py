@@ -39,7 +39,8 @@ def add_parser(subparsers) -> argparse.ArgumentParser:
     parser.add_argument("--scale", type=float, metavar="M_PER_PX", help="tracking export: metres per pixel")
     parser.add_argument("--y-down", action="store_true", help="tracking export: image y axis points down")
     parser.add_argument("--smooth", choices=("savgol", "butter", "none"), default=None,
-                        help="tracking export: smoothing (default savgol)")
+                        help="smoothing of the tank data (default: savgol for a tracking export, none "
+                             "for a pose CSV)")
     parser.set_defaults(func=run)
     return parser
 
