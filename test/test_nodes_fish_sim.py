@@ -164,6 +164,18 @@ def test_waits_when_actuation_runs_out(ros_context, ros_executor, nodes, spin_un
     assert any(s.level == DiagnosticStatus.OK for s in col.statuses()[before - 1:])
 
 
+def test_at_rest_until_a_trajectory_starting_later(ros_context, ros_executor, nodes, spin_until):
+    col, sim = nodes(Collector(context=ros_context), _sim(ros_context, real_time_factor=1.0))
+    assert spin_until(ros_executor, lambda: col.traj.get_subscription_count() == 1)
+    start = sim.t_ns + 300_000_000
+    col.traj.publish(_trajectory(start, start + 2 * NS))
+    assert spin_until(ros_executor, lambda: sim.t_ns > start + 100_000_000, timeout=10)
+    for js in col.msgs["joint_states"]:
+        t = messages.stamp_to_ns(js.header.stamp)
+        want = 0.0 if t < start else 0.1 * math.sin(10.0 * t * 1e-9)
+        assert js.position[0] == pytest.approx(want, abs=1e-9)
+
+
 def test_actuation_rewriting_the_past_is_refused(ros_context, ros_executor, nodes, spin_until):
     col, sim = nodes(Collector(context=ros_context), _sim(ros_context, wait_for_actuation=True))
     assert spin_until(ros_executor, lambda: col.traj.get_subscription_count() == 1)

@@ -177,3 +177,16 @@ def test_clock_jumping_back_restarts_from_phase_zero(graph, spin_until):
     assert spin_until(ex, lambda: len(harness.msgs) > count and
                       messages.stamp_to_ns(harness.msgs[-1].header.stamp) == 0)
     _assert_exact(harness.buffer, 0.0, 0.5, 2 * math.pi * CURVE.frequency(2.0))
+
+
+def test_first_command_on_a_running_clock_starts_ahead(graph, spin_until):
+    driver, harness, ex = graph
+    harness.send_clock(1_000_000_000)               # fish_sim already running at rest
+    assert spin_until(ex, lambda: driver.clock_ns == 1_000_000_000)
+    harness.torque.publish(Float64(data=2.0))
+    assert spin_until(ex, lambda: harness.msgs)
+    start = messages.stamp_to_ns(harness.msgs[0].header.stamp)
+    assert start == 1_000_000_000 + driver.start_lead_ns == driver.last_effect_ns
+    omega = 2 * math.pi * CURVE.frequency(2.0)
+    assert harness.buffer(start * 1e-9) == pytest.approx((0.0, A * omega, 0.0), abs=1e-15)
+    _assert_exact(harness.buffer, start * 1e-9, harness.buffer.end_ns * 1e-9, omega, t0=start * 1e-9)

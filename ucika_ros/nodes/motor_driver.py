@@ -17,8 +17,9 @@ Latency rule: points already published are never changed (fish_sim may have used
 A torque command received when the driver has published up to sim time ``H`` takes effect
 at ``H`` exactly: the next message starts with two points 1 ns apart, ``H - 1 ns`` (the old
 frequency's left limit) and ``H`` (the new frequency). The first command after start or
-after a reset (nothing published yet) takes effect at the first grid point at or after the
-current clock, with phase 0. So the sim-time latency, counted from the last /clock the driver
+after a reset (nothing published yet) takes effect, with phase 0, at the first grid point
+at or after ``clock + start_lead`` (0.1 s; fish_sim, at rest meanwhile, may be ahead of the
+clock the driver saw), or at the clock itself when it reads 0 (fish_sim waiting at t = 0). So the sim-time latency, counted from the last /clock the driver
 received, is between ``horizon - refill`` and ``horizon`` plus one point period; a shorter
 ``horizon`` lowers it, at the risk of fish_sim waiting.
 
@@ -117,6 +118,11 @@ class MotorDriver(Node):
                         "horizon - refill is left ahead of /clock [s]",
             floating_point_range=[FloatingPointRange(from_value=0.0, to_value=10.0)],
             read_only=True))
+        self.declare_parameter("start_lead", 0.1, ParameterDescriptor(
+            description="the first command (nothing sent yet) takes effect this much after "
+                        "the clock, or at once when the clock is 0 [s]",
+            floating_point_range=[FloatingPointRange(from_value=0.0, to_value=10.0)],
+            read_only=True))
         self.declare_parameter("point_period", 0.01, ParameterDescriptor(
             description="time between trajectory points [s] (quintic Hermite between them)",
             floating_point_range=[FloatingPointRange(from_value=0.0001, to_value=0.1)],
@@ -132,6 +138,7 @@ class MotorDriver(Node):
         self.horizon_ns = max(self.grid_ns, round(self.get_parameter("horizon").value * _NS))
         # extend when less than low_water_ns is left ahead of the clock
         self.low_water_ns = max(0, self.horizon_ns - round(self.get_parameter("refill").value * _NS))
+        self.start_lead_ns = round(self.get_parameter("start_lead").value * _NS)
 
         self.clock_ns = 0           # latest /clock seen
         self.sent_end_ns: int | None = None  # time of the last point published
@@ -181,7 +188,10 @@ class MotorDriver(Node):
         omega = 2.0 * math.pi * self.curve.frequency(clamped)
         self.last_command_clock_ns = self.clock_ns
         if self.sent_end_ns is None:
-            effect = _ceil(self.clock_ns, self.grid_ns)
+            # fish_sim runs at rest until then (it may be ahead of the clock we saw); at
+            # clock 0 it is waiting for us (wait_for_actuation): start at once.
+            lead = self.start_lead_ns if self.clock_ns > 0 else 0
+            effect = _ceil(self.clock_ns + lead, self.grid_ns)
             self.phase.start(effect, omega)
             self.last_effect_ns = effect
             self._publish(effect, max(effect + self.grid_ns, _ceil(self.clock_ns + self.horizon_ns, self.grid_ns)))
