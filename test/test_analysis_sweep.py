@@ -90,7 +90,7 @@ def test_a_failing_point_is_reported_not_raised():
 
 
 @pytest.mark.slow
-def test_sweep_on_a_dask_local_cluster():
+def test_sweep_on_a_dask_local_cluster(tmp_path):
     distributed = pytest.importorskip("dask.distributed")
     base = load_parameters()
     with distributed.LocalCluster(host="127.0.0.1", dashboard_address=None, n_workers=2, threads_per_worker=1,
@@ -99,10 +99,15 @@ def test_sweep_on_a_dask_local_cluster():
         result = sweep(AXES[:1], duration=DURATION, scheduler=cluster.scheduler_address, progress=False)
         with distributed.Client(cluster) as client:
             again = sweep(AXES[:1], duration=DURATION, scheduler=client, progress=False)
+        assert main(["sweep", "--param", AXES[0], "--duration", str(DURATION), "--out", str(tmp_path / "d"),
+                     "--scheduler", cluster.scheduler_address, "--no-progress"]) == 0
+        with open(tmp_path / "d" / "sweep.csv") as handle:
+            from_cli = list(csv.DictReader(handle))
     assert result.backend.startswith("dask")
-    for p, a, b in zip(grid_points([parse_axis(AXES[0])]), result.rows, again.rows):
+    for p, a, b, c in zip(grid_points([parse_axis(AXES[0])]), result.rows, again.rows, from_cli):
         _same(a, b)
         _same(a, run_point(p, base.to_flat(), duration=DURATION))
+        assert float(c["cruise_speed"]) == pytest.approx(a["cruise_speed"], rel=1e-9)
 
 
 def test_cli_sweep(tmp_path, capsys):
@@ -112,3 +117,6 @@ def test_cli_sweep(tmp_path, capsys):
     assert (out / "sweep.csv").is_file() and (out / "cruise_speed.png").is_file()
     assert "3 runs" in capsys.readouterr().out
     assert main(["sweep", "--param", "drag.cx=1:2", "--out", str(out)]) == 2
+    assert main(["sweep", "--param", "drag.cx=1:2:2", "--out", str(out), "--scheduler",
+                 "tcp://127.0.0.1:1", "--scheduler-timeout", "1", "--duration", "2"]) == 2
+    assert "cannot reach the Dask scheduler" in capsys.readouterr().err

@@ -188,7 +188,7 @@ def _progress(total: int, show: bool | None):
 def sweep(axes: Sequence[SweepAxis | str], base_params=None, duration: float | None = None,
           periods: float = 5, workers: int | None = None, scheduler: str | Any | None = None,
           output_rate: float = 50.0, progress: bool | None = None,
-          on_result: Callable[[dict], None] | None = None) -> SweepResult:
+          on_result: Callable[[dict], None] | None = None, connect_timeout: float = 10.0) -> SweepResult:
     """Run every grid point and collect the rows in grid order.
 
     ``scheduler``: a Dask scheduler address (``tcp://127.0.0.1:8786``) or a
@@ -219,17 +219,21 @@ def sweep(axes: Sequence[SweepAxis | str], base_params=None, duration: float | N
 
     try:
         if scheduler is not None:
-            backend = _run_dask(points, args, scheduler, done)
+            backend = _run_dask(points, args, scheduler, done, connect_timeout)
         elif (workers or os.cpu_count() or 1) <= 1 or len(points) == 1:
             backend = "serial"
             for i, p in enumerate(points):
                 done(i, run_point(p, *args))
         else:
+            import multiprocessing
             from concurrent.futures import ProcessPoolExecutor, as_completed
 
             n = min(workers or os.cpu_count() or 1, len(points))
             backend = f"process pool ({n} workers)"
-            with ProcessPoolExecutor(max_workers=n) as pool:
+            # spawn, not fork: the progress bar (and a caller's threads) may hold locks that a
+            # forked child would inherit; spawned children get this process's sys.path.
+            context = multiprocessing.get_context("spawn")
+            with ProcessPoolExecutor(max_workers=n, mp_context=context) as pool:
                 futures = {pool.submit(run_point, p, *args): i for i, p in enumerate(points)}
                 for fut in as_completed(futures):
                     done(futures[fut], fut.result())
@@ -243,7 +247,7 @@ def sweep(axes: Sequence[SweepAxis | str], base_params=None, duration: float | N
     return result
 
 
-def _run_dask(points, args, scheduler, done) -> str:
+def _run_dask(points, args, scheduler, done, connect_timeout: float = 10.0) -> str:
     # dask.distributed is an optional backend (only --scheduler needs it), not a dependency of
     # the package: it is imported by name so that installs without it stay complete.
     import importlib
@@ -256,7 +260,11 @@ def _run_dask(points, args, scheduler, done) -> str:
     import site
 
     own = not hasattr(scheduler, "submit")
-    client = Client(scheduler, timeout=30) if own else scheduler
+    try:
+        client = Client(scheduler, timeout=connect_timeout) if own else scheduler
+    except (OSError, TimeoutError) as err:
+        raise AnalysisError(f"cannot reach the Dask scheduler '{scheduler}' within {connect_timeout:g} s "
+                            f"({type(err).__name__})") from None
     try:
         # Workers on this machine may not have ucika_ros installed: put this source tree on
         # their sys.path (harmless when it is installed).

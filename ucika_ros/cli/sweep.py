@@ -22,6 +22,8 @@ def add_parser(subparsers) -> argparse.ArgumentParser:
     parser.add_argument("--out", required=True, metavar="DIR", help="output directory (created)")
     parser.add_argument("--scheduler", metavar="ADDRESS",
                         help="run on this Dask scheduler (e.g. tcp://127.0.0.1:8786) instead of local processes")
+    parser.add_argument("--scheduler-timeout", type=float, default=10.0, metavar="S",
+                        help="seconds to wait for the Dask scheduler (default 10)")
     parser.add_argument("--workers", type=int, metavar="N",
                         help="local worker processes (default: all cores; 1 = in this process)")
     parser.add_argument("--base", metavar="FILE", help="params file of the fixed values (default config/ucika1.yaml)")
@@ -47,7 +49,8 @@ def run(args) -> int:
     try:
         axes = [parse_axis(text) for text in args.param]
         result = sweep(axes, base_params=base, duration=args.duration, periods=args.periods,
-                       workers=args.workers, scheduler=args.scheduler, progress=args.progress)
+                       workers=args.workers, scheduler=args.scheduler, progress=args.progress,
+                       connect_timeout=args.scheduler_timeout)
     except AnalysisError as err:
         raise UserError(str(err)) from None
     except OSError as err:
