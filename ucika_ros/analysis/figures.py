@@ -140,7 +140,8 @@ def write_paper_figures(result, outdir: str | Path) -> list[Path]:
         ax.legend(fontsize=8, loc="upper right")
     axes[-1, 0].set_xlabel("time [s]")
     lam = _half_ptp(np.asarray(result.theta3)[cycles]) / max(_half_ptp(np.asarray(result.theta1)[cycles]), 1e-12)
-    fig.suptitle(f"Fig. 7: angular motion of link 1 and link 3 (lambda = {lam:.4g}, paper 2.146)", fontsize=10)
+    fig.suptitle(f"Fig. 7: angular motion of link 1 and link 3; amplitude ratio theta3/theta1 = {lam:.4g} "
+                 "(paper: lambda = 2.146, while 16.177/7.5 = 2.157)", fontsize=10)
     paths.append(_save(fig, outdir / "fig07_link_angles.png"))
 
     # Fig. 8: point F (eq. 6).
