@@ -65,13 +65,13 @@ class TrajectoryBuffer:
     def __init__(self):
         self.times: list[int] = []
         self.samples: list[tuple[float, float, float]] = []
-        self._cached = -1
+        self._cached, self._lo, self._hi = -1, 0.0, -1.0
         self._coeffs = None
         self.rest_before_start = False  # tail at rest before the first point
 
     def clear(self) -> None:
         self.times, self.samples = [], []
-        self._cached = -1
+        self._cached, self._lo, self._hi = -1, 0.0, -1.0
         self.rest_before_start = False
 
     @property
@@ -89,7 +89,7 @@ class TrajectoryBuffer:
         cut = bisect.bisect_left(self.times, times[0])
         self.times = self.times[:cut] + list(times)
         self.samples = self.samples[:cut] + list(samples)
-        self._cached = -1
+        self._cached, self._lo, self._hi = -1, 0.0, -1.0
 
     def prune(self, before_ns: int) -> None:
         """Drop points no longer needed for times >= before_ns."""
@@ -97,7 +97,7 @@ class TrajectoryBuffer:
         if i > 0:
             del self.times[:i]
             del self.samples[:i]
-            self._cached = -1
+            self._cached, self._lo, self._hi = -1, 0.0, -1.0
 
     def covers(self, t_ns: int) -> bool:
         return bool(self.times) and (self.times[0] <= t_ns or self.rest_before_start) \
@@ -105,6 +105,8 @@ class TrajectoryBuffer:
 
     def __call__(self, t: float) -> tuple[float, float, float]:
         t_ns = t * 1e9  # a float: no rounding, exact point times compare equal
+        if self._lo < t_ns < self._hi:  # inside the cached interval (the usual case)
+            return self._hermite(t)
         times = self.times
         i = bisect.bisect_right(times, t_ns) - 1
         if i < 0:
@@ -124,10 +126,14 @@ class TrajectoryBuffer:
             c3 = 10.0 * dp - 6.0 * V0 - 4.0 * V1 - 1.5 * A0 + 0.5 * A1
             c4 = -15.0 * dp + 8.0 * V0 + 7.0 * V1 + 1.5 * A0 - A1
             c5 = 6.0 * dp - 3.0 * V0 - 3.0 * V1 - 0.5 * A0 + 0.5 * A1
-            self._coeffs = (times[i], h, p0, V0, 0.5 * A0, c3, c4, c5)
+            self._coeffs = (times[i] * 1e-9, h, p0, V0, 0.5 * A0, c3, c4, c5)
             self._cached = i
+            self._lo, self._hi = times[i], times[i + 1]
+        return self._hermite(t)
+
+    def _hermite(self, t: float) -> tuple[float, float, float]:
         t0, h, c0, c1, c2, c3, c4, c5 = self._coeffs
-        s = (t - t0 * 1e-9) / h
+        s = (t - t0) / h
         p = c0 + s * (c1 + s * (c2 + s * (c3 + s * (c4 + s * c5))))
         dp = c1 + s * (2.0 * c2 + s * (3.0 * c3 + s * (4.0 * c4 + s * 5.0 * c5)))
         ddp = 2.0 * c2 + s * (6.0 * c3 + s * (12.0 * c4 + s * 20.0 * c5))
@@ -345,7 +351,7 @@ class FishSim(Node):
             t = self.t_ns * 1e-9
             try:
                 new = self.model.step(self.state, t, dt_ns * 1e-9, self._actuation())
-                ok = all(math.isfinite(v) for v in new)
+                ok = len(new) == 8 and math.isfinite(sum(new))
             except (ArithmeticError, ValueError) as err:
                 ok, new = False, str(err)
             if not ok:
