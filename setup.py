@@ -39,8 +39,8 @@ INSTALL_REQUIRES = [
     "scipy>=1.10",
     "pyyaml>=6.0",
     "matplotlib>=3.6",
-    "mcap>=1.1",
-    "mcap-ros2-support>=0.5",
+    "mcap>=1.6",
+    "mcap-ros2-support>=0.6",
     "tqdm>=4.60",
 ]
 

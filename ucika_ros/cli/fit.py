@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import argparse
 
-from ucika_ros.cli.main import UserError
+from ucika_ros.cli.errors import UserError
 
 
 def add_parser(subparsers) -> argparse.ArgumentParser:

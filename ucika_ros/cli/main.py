@@ -11,6 +11,8 @@ import argparse
 import importlib
 import sys
 
+from ucika_ros.cli.errors import UserError  # re-exported for the subcommands
+
 # Subcommand modules, in the order `ucika --help` lists them.
 SUBCOMMANDS = (
     "reproduce",
@@ -21,10 +23,6 @@ SUBCOMMANDS = (
     "fit",
     "sweep",
 )
-
-
-class UserError(Exception):
-    """Bad input or an unreadable file: printed as ``ucika: error: ...``, exit status 2."""
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -51,4 +49,8 @@ def main(argv: list[str] | None = None) -> int:
 
 
 if __name__ == "__main__":
-    sys.exit(main())
+    # Run as a script, this module is __main__: import main from the package so that every
+    # subcommand sees one UserError class.
+    from ucika_ros.cli.main import main as package_main
+
+    sys.exit(package_main())

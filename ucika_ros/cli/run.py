@@ -6,7 +6,7 @@ import argparse
 import math
 import sys
 
-from ucika_ros.cli.main import UserError
+from ucika_ros.cli.errors import UserError
 
 
 def add_parser(subparsers) -> argparse.ArgumentParser:

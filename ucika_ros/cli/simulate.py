@@ -5,7 +5,7 @@ from __future__ import annotations
 import argparse
 import sys
 
-from ucika_ros.cli.main import UserError
+from ucika_ros.cli.errors import UserError
 
 
 def add_parser(subparsers) -> argparse.ArgumentParser:
