@@ -92,3 +92,13 @@ def test_cli_fit(noisy_trial, tmp_path, capsys):
     after = json.loads((tmp_path / "rep" / "after" / "metrics.json").read_text())
     assert after["rmse"]["position"] < 0.5 * before["rmse"]["position"]
     assert main(["fit", str(csv), "--params", "drag.cx", "--use", "both", "--out", str(out)]) == 2
+
+
+def test_a_trial_of_the_model_itself_is_fitted_exactly():
+    """Series and metric residuals vanish at the true values (same spans, same estimates)."""
+    tr = from_sim_result(simulate(load_parameters(), duration=6.0, output_rate=50.0))
+    fit = fit_parameters(tr, ["drag.cx"], x0={"drag.cx": 0.5})
+    assert fit.values[0] == pytest.approx(0.4, rel=1e-4)
+    assert abs(fit.values[1]) < 1e-4                        # time_offset
+    for key in ("cruise_speed", "yaw_amplitude", "lateral_amplitude", "strouhal"):
+        assert fit.metrics_after[key] == pytest.approx(fit.metrics_target[key], rel=1e-3), key

@@ -161,6 +161,7 @@ class _Problem:
         self.periods = periods
         self.notes: list[str] = []
         self.target_traj = target if isinstance(target, Trajectory) else None
+        self.target_start = self.target_traj.motion_start() if self.target_traj is not None else 0.0
         self.blocks: dict[str, int] = {}
         # Target metrics.
         if isinstance(target, TankSummary):
@@ -183,7 +184,6 @@ class _Problem:
         self.series_names: list[str] = []
         if use_series and self.target_traj is not None:
             tgt = self.target_traj
-            self.target_start = tgt.motion_start()
             self.grid = tgt.resample(rate, self.target_start, float(tgt.t[-1]))
             self.series_names = [k for k in series if getattr(self.grid, k) is not None]
             self.scales = {}
@@ -229,8 +229,11 @@ class _Problem:
             return self.cache[key]
         if len(x) > len(self.names):
             offset, x = float(x[-1]), x[:len(self.names)]
-        else:
+        elif self.offset is not None:
             offset = self.offset
+        else:
+            offset = self.initial_offset(x) if self.target_traj is not None else 0.0
+            self.offset = offset
         result = self.run(x)
         traj = from_sim_result(result)
         parts: list[np.ndarray] = []
@@ -244,8 +247,17 @@ class _Problem:
                 parts.append(diff / self.scales[k])
                 self.blocks[f"series:{k}"] = diff.size
         metrics: dict[str, float | None] = {k: None for k in FIT_METRICS}
+        if self.target_traj is not None:
+            # Metrics over the same span of time as the target's (in the target's clock), so
+            # that the cruising windows are the same part of the run.
+            span = traj.shifted(offset if offset is not None else 0.0)
+            lo, hi = float(self.target_traj.t[0]), float(self.target_traj.t[-1])
+            if span.t[0] <= hi and span.t[-1] >= lo:
+                traj = span.window(max(lo, float(span.t[0])), min(hi, float(span.t[-1])))
+        # The same frequency estimate as for the target (a known frequency for a summary).
+        known = None if self.target_traj is not None else float(np.median(result.frequency))
         try:
-            metrics = _metric_values(traj, float(np.median(result.frequency)), self.periods)
+            metrics = _metric_values(traj, known, self.periods)
         except MetricsError:
             if self.metric_names:
                 raise
@@ -293,8 +305,9 @@ def fit_parameters(target: Any, names: Sequence[str], bounds: Mapping[str, tuple
     problem = _Problem(target, names, base, duration, torque if torque is not None else base["scenario.torque"],
                        "series" in use, "metrics" in use, metrics, series, sigma, rate, periods)
     fitted_names = list(names)
-    if problem.series_names:
+    if problem.target_traj is not None:
         problem.offset = problem.initial_offset(start)
+    if problem.series_names:
         if fit_offset:
             # The clocks' offset (target time at the sim's t = 0) is a nuisance parameter: a
             # start-of-motion alignment would move with the parameters being fitted.
