@@ -248,7 +248,9 @@ def read_tank_csv(path: str | Path, smooth: str | None = None, window_s: float =
                       source=f"tank CSV {table.path.name}", meta={"header": dict(table.header)})
     frame = table.header.get("frame", "start").lower()
     if frame.startswith("world"):
-        traj = traj.to_start_frame()
+        # As for tracking exports: x along the mean heading of the first 0.25 s.
+        first = traj.t <= traj.t[0] + 0.25
+        traj = traj.to_start_frame(heading=float(np.mean(traj.yaw[first])))
     elif not frame.startswith(("start", "odom")):
         raise TankDataError(f"{table.path}: unknown '# frame: {frame}' (use 'start' or 'world')")
     if smooth not in (None, "none", ""):
