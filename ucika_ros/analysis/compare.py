@@ -247,18 +247,18 @@ def _figures(comp: Comparison, outdir: Path) -> list[Path]:
         fig.tight_layout()
         fig.savefig(paths[-1], dpi=110)
         plt.close(fig)
-        series = [("x", "x [m]", 1.0), ("y", "y [m]", 1.0), ("yaw", "yaw [deg]", 180 / math.pi),
-                  ("fin_angle", "fin angle [deg]", 180 / math.pi)]
+        series = [("x", "x [m]", 1.0, "m"), ("y", "y [m]", 1.0, "m"), ("yaw", "yaw [deg]", 180 / math.pi, "deg"),
+                  ("fin_angle", "fin angle [deg]", 180 / math.pi, "deg")]
         series = [s for s in series if getattr(run, s[0]) is not None and getattr(tank, s[0]) is not None]
         fig, axes = plt.subplots(len(series), 1, figsize=(8, 2.2 * len(series)), sharex=True)
         axes = np.atleast_1d(axes)
-        for ax, (key, label, k) in zip(axes, series):
+        for ax, (key, label, k, unit) in zip(axes, series):
             ax.plot(run.t, getattr(run, key) * k, label="run")
             ax.plot(tank.t, getattr(tank, key) * k, "--", label="tank")
             ax.set_ylabel(label)
             rm = comp.rmse.get(key)
             if rm is not None:
-                ax.set_title(f"RMSE {rm * k:.3g}", fontsize=9, loc="right")
+                ax.set_title(f"RMSE {rm * k:.3g} {unit}", fontsize=9, loc="right")
             ax.grid(True, alpha=0.3)
         axes[0].legend(loc="upper left")
         axes[-1].set_xlabel("time from start of motion [s]")
