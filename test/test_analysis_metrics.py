@@ -147,3 +147,19 @@ def test_a_robot_at_rest_has_zero_speed():
     m = compute_metrics(tr)
     assert m.cruise_speed == pytest.approx(0.0, abs=1e-9)
     assert m.yaw_amplitude == pytest.approx(0.05, rel=1e-3)
+
+
+@settings(max_examples=15, deadline=None)
+@given(dx=st.floats(-5, 5), dy=st.floats(-5, 5), psi=st.floats(-3.1, 3.1), dt=st.floats(-100, 100))
+def test_metrics_are_invariant_under_a_rigid_motion_and_a_clock_shift(dx, dy, psi, dt):
+    ref = synthetic_trajectory(duration=25, rate=50)
+    c, s = math.cos(psi), math.sin(psi)
+    moved = Trajectory(t=ref.t + dt, x=dx + c * ref.x - s * ref.y, y=dy + s * ref.x + c * ref.y,
+                       yaw=ref.yaw + psi, fin_angle=ref.fin_angle,
+                       tail_x=dx + c * ref.tail_x - s * ref.tail_y, tail_y=dy + s * ref.tail_x + c * ref.tail_y)
+    a, b = compute_metrics(ref), compute_metrics(moved)
+    for key in ("tail_beat_frequency", "cruise_speed", "transient_time", "lateral_amplitude", "yaw_amplitude",
+                "fin_amplitude", "tail_amplitude", "strouhal"):
+        assert getattr(b, key) == pytest.approx(getattr(a, key), rel=1e-6, abs=1e-9), key
+    back = moved.to_start_frame(heading=psi)
+    assert np.allclose(back.x, ref.x, atol=1e-9) and np.allclose(back.y, ref.y, atol=1e-9)

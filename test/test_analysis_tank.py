@@ -191,3 +191,28 @@ def test_a_noisy_pose_csv_can_be_smoothed(tmp_path):
     assert smooth.yaw_amplitude == pytest.approx(0.1, abs=0.01)
     with pytest.raises(TankDataError, match="tracking exports only"):
         load_tank(path, scale=0.01)
+
+
+from hypothesis import given, settings, strategies as st  # noqa: E402
+
+
+@settings(max_examples=20, deadline=None)
+@given(length=st.sampled_from([("m", 1.0), ("cm", 100.0), ("mm", 1000.0)]),
+       angle=st.sampled_from([("rad", 1.0), ("deg", 180 / math.pi)]),
+       time=st.sampled_from([("s", 1.0), ("ms", 1000.0)]), suffix=st.booleans())
+def test_pose_csv_units_round_trip(tmp_path_factory, length, angle, time, suffix):
+    tr = synthetic_trajectory(duration=3, rate=20, tail=None)
+    cols = [("time", time, tr.t), ("x", length, tr.x), ("y", length, tr.y), ("yaw", angle, tr.yaw),
+            ("fin_angle", angle, tr.fin_angle)]
+    if suffix:
+        header = ",".join(f"{n}[{u[0]}]" for n, u, _ in cols)
+        lines = [header]
+    else:
+        lines = ["# units: " + ", ".join(f"{n}={u[0]}" for n, u, _ in cols), ",".join(n for n, _, _ in cols)]
+    for i in range(len(tr)):
+        lines.append(",".join(repr(float(v[i] * u[1])) for _, u, v in cols))
+    path = tmp_path_factory.mktemp("units") / "t.csv"
+    path.write_text("\n".join(lines) + "\n")
+    back = read_tank_csv(path)
+    for name in ("t", "x", "y", "yaw", "fin_angle"):
+        assert np.allclose(getattr(back, name), getattr(tr, name), rtol=1e-12, atol=1e-12), name
