@@ -42,7 +42,7 @@ def test_a_run_compared_with_itself_has_zero_error(sim_result, tmp_path):
     assert all(v == 0.0 for v in comp.rmse.values())
     paths = write_report(comp, tmp_path / "rep")
     names = {p.name for p in paths}
-    assert {"report.md", "metrics.json", "path.png", "series.png"} <= names
+    assert {"report.md", "metrics.json", "path.png", "series.png", "speed.png"} <= names
     data = json.loads((tmp_path / "rep" / "metrics.json").read_text())
     assert data["ok"] and data["rmse"]["x"] == 0.0
 

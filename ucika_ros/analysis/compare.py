@@ -22,7 +22,7 @@ from typing import Any, Mapping
 import numpy as np
 
 from .errors import AnalysisError, MetricsError, TankDataError
-from .metrics import DEFINITIONS, UNITS, Metrics, compute_metrics
+from .metrics import DEFINITIONS, UNITS, Metrics, compute_metrics, period_averaged_speed
 from .tank import TankSummary, load_tank
 from .trajectory import Trajectory, as_trajectory
 
@@ -264,6 +264,28 @@ def _figures(comp: Comparison, outdir: Path) -> list[Path]:
         axes[-1].set_xlabel("time from start of motion [s]")
         fig.tight_layout()
         paths.append(outdir / "series.png")
+        fig.savefig(paths[-1], dpi=110)
+        plt.close(fig)
+        # Forward speed, averaged over one tail-beat period (the transient's definition).
+        fig, ax = plt.subplots(figsize=(8, 3.2))
+        for traj, metrics, style, label in ((run, comp.run_metrics, "-", "run"),
+                                            (tank, comp.tank_metrics, "--", "tank")):
+            freq = metrics.get("tail_beat_frequency")
+            if not freq:
+                continue
+            heading = math.atan2(traj.y[-1] - traj.y[0], traj.x[-1] - traj.x[0])
+            s_along = (traj.x - traj.x[0]) * math.cos(heading) + (traj.y - traj.y[0]) * math.sin(heading)
+            tc, vbar = period_averaged_speed(traj.t, s_along, freq)
+            ax.plot(tc, vbar, style, label=label)
+            if metrics.get("cruise_speed"):
+                ax.axhline(0.95 * metrics["cruise_speed"], ls=style, lw=0.6, color="grey")
+        ax.set_xlabel("time from start of motion [s]")
+        ax.set_ylabel("forward speed [m/s]")
+        ax.set_title("One-period average of the forward speed (grey: 95 % of cruise speed)", fontsize=9)
+        ax.grid(True, alpha=0.3)
+        ax.legend()
+        fig.tight_layout()
+        paths.append(outdir / "speed.png")
         fig.savefig(paths[-1], dpi=110)
         plt.close(fig)
     # Metrics as ratios run/tank.
