@@ -1,0 +1,172 @@
+"""Faults: motor_driver killed mid-run and started again.
+
+* In-process: the driver node is destroyed while fish_sim runs, then a new one is created.
+* A real process: ``python -m ucika_ros.nodes.motor_driver`` killed with SIGKILL and
+  started again (same loopback DDS profile, this test's domain).
+
+fish_sim must wait (never extrapolate: its sim time stays at or below the last actuation
+point it received), say so in /diagnostics (WARN "waiting for tail_actuation"), and go on
+when a driver is back. The torque command is published transient_local and re-sent
+periodically, as a commanding node would, so the new driver gets it.
+"""
+
+from __future__ import annotations
+
+import os
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import pytest
+
+pytestmark = pytest.mark.ros
+rclpy = pytest.importorskip("rclpy")
+
+from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus  # noqa: E402
+from rclpy.node import Node  # noqa: E402
+from rclpy.parameter import Parameter  # noqa: E402
+from rclpy.qos import DurabilityPolicy, QoSProfile  # noqa: E402
+from std_msgs.msg import Float64  # noqa: E402
+from trajectory_msgs.msg import JointTrajectory  # noqa: E402
+
+from ucika_ros.bridge import messages  # noqa: E402
+from ucika_ros.nodes.fish_sim import FishSim  # noqa: E402
+from ucika_ros.nodes.motor_driver import MotorDriver  # noqa: E402
+
+NS = 1_000_000_000
+REPO = Path(__file__).resolve().parents[1]
+
+
+class Operator(Node):
+    """Commands a torque (transient_local, re-sent every 0.2 s) and watches the graph."""
+
+    def __init__(self, torque=4.5546, **kwargs):
+        super().__init__("operator", **kwargs)
+        self.pub = self.create_publisher(Float64, "/motor_torque", QoSProfile(
+            depth=1, durability=DurabilityPolicy.TRANSIENT_LOCAL))
+        self.torque = torque
+        self.create_timer(0.2, lambda: self.pub.publish(Float64(data=self.torque)))
+        self.actuation_end_ns = -1        # the latest point time received on tail_actuation
+        self.traj = 0
+        self.diag: list[DiagnosticStatus] = []
+        self.create_subscription(JointTrajectory, "tail_actuation", self._on_traj, 1000)
+        self.create_subscription(DiagnosticArray, "/diagnostics", lambda m: self.diag.extend(m.status), 1000)
+
+    def _on_traj(self, msg):
+        self.traj += 1
+        stamp = messages.stamp_to_ns(msg.header.stamp)
+        if msg.points:
+            self.actuation_end_ns = stamp + messages.duration_to_ns(msg.points[-1].time_from_start)
+
+    def waiting_reported(self, after: int = 0) -> bool:
+        return any(s.level == DiagnosticStatus.WARN and "waiting for tail_actuation" in s.message
+                   for s in self.diag[after:] if "simulation" in s.name)
+
+
+def _graph(ros_context, ros_executor):
+    sim = FishSim(context=ros_context, parameter_overrides=[
+        Parameter("real_time_factor", value=0.0), Parameter("wait_for_actuation", value=True)])
+    op = Operator(context=ros_context)
+    for n in (sim, op):
+        ros_executor.add_node(n)
+    return sim, op
+
+
+def _check_waits(ros_executor, spin_until, sim, op, mark):
+    """The driver is gone: fish_sim stops at the end of what it received and says so."""
+    deadline = time.monotonic() + 10
+    while True:  # messages the driver sent before it died may still arrive: wait until settled
+        assert spin_until(ros_executor, lambda: sim.waiting and op.waiting_reported(mark), timeout=10)
+        t_wait, held = sim.t_ns, sim.buffer.end_ns
+        spin_until(ros_executor, lambda: False, timeout=0.5)
+        if sim.t_ns == t_wait or time.monotonic() > deadline:
+            break
+    assert sim.t_ns == t_wait and sim.waiting        # stays put
+    assert t_wait + sim.dt_ns >= held > t_wait       # up to the last point, not beyond
+    assert t_wait <= op.actuation_end_ns
+    return t_wait
+
+
+RESTART_BUG = ("nodes engineer (fish_sim.py / motor_driver.py): a new driver never hears /clock "
+               "(fish_sim publishes it once when it starts waiting; the driver's /clock is volatile, "
+               "depth 1), so it starts its trajectory at t = 0, which fish_sim refuses as 'before "
+               "the sim time': both wait for ever (docs/faults.md F5)")
+
+
+@pytest.mark.xfail(strict=True, reason=RESTART_BUG)
+def test_driver_destroyed_and_recreated_in_process(ros_context, ros_executor, spin_until):
+    sim, op = _graph(ros_context, ros_executor)
+    driver = MotorDriver(context=ros_context)
+    ros_executor.add_node(driver)
+    new = None
+    try:
+        assert spin_until(ros_executor, lambda: sim.t_ns >= 2 * NS, timeout=15)
+        mark = len(op.diag)
+        driver.destroy_node()
+        t_wait = _check_waits(ros_executor, spin_until, sim, op, mark)
+        waits = sim.wait_count
+
+        new = MotorDriver(context=ros_context)
+        ros_executor.add_node(new)
+        assert spin_until(ros_executor, lambda: sim.t_ns >= t_wait + NS, timeout=4), (
+            f"fish_sim did not go on with the new driver: t = {sim.t_ns} ns (waiting at {t_wait}), "
+            f"held {sim.buffer.start_ns}..{sim.buffer.end_ns}, new driver clock {new.clock_ns} "
+            f"sent to {new.sent_end_ns}, command {new.command}")
+        assert sim.failure is None and sim.wait_count >= waits
+        assert spin_until(ros_executor, lambda: not sim.waiting)
+        print(f"\ndriver restart (in-process): waited at t = {t_wait * 1e-9:.3f} s, went on to "
+              f"{sim.t_ns * 1e-9:.3f} s with the new driver")
+    finally:
+        if new is not None:
+            new.destroy_node()
+        for n in (sim, op):
+            n.destroy_node()
+
+
+def _start_driver(ros_domain_id):
+    env = dict(os.environ)
+    env["FASTRTPS_DEFAULT_PROFILES_FILE"] = str(REPO / "config" / "fastdds_loopback.xml")
+    env["ROS_DOMAIN_ID"] = str(ros_domain_id)
+    env["PYTHONPATH"] = str(REPO) + os.pathsep + env.get("PYTHONPATH", "")
+    return subprocess.Popen([sys.executable, "-m", "ucika_ros.nodes.motor_driver"], env=env,
+                            stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, cwd=str(REPO))
+
+
+@pytest.mark.xfail(strict=True, reason=RESTART_BUG)
+def test_driver_process_sigkilled_and_restarted(ros_context, ros_executor, spin_until, ros_domain_id):
+    sim, op = _graph(ros_context, ros_executor)
+    proc = _start_driver(ros_domain_id)
+    procs = [proc]
+    try:
+        assert spin_until(ros_executor, lambda: sim.t_ns >= NS, timeout=20), \
+            "fish_sim never got going with the driver process"
+        mark = len(op.diag)
+        t0 = time.monotonic()
+        proc.send_signal(signal.SIGKILL)
+        proc.wait(timeout=5)
+        t_wait = _check_waits(ros_executor, spin_until, sim, op, mark)
+        detect = time.monotonic() - t0
+
+        proc = _start_driver(ros_domain_id)
+        procs.append(proc)
+        t1 = time.monotonic()
+        assert spin_until(ros_executor, lambda: sim.t_ns >= t_wait + NS, timeout=6), (
+            f"fish_sim did not go on with the restarted driver: t = {sim.t_ns} ns (waiting at "
+            f"{t_wait}), held {sim.buffer.start_ns}..{sim.buffer.end_ns}")
+        resume = time.monotonic() - t1
+        assert sim.failure is None
+        print(f"\ndriver restart (SIGKILL): waiting reported {detect:.2f} s after the kill at "
+              f"t = {t_wait * 1e-9:.3f} s; 1 s of sim time {resume:.2f} s after the restart")
+    finally:
+        for p in procs:
+            if p.poll() is None:
+                p.send_signal(signal.SIGINT)
+                try:
+                    p.wait(timeout=5)
+                except subprocess.TimeoutExpired:
+                    p.kill()
+                    p.wait()
+        for n in (sim, op):
+            n.destroy_node()
