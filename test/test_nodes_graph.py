@@ -65,7 +65,7 @@ def test_motor_torque_sets_the_tail_frequency(ros_context, ros_executor, spin_un
         harness.pub.publish(Float64(data=1.0))
         assert spin_until(ros_executor, lambda: sim.t_ns >= NS, timeout=20)
         harness.pub.publish(Float64(data=6.0))
-        assert spin_until(ros_executor, lambda: driver.command == 6.0)
+        assert spin_until(ros_executor, lambda: driver.command == 6.0 and driver.pending_omega is None)
         effect = driver.last_effect_ns
         # the latency rule: the end of what was already sent, horizon - refill .. horizon ahead
         t_cmd = driver.last_command_clock_ns  # the last /clock the driver had seen

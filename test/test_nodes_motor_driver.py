@@ -128,6 +128,8 @@ def test_command_takes_effect_at_the_horizon_boundary(graph, spin_until):
     harness.send_clock(200_000_000)
     assert spin_until(ex, lambda: driver.clock_ns == 200_000_000
                       and harness.buffer.end_ns == driver.sent_end_ns == 700_000_000)
+    harness.send_clock(250_000_000)               # no refill (0.45 s ahead), horizon not full
+    assert spin_until(ex, lambda: driver.clock_ns == 250_000_000)
     boundary = driver.sent_end_ns
     count = len(harness.msgs)
     harness.torque.publish(Float64(data=5.0))
@@ -190,3 +192,22 @@ def test_first_command_on_a_running_clock_starts_ahead(graph, spin_until):
     omega = 2 * math.pi * CURVE.frequency(2.0)
     assert harness.buffer(start * 1e-9) == pytest.approx((0.0, A * omega, 0.0), abs=1e-15)
     _assert_exact(harness.buffer, start * 1e-9, harness.buffer.end_ns * 1e-9, omega, t0=start * 1e-9)
+
+
+def test_command_flood_cannot_run_the_horizon_away(graph, spin_until):
+    driver, harness, ex = graph
+    harness.torque.publish(Float64(data=2.0))
+    assert spin_until(ex, lambda: harness.msgs)
+    harness.send_clock(200_000_000)               # refill: a full horizon is out (to 0.7 s)
+    assert spin_until(ex, lambda: driver.sent_end_ns == 700_000_000)
+    for torque in (3.0, 4.0, 5.0, 6.0):           # all while the horizon is full
+        harness.torque.publish(Float64(data=torque))
+    assert spin_until(ex, lambda: driver.command == 6.0)
+    assert driver.pending_omega is not None and driver.sent_end_ns == 700_000_000
+    harness.send_clock(350_000_000)               # next refill: the latest command applies
+    assert spin_until(ex, lambda: driver.pending_omega is None)
+    assert driver.last_effect_ns == 700_000_000
+    assert driver.sent_end_ns - driver.clock_ns <= driver.horizon_ns + driver.grid_ns
+    assert spin_until(ex, lambda: harness.buffer.end_ns == driver.sent_end_ns)
+    w1, w2 = (2 * math.pi * CURVE.frequency(q) for q in (2.0, 6.0))
+    _assert_exact(harness.buffer, 0.7, harness.buffer.end_ns * 1e-9, w2, t0=0.7, phase0=w1 * 0.7)

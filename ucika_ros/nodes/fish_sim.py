@@ -55,23 +55,28 @@ class ActuationGap(LookupError):
     """The buffer holds no actuation for the requested time."""
 
 
+#: Intervals shorter than this are left-limit intervals, never interpolated across [ns].
+MIN_INTERVAL_NS = 1000
+
+
 class TrajectoryBuffer:
     """Received tail_actuation points, interpolated by quintic Hermite polynomials.
 
-    A point at exactly t is used as is (right-continuous at a frequency change, where the
-    driver sends a left-limit point 1 ns earlier).
+    Right-continuous at a frequency change, where the driver sends a left-limit point 1 ns
+    before the change: a time that rounds to the change point gets the new motion, a time
+    inside the 1 ns interval the old one (never a polynomial across the 1 ns).
     """
 
     def __init__(self):
         self.times: list[int] = []
         self.samples: list[tuple[float, float, float]] = []
-        self._cached, self._lo, self._hi = -1, 0.0, -1.0
+        self._cached, self._lo, self._hi = -1, 0, -1
         self._coeffs = None
         self.rest_before_start = False  # tail at rest before the first point
 
     def clear(self) -> None:
         self.times, self.samples = [], []
-        self._cached, self._lo, self._hi = -1, 0.0, -1.0
+        self._cached, self._lo, self._hi = -1, 0, -1
         self.rest_before_start = False
 
     @property
@@ -89,7 +94,7 @@ class TrajectoryBuffer:
         cut = bisect.bisect_left(self.times, times[0])
         self.times = self.times[:cut] + list(times)
         self.samples = self.samples[:cut] + list(samples)
-        self._cached, self._lo, self._hi = -1, 0.0, -1.0
+        self._cached, self._lo, self._hi = -1, 0, -1
 
     def prune(self, before_ns: int) -> None:
         """Drop points no longer needed for times >= before_ns."""
@@ -97,26 +102,32 @@ class TrajectoryBuffer:
         if i > 0:
             del self.times[:i]
             del self.samples[:i]
-            self._cached, self._lo, self._hi = -1, 0.0, -1.0
+            self._cached, self._lo, self._hi = -1, 0, -1
 
     def covers(self, t_ns: int) -> bool:
         return bool(self.times) and (self.times[0] <= t_ns or self.rest_before_start) \
             and t_ns < self.times[-1]
 
     def __call__(self, t: float) -> tuple[float, float, float]:
-        t_ns = t * 1e9  # a float: no rounding, exact point times compare equal
-        if self._lo < t_ns < self._hi:  # inside the cached interval (the usual case)
+        # The interval is chosen on the integer-ns grid of the points (t rounded to 1 ns):
+        # a stage time a rounding error below a point counts as the point. The polynomial
+        # is evaluated at the exact t.
+        k = round(t * 1e9)
+        if self._lo <= k < self._hi:  # the cached interval (the usual case)
             return self._hermite(t)
         times = self.times
-        i = bisect.bisect_right(times, t_ns) - 1
+        n = len(times)
+        i = bisect.bisect_right(times, k) - 1
         if i < 0:
             if self.rest_before_start:
                 return 0.0, 0.0, 0.0
             raise ActuationGap(f"no tail actuation for t = {t!r} s")
-        if times[i] == t_ns:
-            return self.samples[i]
-        if i + 1 >= len(times):
-            raise ActuationGap(f"no tail actuation for t = {t!r} s (held up to {times[-1] * 1e-9!r} s)")
+        if i == n - 1:
+            if k != times[-1] or n < 2:
+                raise ActuationGap(f"no tail actuation for t = {t!r} s (held up to {times[-1] * 1e-9!r} s)")
+            i -= 1  # the last point: the last interval at its end
+        elif times[i + 1] - times[i] < MIN_INTERVAL_NS and i > 0:
+            i -= 1  # inside a left-limit interval (1 ns before a change): the motion before it
         if i != self._cached:
             h = (times[i + 1] - times[i]) * 1e-9
             p0, v0, a0 = self.samples[i]
@@ -287,13 +298,26 @@ class FishSim(Node):
             return
         stamp = messages.stamp_to_ns(msg.header.stamp)
         times, samples = [], []
+        limit = self.model.linkage.max_theta1
         for p in msg.points:
-            vals = (p.positions[0], p.velocities[0] if p.velocities else 0.0,
-                    p.accelerations[0] if p.accelerations else 0.0)
+            if not (len(p.positions) == len(p.velocities) == len(p.accelerations) == 1):
+                self._warn("fields", "ignoring tail_actuation: every point needs one position, "
+                                     "velocity and acceleration")
+                return
+            vals = (p.positions[0], p.velocities[0], p.accelerations[0])
             if not all(math.isfinite(v) for v in vals):
                 self._warn("nonfinite", "ignoring tail_actuation with non-finite values")
                 return
-            times.append(stamp + messages.duration_to_ns(p.time_from_start))
+            if abs(vals[0]) > limit:
+                self._warn("range", f"ignoring tail_actuation: theta1 = {vals[0]:g} rad is beyond "
+                                    f"the linkage's range +-{limit:.4f} rad")
+                return
+            offset = messages.duration_to_ns(p.time_from_start)
+            if offset < 0 or times and stamp + offset <= times[-1]:
+                self._warn("times", "ignoring tail_actuation: time_from_start must be >= 0 and "
+                                    "increase strictly")
+                return
+            times.append(stamp + offset)
             samples.append(vals)
         if not times:
             return

@@ -19,8 +19,12 @@ at ``H`` exactly: the next message starts with two points 1 ns apart, ``H - 1 ns
 frequency's left limit) and ``H`` (the new frequency). The first command after start or
 after a reset (nothing published yet) takes effect, with phase 0, at the first grid point
 at or after ``clock + start_lead`` (0.1 s; fish_sim, at rest meanwhile, may be ahead of the
-clock the driver saw), or at the clock itself when it reads 0 (fish_sim waiting at t = 0). So the sim-time latency, counted from the last /clock the driver
-received, is between ``horizon - refill`` and ``horizon`` plus one point period; a shorter
+clock the driver saw), or at the clock itself when it reads 0 (fish_sim waiting at t = 0).
+A command that arrives while a full horizon is out already (``H >= clock + horizon``, just
+after a refill or another command) waits for the next refill and takes effect at that
+``H``; a newer command replaces a waiting one, so a flood of commands cannot push the
+horizon beyond ``horizon`` plus one point. So the sim-time latency, counted from the last
+/clock the driver received, is between ``horizon - refill`` and ``horizon`` plus one point period; a shorter
 ``horizon`` lowers it, at the risk of fish_sim waiting.
 
 A clock that jumps backwards (fish_sim's ~/reset) restarts the trajectory from the new clock
@@ -145,6 +149,7 @@ class MotorDriver(Node):
         self.command: float | None = None    # last accepted torque command (clamped) [N m]
         self.requested: float | None = None  # last finite torque received [N m]
         self.last_effect_ns: int | None = None
+        self.pending_omega: float | None = None  # a command waiting for the next refill
         self.last_command_clock_ns: int | None = None
         self.rejected = 0
         self.clamped = 0
@@ -195,12 +200,21 @@ class MotorDriver(Node):
             self.phase.start(effect, omega)
             self.last_effect_ns = effect
             self._publish(effect, max(effect + self.grid_ns, _ceil(self.clock_ns + self.horizon_ns, self.grid_ns)))
+        elif self.sent_end_ns >= self.clock_ns + self.horizon_ns:
+            # A full horizon is out already: wait for the next refill (a newer command
+            # replaces this one), so a flood of commands cannot run the horizon away.
+            self.pending_omega = omega
         else:
-            effect = self.sent_end_ns
-            self.phase.change(effect, omega)
-            self.last_effect_ns = effect
-            self._publish(effect, max(effect + self.grid_ns, _ceil(self.clock_ns + self.horizon_ns, self.grid_ns)),
-                          left_limit=True)
+            self.pending_omega = None
+            self._apply(omega)
+
+    def _apply(self, omega: float) -> None:
+        """The new frequency from the end of what was sent, in a message of its own."""
+        effect = self.sent_end_ns
+        self.phase.change(effect, omega)
+        self.last_effect_ns = effect
+        self._publish(effect, max(effect + self.grid_ns, _ceil(self.clock_ns + self.horizon_ns, self.grid_ns)),
+                      left_limit=True)
 
     def on_clock(self, msg: Clock) -> None:
         t = messages.stamp_to_ns(msg.clock)
@@ -208,6 +222,7 @@ class MotorDriver(Node):
             # fish_sim was reset: start over from the new time, phase 0, last command.
             self.clock_ns = t
             self.sent_end_ns = None
+            self.pending_omega = None
             if self.command is not None:
                 effect = _ceil(t, self.grid_ns)
                 self.phase.start(effect, 2.0 * math.pi * self.curve.frequency(self.command))
@@ -216,7 +231,11 @@ class MotorDriver(Node):
             return
         self.clock_ns = t
         if self.sent_end_ns is not None and self.sent_end_ns - t < self.low_water_ns:
-            self._publish(self.sent_end_ns, _ceil(t + self.horizon_ns, self.grid_ns))
+            if self.pending_omega is not None:
+                omega, self.pending_omega = self.pending_omega, None
+                self._apply(omega)
+            else:
+                self._publish(self.sent_end_ns, _ceil(t + self.horizon_ns, self.grid_ns))
 
     # -------------------------------------------------------------------- publishing
     def _publish(self, start_ns: int, end_ns: int, left_limit: bool = False) -> None:
@@ -254,6 +273,7 @@ class MotorDriver(Node):
             "last_command_clock": (self.last_command_clock_ns * 1e-9
                                    if self.last_command_clock_ns is not None else "none"),
             "last_command_effect": self.last_effect_ns * 1e-9 if self.last_effect_ns is not None else "none",
+            "command_pending": self.pending_omega is not None,
             "rejected_commands": self.rejected,
             "clamped_commands": self.clamped,
         }
