@@ -52,10 +52,15 @@ EXTRAS_REQUIRE = {
         "ros-jazzy-common-interfaces",
         "ros-jazzy-rosgraph-msgs",
     ],
+    # `ucika sweep --scheduler ADDRESS` runs the grid on a Dask cluster.
+    "dask": [
+        "dask[distributed]>=2024.1",
+    ],
     "test": [
         "pytest>=7",
         "hypothesis>=6",
         "rosbags>=0.9.20",
+        "dask[distributed]>=2024.1",
     ],
 }
 
