@@ -88,9 +88,17 @@ def bench_latency(commands, params):
     on_torque = driver.on_torque
 
     def timed_torque(msg):
-        on_torque(msg)
         probe["received"] = time.perf_counter()
+        on_torque(msg)
+        probe["deferred"] = driver.pending_omega is not None
+
+    apply = driver._apply
+
+    def timed_apply(omega):  # at once, or at the next refill when a full horizon is out
+        apply(omega)
         probe["effect"] = driver.last_effect_ns
+
+    driver._apply = timed_apply
 
     driver.on_torque = timed_torque
     # the subscription holds the bound method: re-create it to use the probe
@@ -128,7 +136,7 @@ def bench_latency(commands, params):
         spin_until(lambda: sim.t_ns >= NS)
         torques = [2.0, 6.0]
         for i in range(commands):
-            probe.update(effect=None, used=None, held=None, received=None)
+            probe.update(effect=None, used=None, held=None, received=None, deferred=False)
             t_sim = sim.t_ns
             sent = time.perf_counter()
             pub.publish(Float64(data=torques[i % 2]))
@@ -138,6 +146,7 @@ def bench_latency(commands, params):
                 "wall_to_fish_sim_holds_ms": (probe["held"] - sent) * 1e3 if probe["held"] else math.nan,
                 "wall_to_first_use_ms": (probe["used"] - sent) * 1e3,
                 "sim_latency_s": (probe["effect"] - t_sim) * 1e-9,
+                "deferred_to_next_refill": float(probe["deferred"]),
                 "sim_latency_from_driver_clock_s":
                     (probe["effect"] - driver.last_command_clock_ns) * 1e-9,
             })
@@ -194,6 +203,7 @@ def main(argv=None) -> int:
           f"{low_water:g} s ahead), mean / min / max:")
     for key, unit in (("wall_to_driver_ms", "ms"), ("wall_to_fish_sim_holds_ms", "ms"),
                       ("wall_to_first_use_ms", "ms"), ("sim_latency_s", "s sim"),
+                      ("deferred_to_next_refill", "fraction"),
                       ("sim_latency_from_driver_clock_s", "s sim")):
         mean, lo, hi = summary(key)
         print(f"  {key:<34}{mean:9.4f} {lo:9.4f} {hi:9.4f}  {unit}")

@@ -200,14 +200,19 @@ def test_command_flood_cannot_run_the_horizon_away(graph, spin_until):
     assert spin_until(ex, lambda: harness.msgs)
     harness.send_clock(200_000_000)               # refill: a full horizon is out (to 0.7 s)
     assert spin_until(ex, lambda: driver.sent_end_ns == 700_000_000)
-    for torque in (3.0, 4.0, 5.0, 6.0):           # all while the horizon is full
+    for torque in (3.0, 4.0, 5.0, 6.0):           # a burst between two clock messages
         harness.torque.publish(Float64(data=torque))
     assert spin_until(ex, lambda: driver.command == 6.0)
-    assert driver.pending_omega is not None and driver.sent_end_ns == 700_000_000
+    # the first applies at once (at 0.7 s, one point more sent); the others wait, the
+    # latest replacing the earlier ones
+    assert driver.last_effect_ns == 700_000_000 and driver.sent_end_ns == 710_000_000
+    assert driver.pending_omega == pytest.approx(2 * math.pi * CURVE.frequency(6.0))
     harness.send_clock(350_000_000)               # next refill: the latest command applies
     assert spin_until(ex, lambda: driver.pending_omega is None)
-    assert driver.last_effect_ns == 700_000_000
+    assert driver.last_effect_ns == 710_000_000
     assert driver.sent_end_ns - driver.clock_ns <= driver.horizon_ns + driver.grid_ns
     assert spin_until(ex, lambda: harness.buffer.end_ns == driver.sent_end_ns)
-    w1, w2 = (2 * math.pi * CURVE.frequency(q) for q in (2.0, 6.0))
-    _assert_exact(harness.buffer, 0.7, harness.buffer.end_ns * 1e-9, w2, t0=0.7, phase0=w1 * 0.7)
+    w1, w2, w3 = (2 * math.pi * CURVE.frequency(q) for q in (2.0, 3.0, 6.0))
+    _assert_exact(harness.buffer, 0.7, 0.71 - 1e-9, w2, t0=0.7, phase0=w1 * 0.7, n=50)
+    _assert_exact(harness.buffer, 0.71, harness.buffer.end_ns * 1e-9, w3, t0=0.71,
+                  phase0=w1 * 0.7 + w2 * 0.01)

@@ -20,10 +20,10 @@ frequency's left limit) and ``H`` (the new frequency). The first command after s
 after a reset (nothing published yet) takes effect, with phase 0, at the first grid point
 at or after ``clock + start_lead`` (0.1 s; fish_sim, at rest meanwhile, may be ahead of the
 clock the driver saw), or at the clock itself when it reads 0 (fish_sim waiting at t = 0).
-A command that arrives while a full horizon is out already (``H >= clock + horizon``, just
-after a refill or another command) waits for the next refill and takes effect at that
-``H``; a newer command replaces a waiting one, so a flood of commands cannot push the
-horizon beyond ``horizon`` plus one point. So the sim-time latency, counted from the last
+A command that arrives while more than a full horizon is out already
+(``H > clock + horizon``: another command came since the last refill) waits for the next
+refill and takes effect at that ``H``; a newer command replaces a waiting one, so a flood
+of commands cannot push the horizon beyond ``horizon`` plus one point. So the sim-time latency, counted from the last
 /clock the driver received, is between ``horizon - refill`` and ``horizon`` plus one point period; a shorter
 ``horizon`` lowers it, at the risk of fish_sim waiting.
 
@@ -200,7 +200,7 @@ class MotorDriver(Node):
             self.phase.start(effect, omega)
             self.last_effect_ns = effect
             self._publish(effect, max(effect + self.grid_ns, _ceil(self.clock_ns + self.horizon_ns, self.grid_ns)))
-        elif self.sent_end_ns >= self.clock_ns + self.horizon_ns:
+        elif self.sent_end_ns > self.clock_ns + self.horizon_ns:
             # A full horizon is out already: wait for the next refill (a newer command
             # replaces this one), so a flood of commands cannot run the horizon away.
             self.pending_omega = omega
