@@ -21,6 +21,21 @@ from pathlib import Path
 from typing import Callable
 
 import numpy as np
+import rclpy
+from nav_msgs.msg import Odometry
+from rclpy.context import Context
+from rclpy.executors import SingleThreadedExecutor
+from rclpy.node import Node
+from rclpy.parameter import Parameter
+from rclpy.qos import DurabilityPolicy, QoSProfile
+from sensor_msgs.msg import JointState
+from std_msgs.msg import Float64
+
+from ucika_ros.bridge.dds import ensure_loopback_dds
+from ucika_ros.bridge.messages import body_velocity, stamp_to_ns
+from ucika_ros.model.parameters import load_parameters
+from ucika_ros.nodes.fish_sim import FishSim
+from ucika_ros.nodes.motor_driver import MotorDriver
 
 __all__ = ["GraphResult", "run_graph", "ScenarioNode", "OdomMonitor", "recorder_available"]
 
@@ -58,15 +73,51 @@ def recorder_available() -> bool:
     return importlib.util.find_spec("ucika_ros.nodes.recorder") is not None
 
 
+class ScenarioNode(Node):
+    """Publishes a constant torque on /motor_torque once the driver listens."""
+
+    def __init__(self, torque: float, node_name: str = "scenario", **kwargs):
+        super().__init__(node_name, **kwargs)
+        self.torque = float(torque)
+        # transient_local: a late subscriber (the recorder) still gets the command
+        self.pub = self.create_publisher(Float64, "/motor_torque", QoSProfile(
+            depth=1, durability=DurabilityPolicy.TRANSIENT_LOCAL))
+        self.sent = False
+        self.go = True  # run_graph holds it back until the recorder listens
+        self.create_timer(0.01, self._tick)
+
+    def _tick(self):
+        if self.go and not self.sent and self.pub.get_subscription_count() > 0:
+            self.pub.publish(Float64(data=self.torque))
+            self.sent = True
+
+
+class OdomMonitor(Node):
+    """Collects odom (sim-time stamp, pose, body twist) and joint_states over DDS."""
+
+    def __init__(self, node_name: str = "monitor", topic: str = "odom", **kwargs):
+        super().__init__(node_name, **kwargs)
+        self.rows: list[tuple] = []
+        self.joints: dict[int, tuple] = {}
+        self.create_subscription(Odometry, topic, self._on_odom, 1000)
+        self.create_subscription(JointState, "joint_states", self._on_joints, 1000)
+
+    def _on_joints(self, msg):
+        self.joints[stamp_to_ns(msg.header.stamp)] = tuple(msg.position)
+
+    def _on_odom(self, msg):
+        q = msg.pose.pose.orientation
+        yaw = 2.0 * math.atan2(q.z, q.w)
+        self.rows.append((stamp_to_ns(msg.header.stamp), msg.pose.pose.position.x,
+                          msg.pose.pose.position.y, yaw, msg.twist.twist.linear.x,
+                          msg.twist.twist.linear.y, msg.twist.twist.angular.z))
+
+    @property
+    def last_stamp_ns(self) -> int:
+        return self.rows[-1][0] if self.rows else -1
+
+
 def _make_nodes(context, params_file, duration, torque, real_time_factor, monitor=True):
-    from rclpy.node import Node
-    from rclpy.parameter import Parameter
-    from std_msgs.msg import Float64
-    from nav_msgs.msg import Odometry
-
-    from ucika_ros.nodes.fish_sim import FishSim
-    from ucika_ros.nodes.motor_driver import MotorDriver
-
     cli = ["--ros-args", "--params-file", str(params_file)] if params_file else None
     sim = FishSim(context=context, cli_args=cli, parameter_overrides=[
         Parameter("real_time_factor", value=float(real_time_factor)),
@@ -75,70 +126,6 @@ def _make_nodes(context, params_file, duration, torque, real_time_factor, monito
     driver = MotorDriver(context=context, cli_args=cli)
     scenario = ScenarioNode(torque, context=context)
     return sim, driver, scenario, OdomMonitor(context=context) if monitor else None
-
-
-def _node_classes():
-    from rclpy.node import Node
-    from rclpy.qos import DurabilityPolicy, QoSProfile
-    from std_msgs.msg import Float64
-    from nav_msgs.msg import Odometry
-    from sensor_msgs.msg import JointState
-
-    class _Scenario(Node):
-        """Publishes a constant torque on /motor_torque once the driver listens."""
-
-        def __init__(self, torque: float, node_name: str = "scenario", **kwargs):
-            super().__init__(node_name, **kwargs)
-            self.torque = float(torque)
-            # transient_local: a late subscriber (the recorder) still gets the command
-            self.pub = self.create_publisher(Float64, "/motor_torque", QoSProfile(
-                depth=1, durability=DurabilityPolicy.TRANSIENT_LOCAL))
-            self.sent = False
-            self.go = True  # run_graph holds it back until the recorder listens
-            self.create_timer(0.01, self._tick)
-
-        def _tick(self):
-            if self.go and not self.sent and self.pub.get_subscription_count() > 0:
-                self.pub.publish(Float64(data=self.torque))
-                self.sent = True
-
-    class _Monitor(Node):
-        """Collects odom (sim-time stamp, pose, body twist) and joint_states."""
-
-        def __init__(self, node_name: str = "monitor", topic: str = "odom", **kwargs):
-            super().__init__(node_name, **kwargs)
-            self.rows: list[tuple] = []
-            self.joints: dict[int, tuple] = {}
-            self.create_subscription(Odometry, topic, self._on_odom, 1000)
-            self.create_subscription(JointState, "joint_states", self._on_joints, 1000)
-
-        def _on_joints(self, msg):
-            from ucika_ros.bridge.messages import stamp_to_ns
-
-            self.joints[stamp_to_ns(msg.header.stamp)] = tuple(msg.position)
-
-        def _on_odom(self, msg):
-            from ucika_ros.bridge.messages import stamp_to_ns
-
-            q = msg.pose.pose.orientation
-            yaw = 2.0 * math.atan2(q.z, q.w)
-            self.rows.append((stamp_to_ns(msg.header.stamp), msg.pose.pose.position.x,
-                              msg.pose.pose.position.y, yaw, msg.twist.twist.linear.x,
-                              msg.twist.twist.linear.y, msg.twist.twist.angular.z))
-
-        @property
-        def last_stamp_ns(self) -> int:
-            return self.rows[-1][0] if self.rows else -1
-
-    return _Scenario, _Monitor
-
-
-def ScenarioNode(torque: float, **kwargs):  # noqa: N802 (a class factory: rclpy imported lazily)
-    return _node_classes()[0](torque, **kwargs)
-
-
-def OdomMonitor(**kwargs):  # noqa: N802
-    return _node_classes()[1](**kwargs)
 
 
 def run_graph(duration: float = 5.0, torque: float | None = None, params_file: str | Path | None = None,
@@ -150,14 +137,7 @@ def run_graph(duration: float = 5.0, torque: float | None = None, params_file: s
     ``monitor=False`` leaves the odom monitor out (the benchmark: only fish_sim and
     motor_driver work); the result then holds the final state only.
     """
-    from ucika_ros.bridge.dds import ensure_loopback_dds
-
     ensure_loopback_dds(domain_id=domain_id)
-    import rclpy
-    from rclpy.context import Context
-    from rclpy.executors import SingleThreadedExecutor
-
-    from ucika_ros.model.parameters import load_parameters
 
     params = load_parameters(params_file)
     if torque is None:
@@ -218,8 +198,6 @@ def run_graph(duration: float = 5.0, torque: float | None = None, params_file: s
             rows = np.array([r + joints[r[0]] for r in odom_monitor.rows
                              if r[0] <= end_ns and r[0] in joints], dtype=float)
         else:
-            from ucika_ros.bridge.messages import body_velocity
-
             s = sim.state
             th1, _, _ = sim.current_sample()
             th3 = sim.model.tail_angles(*sim.current_sample())[0]
@@ -271,8 +249,6 @@ def _make_recorder(context, bag, params_file):
     """Hook for the bag engineer's recorder node (ucika_ros/nodes/recorder.py)."""
     if not recorder_available():
         raise RuntimeError("recording needs ucika_ros.nodes.recorder, which is not installed yet")
-    from rclpy.parameter import Parameter
-
     module = importlib.import_module("ucika_ros.nodes.recorder")
     factory = getattr(module, "make_recorder", None)
     cli = ["--ros-args", "--params-file", str(params_file)] if params_file else None
