@@ -77,6 +77,8 @@ class ScenarioNode(Node):
     """Publishes a constant torque on /motor_torque once the driver listens."""
 
     def __init__(self, torque: float, node_name: str = "scenario", **kwargs):
+        # an internal helper: no parameter services, fewer entities for the executor
+        kwargs.setdefault("start_parameter_services", False)
         super().__init__(node_name, **kwargs)
         self.torque = float(torque)
         # transient_local: a late subscriber (the recorder) still gets the command
@@ -96,6 +98,7 @@ class OdomMonitor(Node):
     """Collects odom (sim-time stamp, pose, body twist) and joint_states over DDS."""
 
     def __init__(self, node_name: str = "monitor", topic: str = "odom", **kwargs):
+        kwargs.setdefault("start_parameter_services", False)
         super().__init__(node_name, **kwargs)
         self.rows: list[tuple] = []
         self.joints: dict[int, tuple] = {}
