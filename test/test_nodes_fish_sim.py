@@ -249,3 +249,17 @@ def test_real_time_factor_paces_the_simulation(ros_context, ros_executor, nodes,
     start = time.monotonic()
     spin_until(ros_executor, lambda: time.monotonic() - start > 1.0, timeout=2.0)
     assert 1.0 * NS < sim.t_ns < 2.6 * NS                            # about 2 s of sim time
+
+
+def test_publish_rate_and_fixed_step_change_at_run_time(ros_context, ros_executor, nodes, spin_until):
+    col, sim = nodes(Collector(context=ros_context), _sim(ros_context, end_time=0.4,
+                                                         real_time_factor=2.0))
+    assert spin_until(ros_executor, lambda: sim.t_ns >= 100_000_000, timeout=20)
+    sim.set_parameters([Parameter("publish_rate", value=100.0),
+                        Parameter("integrator.fixed_step", value=0.001)])
+    t_change = sim.t_ns
+    assert spin_until(ros_executor, lambda: col.last_stamp() >= 400_000_000, timeout=20)
+    stamps = [messages.stamp_to_ns(m.header.stamp) for m in col.msgs["odom"]]
+    late = [s for s in stamps if s > t_change + 20_000_000]
+    assert len(late) > 5 and all(b - a == 10_000_000 for a, b in zip(late, late[1:]))  # 100 Hz
+    assert sim.dt_ns == 1_000_000 and sim.t_ns == 400_000_000
