@@ -516,22 +516,31 @@ class FishSim(Node):
         return response
 
 
-def main(args=None) -> None:
+def main(args=None) -> int:
+    import sys
+
+    from rclpy.exceptions import InvalidParameterTypeException, InvalidParameterValueException
+
     from ucika_ros.bridge.dds import ensure_loopback_dds
 
     ensure_loopback_dds()
     rclpy.init(args=args)
     node = None
+    status = 0
     try:
         node = FishSim()
         rclpy.spin(node)
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
+    except (ParameterError, InvalidParameterValueException, InvalidParameterTypeException) as err:
+        print(f"fish_sim: error: {err}", file=sys.stderr)  # a bad parameter: no traceback
+        status = 2
     finally:
         if node is not None:
             node.destroy_node()
         rclpy.try_shutdown()
+    return status
 
 
 if __name__ == "__main__":
-    main()
+    raise SystemExit(main())

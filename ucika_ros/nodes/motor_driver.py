@@ -49,6 +49,7 @@ from diagnostic_msgs.msg import DiagnosticArray
 from ucika_ros.bridge import messages
 from ucika_ros.bridge.ros_parameters import declare_model_parameters, make_validator, parameters_from_node, specs_named
 from ucika_ros.model.motor import MotorCurve
+from ucika_ros.model.parameters import ParameterError
 
 __all__ = ["MotorDriver", "PhaseSegments", "main"]
 
@@ -280,22 +281,31 @@ class MotorDriver(Node):
             self.clock_ns, name=f"{self.get_name()}: motor", level=level, message=text, values=values))
 
 
-def main(args=None) -> None:
+def main(args=None) -> int:
+    import sys
+
+    from rclpy.exceptions import InvalidParameterTypeException, InvalidParameterValueException
+
     from ucika_ros.bridge.dds import ensure_loopback_dds
 
     ensure_loopback_dds()
     rclpy.init(args=args)
     node = None
+    status = 0
     try:
         node = MotorDriver()
         rclpy.spin(node)
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
+    except (ParameterError, InvalidParameterValueException, InvalidParameterTypeException) as err:
+        print(f"motor_driver: error: {err}", file=sys.stderr)  # a bad parameter: no traceback
+        status = 2
     finally:
         if node is not None:
             node.destroy_node()
         rclpy.try_shutdown()
+    return status
 
 
 if __name__ == "__main__":
-    main()
+    raise SystemExit(main())
