@@ -33,3 +33,16 @@ def test_main_runs_and_stops_on_sigint(module, repo_root):
             proc.communicate()
     assert proc.returncode == 0, err
     assert "Traceback" not in err, err
+
+
+def test_main_refuses_a_bad_params_file(repo_root, tmp_path):
+    bad = tmp_path / "bad.yaml"
+    bad.write_text("/**:\n  ros__parameters:\n    motor:\n      amplitude: 1.5\n")
+    env = dict(os.environ)
+    env["PYTHONPATH"] = str(repo_root) + os.pathsep + env.get("PYTHONPATH", "")
+    proc = subprocess.run([sys.executable, "-m", "ucika_ros.nodes.fish_sim", "--ros-args",
+                           "--params-file", str(bad)], env=env, capture_output=True, text=True,
+                          timeout=30)
+    assert proc.returncode == 2
+    assert "fish_sim: error:" in proc.stderr and "motor.amplitude" in proc.stderr
+    assert "Traceback" not in proc.stderr
