@@ -16,7 +16,7 @@ from sensor_msgs.msg import JointState  # noqa: E402
 from std_msgs.msg import Float64  # noqa: E402
 
 from ucika_ros.bridge import messages  # noqa: E402
-from ucika_ros.model import MotorCurve, load_parameters, simulate  # noqa: E402
+from ucika_ros.model import MotorCurve, TorqueSchedule, load_parameters, simulate  # noqa: E402
 from ucika_ros.nodes.fish_sim import FishSim  # noqa: E402
 from ucika_ros.nodes.graph import run_graph  # noqa: E402
 from ucika_ros.nodes.motor_driver import MotorDriver  # noqa: E402
@@ -84,6 +84,16 @@ def test_motor_torque_sets_the_tail_frequency(ros_context, ros_executor, spin_un
             omega = w1 if t < e else w2
             assert js.position[0] == pytest.approx(amplitude * math.sin(phase), abs=1e-9)
             assert js.velocity[0] == pytest.approx(amplitude * omega * math.cos(phase), abs=1e-7)
+        # The same run offline: the schedule changes at the effect time. (The nodes put a
+        # stage time that rounds to the change point after the change; 1 ps earlier makes
+        # the offline float comparison do the same.)
+        assert spin_until(ros_executor, lambda: sim.t_ns == end)
+        schedule = TorqueSchedule([0.0, e - 1e-12], [1.0, 6.0])
+        off = simulate(params, duration=end * 1e-9, torque=schedule, method="rkf45_fixed",
+                       output_rate=50.0)
+        final = [off.x[-1], off.y[-1], off.yaw[-1], off.fin_angle[-1], off.x_rate[-1],
+                 off.y_rate[-1], off.yaw_rate[-1], off.fin_rate[-1]]
+        assert max(abs(a - b) for a, b in zip(sim.state, final)) < 1e-6
         stamps = [messages.stamp_to_ns(js.header.stamp) for js in harness.joints]
         assert stamps == sorted(stamps) and stamps[-1] == end and len(stamps) >= round(50 * end * 1e-9)
     finally:
