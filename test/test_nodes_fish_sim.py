@@ -150,6 +150,10 @@ def test_waits_when_actuation_runs_out(ros_context, ros_executor, nodes, spin_un
                                                  and s.level == DiagnosticStatus.WARN
                                                  for s in col.statuses()))
     assert sim.t_ns == 0                                             # never extrapolates
+    before = len(col.msgs["/clock"])
+    spin_until(ros_executor, lambda: False, timeout=0.7)
+    repeated = col.msgs["/clock"][before:]                           # re-published while waiting
+    assert len(repeated) >= 2 and all(messages.stamp_to_ns(c.clock) == 0 for c in repeated)
     assert spin_until(ros_executor, lambda: sim.count_publishers("tail_actuation") == 1 and
                       col.traj.get_subscription_count() == 1)
     col.traj.publish(_trajectory(0, 300_000_000))

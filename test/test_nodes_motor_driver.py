@@ -57,6 +57,8 @@ def graph(ros_context, ros_executor, spin_until):
     assert spin_until(ros_executor, lambda: harness.torque.get_subscription_count() > 0
                       and harness.clock.get_subscription_count() > 0
                       and driver.pub.get_subscription_count() > 0)
+    harness.send_clock(0)                          # the driver starts on a known clock
+    assert spin_until(ros_executor, lambda: driver.clock_seen)
     yield driver, harness, ros_executor
     for n in (driver, harness):
         n.destroy_node()
@@ -216,3 +218,78 @@ def test_command_flood_cannot_run_the_horizon_away(graph, spin_until):
     _assert_exact(harness.buffer, 0.7, 0.71 - 1e-9, w2, t0=0.7, phase0=w1 * 0.7, n=50)
     _assert_exact(harness.buffer, 0.71, harness.buffer.end_ns * 1e-9, w3, t0=0.71,
                   phase0=w1 * 0.7 + w2 * 0.01)
+
+
+def test_first_command_waits_for_a_clock(ros_context, ros_executor, spin_until):
+    driver = MotorDriver(context=ros_context)
+    harness = Harness(context=ros_context)
+    try:
+        for n in (driver, harness):
+            ros_executor.add_node(n)
+        assert spin_until(ros_executor, lambda: harness.torque.get_subscription_count() > 0
+                          and harness.clock.get_subscription_count() > 0)
+        harness.torque.publish(Float64(data=2.0))
+        assert spin_until(ros_executor, lambda: driver.command == 2.0)
+        spin_until(ros_executor, lambda: False, timeout=0.2)
+        assert not harness.msgs                        # no clock yet: where is fish_sim?
+        harness.send_clock(3_000_000_000)
+        spin_until(ros_executor, lambda: False, timeout=0.2)
+        assert not harness.msgs                        # running or waiting? the next clock tells
+        harness.send_clock(3_020_000_000)              # running (at rest): start_lead ahead
+        assert spin_until(ros_executor, lambda: harness.msgs)
+        assert messages.stamp_to_ns(harness.msgs[0].header.stamp) == 3_020_000_000 + driver.start_lead_ns
+    finally:
+        for n in (driver, harness):
+            n.destroy_node()
+
+
+def test_repeated_command_changes_nothing(graph, spin_until):
+    driver, harness, ex = graph
+    harness.torque.publish(Float64(data=2.0))
+    assert spin_until(ex, lambda: harness.msgs)
+    end = driver.sent_end_ns
+    for _ in range(5):
+        harness.torque.publish(Float64(data=2.0))
+    spin_until(ex, lambda: False, timeout=0.2)
+    assert len(harness.msgs) == 1 and driver.sent_end_ns == end and driver.pending_omega is None
+
+
+def test_trajectory_sent_again_when_fish_sim_waits_at_a_repeated_clock(graph, spin_until):
+    driver, harness, ex = graph
+    harness.torque.publish(Float64(data=2.0))
+    assert spin_until(ex, lambda: harness.msgs)
+    harness.send_clock(300_000_000)               # extends to 0.8 s
+    assert spin_until(ex, lambda: driver.sent_end_ns == 800_000_000)
+    count = len(harness.msgs)
+    import time
+
+    start = time.monotonic()
+    while time.monotonic() - start < driver.restart_after + 0.5 and driver.restarts == 0:
+        harness.send_clock(300_000_000)           # fish_sim waiting at 0.3 s: it refused ours
+        spin_until(ex, lambda: False, timeout=0.2)
+    assert driver.restarts == 1
+    assert spin_until(ex, lambda: len(harness.msgs) > count)
+    assert messages.stamp_to_ns(harness.msgs[-1].header.stamp) == 300_000_000
+    omega = 2 * math.pi * CURVE.frequency(2.0)
+    _assert_exact(harness.buffer, 0.3, 0.8, omega)  # same motion, phase continuous
+
+
+def test_first_command_at_a_waiting_fish_sim_starts_at_its_clock(ros_context, ros_executor, spin_until):
+    """A driver (re)started while fish_sim waits (it re-publishes the same /clock)."""
+    driver = MotorDriver(context=ros_context)
+    harness = Harness(context=ros_context)
+    try:
+        for n in (driver, harness):
+            ros_executor.add_node(n)
+        assert spin_until(ros_executor, lambda: harness.torque.get_subscription_count() > 0
+                          and harness.clock.get_subscription_count() > 0)
+        harness.torque.publish(Float64(data=2.0))
+        assert spin_until(ros_executor, lambda: driver.command == 2.0)
+        harness.send_clock(2_278_000_000)
+        assert spin_until(ros_executor, lambda: driver.clock_msgs == 1)
+        harness.send_clock(2_278_000_000)              # the same again: fish_sim waits
+        assert spin_until(ros_executor, lambda: harness.msgs)
+        assert messages.stamp_to_ns(harness.msgs[0].header.stamp) == 2_280_000_000
+    finally:
+        for n in (driver, harness):
+            n.destroy_node()

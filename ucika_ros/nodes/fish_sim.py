@@ -169,6 +169,8 @@ class FishSim(Node):
     #: As fast as possible: wall seconds of integration per timer callback (then the executor
     #: serves the other callbacks; the driver's horizon of 0.5 s lasts far longer).
     AFAP_BUDGET = 0.004
+    #: While waiting for tail_actuation, /clock is re-published this often [wall s].
+    WAIT_CLOCK_PERIOD = 0.2
 
     def __init__(self, node_name: str = "fish_sim", **kwargs):
         super().__init__(node_name, **kwargs)
@@ -207,6 +209,7 @@ class FishSim(Node):
         self.waiting = False
         self.steps = 0
         self.wait_count = 0  # times the integration had to wait for tail_actuation
+        self._wait_clock_wall = 0.0
         self.finished = False
         self.end_ns = round(self.get_parameter("end_time").value * _NS)
         self._reset_time()
@@ -406,6 +409,12 @@ class FishSim(Node):
         if self.paused or self.failure is not None:
             self._anchor = None
             return
+        if self.waiting and self.publish_clock:
+            # Keep telling where we wait: a driver started (or restarted) meanwhile needs it.
+            now = time.monotonic()
+            if now - self._wait_clock_wall >= self.WAIT_CLOCK_PERIOD:
+                self._wait_clock_wall = now
+                self.pubs["/clock"].publish(messages.clock(self.t_ns))
         if rtf == 0.0:
             self.advance(max_steps=1_000_000, budget=self.AFAP_BUDGET)
         else:
@@ -453,6 +462,7 @@ class FishSim(Node):
             self.waiting = waiting
             if waiting:
                 self.wait_count += 1
+                self._wait_clock_wall = time.monotonic()
                 # Tell the driver where we are, so it extends the horizon.
                 if self.publish_clock:
                     self.pubs["/clock"].publish(messages.clock(self.t_ns))

@@ -42,6 +42,7 @@ from rclpy.executors import ExternalShutdownException
 from rclpy.node import Node
 from rclpy.qos import QoSProfile, ReliabilityPolicy
 from rosgraph_msgs.msg import Clock
+from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64
 from trajectory_msgs.msg import JointTrajectory
 from diagnostic_msgs.msg import DiagnosticArray
@@ -127,6 +128,11 @@ class MotorDriver(Node):
                         "the clock, or at once when the clock is 0 [s]",
             floating_point_range=[FloatingPointRange(from_value=0.0, to_value=10.0)],
             read_only=True))
+        self.declare_parameter("restart_after", 1.0, ParameterDescriptor(
+            description="wall seconds /clock may repeat one value (fish_sim waiting) while "
+                        "more trajectory was sent before it is sent again from the clock [s]",
+            floating_point_range=[FloatingPointRange(from_value=0.1, to_value=3600.0)],
+            read_only=True))
         self.declare_parameter("point_period", 0.01, ParameterDescriptor(
             description="time between trajectory points [s] (quintic Hermite between them)",
             floating_point_range=[FloatingPointRange(from_value=0.0001, to_value=0.1)],
@@ -150,6 +156,11 @@ class MotorDriver(Node):
         self.requested: float | None = None  # last finite torque received [N m]
         self.last_effect_ns: int | None = None
         self.pending_omega: float | None = None  # a command waiting for the next refill
+        self.clock_seen = False
+        self.clock_msgs = 0
+        self._stuck = (0, 0.0, 0)  # (clock value, wall time it first came, repeats)
+        self.restarts = 0
+        self.restart_after = float(self.get_parameter("restart_after").value)
         self.last_command_clock_ns: int | None = None
         self.rejected = 0
         self.clamped = 0
@@ -159,6 +170,9 @@ class MotorDriver(Node):
         self.pub = self.create_publisher(JointTrajectory, "tail_actuation", QoSProfile(depth=100))
         self.diag_pub = self.create_publisher(DiagnosticArray, "/diagnostics", 10)
         self.create_subscription(Float64, "/motor_torque", self.on_torque, 10)
+        self.joint: tuple[int, float, float] | None = None  # (stamp, theta1, rate) measured
+        self.create_subscription(JointState, "joint_states", self.on_joint_states,
+                                 QoSProfile(depth=1, reliability=ReliabilityPolicy.BEST_EFFORT))
         self.create_subscription(Clock, "/clock", self.on_clock,
                                  # depth 1: always the latest clock, however far behind
                                  # the executor serves this subscription
@@ -192,21 +206,34 @@ class MotorDriver(Node):
         self.command = clamped
         omega = 2.0 * math.pi * self.curve.frequency(clamped)
         self.last_command_clock_ns = self.clock_ns
+        if self.sent_end_ns is None and (not self.clock_seen or self.clock_ns > 0 and self.clock_msgs < 2):
+            return  # started by on_clock, once it knows whether fish_sim runs or waits
         if self.sent_end_ns is None:
-            # fish_sim runs at rest until then (it may be ahead of the clock we saw); at
-            # clock 0 it is waiting for us (wait_for_actuation): start at once.
-            lead = self.start_lead_ns if self.clock_ns > 0 else 0
-            effect = _ceil(self.clock_ns + lead, self.grid_ns)
-            self.phase.start(effect, omega)
-            self.last_effect_ns = effect
-            self._publish(effect, max(effect + self.grid_ns, _ceil(self.clock_ns + self.horizon_ns, self.grid_ns)))
-        elif self.sent_end_ns > self.clock_ns + self.horizon_ns:
+            self._start(omega)
+            return
+        if omega == self.phase.segments[-1][2]:
+            self.pending_omega = None  # the frequency in force (a re-sent command): no change
+            return
+        if self.sent_end_ns > self.clock_ns + self.horizon_ns:
             # A full horizon is out already: wait for the next refill (a newer command
             # replaces this one), so a flood of commands cannot run the horizon away.
             self.pending_omega = omega
         else:
             self.pending_omega = None
             self._apply(omega)
+
+    def _start(self, omega: float) -> None:
+        """The first trajectory (nothing sent yet): phase 0, or continuing the measured
+        tail motion (a driver started while fish_sim holds another one's trajectory)."""
+        # A running fish_sim (at rest) may be ahead of the clock we saw: start_lead ahead.
+        # A waiting one (clock 0 with wait_for_actuation, or a clock repeated while it
+        # waits for a restarted driver): at the clock's grid point, at once.
+        waiting = self.clock_ns == 0 or self._stuck[2] >= 2
+        lead = 0 if waiting else self.start_lead_ns
+        effect = _ceil(self.clock_ns + lead, self.grid_ns)
+        self.phase.start(effect, omega, self._joint_phase(effect, omega) if self.clock_ns > 0 else 0.0)
+        self.last_effect_ns = effect
+        self._publish(effect, max(effect + self.grid_ns, _ceil(self.clock_ns + self.horizon_ns, self.grid_ns)))
 
     def _apply(self, omega: float) -> None:
         """The new frequency from the end of what was sent, in a message of its own."""
@@ -218,6 +245,27 @@ class MotorDriver(Node):
 
     def on_clock(self, msg: Clock) -> None:
         t = messages.stamp_to_ns(msg.clock)
+        now = time.monotonic()
+        self.clock_msgs += 1
+        if not self.clock_seen:
+            self.clock_seen = True
+            self.clock_ns = t
+            self._stuck = (t, now, 1)
+            if self.command is not None and t == 0:  # a command came before the first clock
+                self._start(2.0 * math.pi * self.curve.frequency(self.command))
+            return  # at t > 0: the next clock tells whether fish_sim runs or waits
+        if t == self.clock_ns:
+            if self.sent_end_ns is None and self.command is not None:
+                self._stuck = (t, self._stuck[1], self._stuck[2] + 1)
+                self._start(2.0 * math.pi * self.curve.frequency(self.command))  # it waits
+                return
+            self._check_stuck(t, now)
+            return
+        self._stuck = (t, now, 1)
+        if t > self.clock_ns and self.sent_end_ns is None and self.command is not None:
+            self.clock_ns = t
+            self._start(2.0 * math.pi * self.curve.frequency(self.command))  # it runs
+            return
         if t < self.clock_ns:
             # fish_sim was reset: start over from the new time, phase 0, last command.
             self.clock_ns = t
@@ -236,6 +284,55 @@ class MotorDriver(Node):
                 self._apply(omega)
             else:
                 self._publish(self.sent_end_ns, _ceil(t + self.horizon_ns, self.grid_ns))
+
+    def on_joint_states(self, msg: JointState) -> None:
+        """The measured link-1 angle (fish_sim's joint_states): where a (re)started
+        trajectory has to begin."""
+        try:
+            i = list(msg.name).index(messages.TAIL_JOINT)
+            theta, rate = float(msg.position[i]), float(msg.velocity[i])
+        except (ValueError, IndexError):
+            return
+        if math.isfinite(theta) and math.isfinite(rate):
+            self.joint = (messages.stamp_to_ns(msg.header.stamp), theta, rate)
+
+    def _joint_phase(self, effect: int, omega: float) -> float:
+        """The phase at ``effect`` continuing the measured tail motion (0 when none was
+        measured or the tail is at rest): position and, at an unchanged frequency, rate
+        are continuous."""
+        if self.joint is None or self.joint[0] > effect:
+            return 0.0
+        t, theta, rate = self.joint
+        if abs(theta) < 1e-12 and abs(rate) < 1e-12:
+            return 0.0
+        x = max(-1.0, min(1.0, theta / self.phase.amplitude))
+        phase = math.asin(x) if rate >= 0.0 else math.pi - math.asin(x)
+        return phase + omega * ((effect - t) * 1e-9)
+
+    def _check_stuck(self, t: int, now: float) -> None:
+        """fish_sim re-publishes /clock while it waits. Waiting at t for ``restart_after``
+        although we sent beyond t + one point means it refused our points (a driver
+        restarted while it held another driver's trajectory, lost messages): send the
+        trajectory again from the first grid point at or after t (the tail may jump)."""
+        value, since, count = self._stuck
+        self._stuck = (value, since, count + 1)
+        if (count + 1 < 3 or now - since < self.restart_after or self.command is None
+                or self.sent_end_ns is None or self.sent_end_ns <= t + self.grid_ns):
+            return
+        effect = _ceil(t, self.grid_ns)
+        self._warn("restart", f"fish_sim has waited at {t * 1e-9:.6f} s for {now - since:.1f} s "
+                              f"although tail_actuation was sent to {self.sent_end_ns * 1e-9:.6f} s: "
+                              f"sending it again from {effect * 1e-9:.6f} s")
+        omega = self.pending_omega if self.pending_omega is not None else self.phase.segments[-1][2]
+        self.pending_omega = None
+        if self.joint is not None and self.joint[0] <= effect:
+            self.phase.start(effect, omega, self._joint_phase(effect, omega))  # the tail as it is
+        else:
+            self.phase.change(effect, omega)  # phase continuous with our own trajectory
+        self.last_effect_ns = effect
+        self.restarts += 1
+        self._stuck = (t, now, 1)
+        self._publish(effect, max(effect + self.grid_ns, _ceil(t + self.horizon_ns, self.grid_ns)))
 
     # -------------------------------------------------------------------- publishing
     def _publish(self, start_ns: int, end_ns: int, left_limit: bool = False) -> None:
@@ -274,6 +371,7 @@ class MotorDriver(Node):
                                    if self.last_command_clock_ns is not None else "none"),
             "last_command_effect": self.last_effect_ns * 1e-9 if self.last_effect_ns is not None else "none",
             "command_pending": self.pending_omega is not None,
+            "trajectory_restarts": self.restarts,
             "rejected_commands": self.rejected,
             "clamped_commands": self.clamped,
         }
