@@ -8,24 +8,28 @@ as a JointTrajectory of points ``point_period`` apart (position, velocity, accel
 
 Horizon rule: on each /clock message, when less than ``horizon - refill`` (0.4 s) of
 trajectory is left ahead of the clock, the driver extends it to ``clock + horizon`` (0.5 s,
-rounded up to the point grid). Each
-message holds only the new points, from the end of what was already sent; its header stamp
-is its first point's time, and it replaces whatever the receiver held from that time on (as
-joint_trajectory_controller does).
+rounded up to the point grid). Each message holds only the new points, from the end of
+what was already sent; its header stamp is its first point's time, and it replaces
+whatever the receiver held from that time on (as joint_trajectory_controller does).
 
 Latency rule: points already published are never changed (fish_sim may have used them).
 A torque command received when the driver has published up to sim time ``H`` takes effect
 at ``H`` exactly: the next message starts with two points 1 ns apart, ``H - 1 ns`` (the old
-frequency's left limit) and ``H`` (the new frequency). The first command after start or
-after a reset (nothing published yet) takes effect, with phase 0, at the first grid point
-at or after ``clock + start_lead`` (0.1 s; fish_sim, at rest meanwhile, may be ahead of the
-clock the driver saw), or at the clock itself when it reads 0 (fish_sim waiting at t = 0).
-A command that arrives while more than a full horizon is out already
-(``H > clock + horizon``: another command came since the last refill) waits for the next
-refill and takes effect at that ``H``; a newer command replaces a waiting one, so a flood
-of commands cannot push the horizon beyond ``horizon`` plus one point. So the sim-time latency, counted from the last
-/clock the driver received, is between ``horizon - refill`` and ``horizon`` plus one point period; a shorter
-``horizon`` lowers it, at the risk of fish_sim waiting.
+frequency's left limit) and ``H`` (the new frequency). A command that arrives while more
+than a full horizon is out already (``H > clock + horizon``: another command came since
+the last refill) waits for the next refill and takes effect at that ``H``; a newer command
+replaces a waiting one, so a flood of commands cannot push the horizon beyond ``horizon``
+plus one point. So the sim-time latency, counted from the last /clock the driver received,
+is between ``horizon - refill`` and ``horizon`` plus one point period; a shorter
+``horizon`` lowers it, at the risk of fish_sim waiting. A repeated command changes nothing.
+
+Start rule: the driver needs /clock (a command before any clock is held). The first
+trajectory (after start or a reset) starts at the clock's grid point at once when fish_sim
+waits (clock 0, or the same clock repeated: fish_sim re-publishes it while it waits), and
+``start_lead`` (0.1 s) ahead when it runs at rest; with phase 0, or the phase continuing
+the tail motion fish_sim's ``joint_states`` shows (a restarted driver). When fish_sim keeps
+waiting at a repeated clock for ``restart_after`` although more was sent (it refused our
+points), the trajectory is sent again from the clock's grid point.
 
 A clock that jumps backwards (fish_sim's ~/reset) restarts the trajectory from the new clock
 time with phase 0 and the last command.
