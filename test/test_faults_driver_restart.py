@@ -89,13 +89,7 @@ def _check_waits(ros_executor, spin_until, sim, op, mark):
     return t_wait
 
 
-RESTART_BUG = ("nodes engineer (fish_sim.py / motor_driver.py): a new driver never hears /clock "
-               "(fish_sim publishes it once when it starts waiting; the driver's /clock is volatile, "
-               "depth 1), so it starts its trajectory at t = 0, which fish_sim refuses as 'before "
-               "the sim time': both wait for ever (docs/faults.md F5)")
-
-
-@pytest.mark.xfail(strict=True, reason=RESTART_BUG)
+# docs/faults.md F5: both tests failed (the new driver never got going) until 25fe9c0.
 def test_driver_destroyed_and_recreated_in_process(ros_context, ros_executor, spin_until):
     sim, op = _graph(ros_context, ros_executor)
     driver = MotorDriver(context=ros_context)
@@ -134,7 +128,6 @@ def _start_driver(ros_domain_id):
                             stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, cwd=str(REPO))
 
 
-@pytest.mark.xfail(strict=True, reason=RESTART_BUG)
 def test_driver_process_sigkilled_and_restarted(ros_context, ros_executor, spin_until, ros_domain_id):
     sim, op = _graph(ros_context, ros_executor)
     proc = _start_driver(ros_domain_id)

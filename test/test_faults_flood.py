@@ -170,10 +170,6 @@ def _timed_call(executor, spin_until, future, bound):
     return time.monotonic() - t0
 
 
-@pytest.mark.xfail(strict=True, reason="motor_driver.py (nodes engineer): every command moves the "
-                   "effect point one point period further, so a flood runs the horizon away (14 s "
-                   "ahead); fish_sim.py: RKF45 stage times land inside the 1 ns left-limit interval "
-                   "of a frequency change and the Hermite there gives ~1e4 rad/s^2 (blow-up)")
 def test_torque_flood_keeps_state_finite_node_responsive_and_warnings_throttled(
         ros_context, ros_executor, spin_until, graph):
     sim = FishSim(context=ros_context, parameter_overrides=[
@@ -279,19 +275,9 @@ def malformed_trajectories(t_ns: int):
 
 
 STOP_ALLOWED = ("huge acceleration", "theta1 beyond the linkage")
-_NODES = "ucika_ros/nodes/fish_sim.py (nodes engineer): "
-KNOWN = {  # docs/faults.md, "Found, for the owner"; strict: an XPASS means fixed, drop the mark
-    "empty positions": "on_actuation indexes positions[0]: IndexError escapes the callback (spin dies)",
-    "repeated times": "point times are not checked to increase: the buffer takes them",
-    "times backwards": "point times are not checked to increase: the buffer takes them",
-    "negative time_from_start": "a point before the stamp is taken: the buffer ends in the past, "
-                                "the sim waits for good and ignores every later message as a gap",
-}
-
-
-@pytest.mark.parametrize("case", [
-    pytest.param(name, marks=pytest.mark.xfail(strict=True, reason=_NODES + KNOWN[name]))
-    if name in KNOWN else name for name, _ in malformed_trajectories(0)])
+# docs/faults.md F3: "empty positions", "repeated times", "times backwards" and "negative
+# time_from_start" failed until 7ce774f (fish_sim refuses malformed tail_actuation).
+@pytest.mark.parametrize("case", [name for name, _ in malformed_trajectories(0)])
 def test_malformed_tail_actuation_is_ignored(ros_context, ros_executor, spin_until, graph, case):
     """fish_sim fed a good trajectory, then one malformed message, then good ones again."""
     sim = FishSim(context=ros_context, parameter_overrides=[Parameter("real_time_factor", value=0.0)])
@@ -338,8 +324,6 @@ def test_malformed_tail_actuation_is_ignored(ros_context, ros_executor, spin_unt
     assert len(warned) <= 5, f"{len(warned)} warnings for 200 bad messages: {warned[:3]}"
 
 
-@pytest.mark.xfail(strict=True, reason=_NODES + "TrajectoryBuffer compares the float t*1e9 to integer "
-                   "ns; a stage at 2009999999.9999998 ns is interpolated inside the 1 ns interval")
 def test_frequency_change_on_a_grid_point_is_followed_exactly(ros_context, ros_executor, spin_until, graph):
     """What motor_driver sends at a torque change (a left-limit point 1 ns before the change,
     docs of motor_driver), published by hand at 2.01 s: fish_sim must follow the exact motion.
@@ -347,7 +331,7 @@ def test_frequency_change_on_a_grid_point_is_followed_exactly(ros_context, ros_e
     The RKF45 stage at t + h of the step from 2.008 s is computed in floating point as
     2009999999.9999998 ns, inside the 1 ns interval between the two points, where the quintic
     Hermite between the old and the new frequency gives an acceleration of ~1.6e4 rad/s^2
-    instead of -2 rad/s^2 (docs/faults.md, "Found, for the owner")."""
+    instead of -2 rad/s^2 (docs/faults.md F2; fixed in 7ce774f)."""
     from ucika_ros.model.dynamics import FishModel
     from ucika_ros.nodes.motor_driver import PhaseSegments
 
