@@ -163,3 +163,37 @@ def test_driver_process_sigkilled_and_restarted(ros_context, ros_executor, spin_
                     p.wait()
         for n in (sim, op):
             n.destroy_node()
+
+
+@pytest.mark.xfail(strict=True, reason="fish_sim.py (nodes engineer): paced, a waiting fish_sim re-anchors "
+                   "its pacing at every update, so its target is its own time and advance() breaks "
+                   "before it checks the actuation again: waiting for ever (docs/faults.md F8)")
+@pytest.mark.parametrize("rtf", [1.0, 10.0])
+def test_paced_sim_goes_on_after_waiting(ros_context, ros_executor, spin_until, rtf):
+    """Real-time pacing (``real_time_factor`` > 0) after a wait: the first trajectory (with
+    ``wait_for_actuation``) and a driver restart must both get the simulation going."""
+    sim = FishSim(context=ros_context, parameter_overrides=[
+        Parameter("real_time_factor", value=rtf), Parameter("wait_for_actuation", value=True)])
+    op = Operator(context=ros_context)
+    driver = MotorDriver(context=ros_context)
+    nodes = [sim, op, driver]
+    for n in nodes:
+        ros_executor.add_node(n)
+    try:
+        target = round(0.5 * rtf * NS)
+        assert spin_until(ros_executor, lambda: sim.t_ns >= target, timeout=3), (
+            f"rtf {rtf}: stuck at t = {sim.t_ns} ns, waiting={sim.waiting}, "
+            f"held {sim.buffer.start_ns}..{sim.buffer.end_ns}")
+        mark = len(op.diag)
+        driver.destroy_node()
+        nodes.remove(driver)
+        t_wait = _check_waits(ros_executor, spin_until, sim, op, mark)
+        new = MotorDriver(context=ros_context)
+        nodes.append(new)
+        ros_executor.add_node(new)
+        assert spin_until(ros_executor, lambda: sim.t_ns >= t_wait + target, timeout=3), (
+            f"rtf {rtf}: stuck after the restart at t = {sim.t_ns} ns (waiting at {t_wait}), "
+            f"waiting={sim.waiting}, held {sim.buffer.start_ns}..{sim.buffer.end_ns}")
+    finally:
+        for n in nodes:
+            n.destroy_node()
