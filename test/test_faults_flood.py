@@ -352,7 +352,7 @@ def test_frequency_change_on_a_grid_point_is_followed_exactly(ros_context, ros_e
     assert spin_until(ros_executor, lambda: sim.waiting and sim.t_ns > change, timeout=10)
 
     model = FishModel(sim.params)
-    state, t_ns, dt = model.initial_state(), 0, 2_000_000
+    state, t_ns, dt = model.initial_state(), 0, sim.dt_ns
     exact = lambda t: phase.sample(round(t * 1e9))          # noqa: E731 - no interpolation at all
     while t_ns < sim.t_ns:
         state = model.step(state, t_ns * 1e-9, dt * 1e-9, exact)

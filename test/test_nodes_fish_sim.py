@@ -101,7 +101,7 @@ def test_topics_types_frames_and_sim_time_stamps(ros_context, ros_executor, node
     js = col.msgs["joint_states"][-1]
     assert list(js.name) == ["tail_link1_joint", "tail_link3_joint", "caudal_fin_joint"]
     assert js.position[0] == 0.0 and js.velocity[0] == 0.0          # alone: tail at rest
-    assert sim.steps == 500 and sim.t_ns == NS
+    assert sim.steps == round(NS / sim.dt_ns) and sim.t_ns == NS
     assert spin_until(ros_executor, lambda: any("finished" in s.message for s in col.statuses()))
 
 

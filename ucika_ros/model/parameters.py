@@ -162,7 +162,7 @@ PARAMETER_SPECS: tuple[ParameterSpec, ...] = (
           "Section 6", choices=("rkf45", "rkf45_fixed")),
     _spec("integrator.rtol", 1.0e-3, "", "relative tolerance of the adaptive steps", "this project", **_POSITIVE, maximum=0.1),
     _spec("integrator.atol", 1.0e-5, "", "absolute tolerance of the adaptive steps", "this project", **_POSITIVE, maximum=0.1),
-    _spec("integrator.fixed_step", 0.002, "s", "step of the fixed-step mode (and of fish_sim)", "this project",
+    _spec("integrator.fixed_step", 0.005, "s", "step of the fixed-step mode (and of fish_sim)", "this project",
           **_POSITIVE, maximum=0.1),
     _spec("integrator.max_step", 0.05, "s", "largest adaptive step", "this project", **_POSITIVE, maximum=1.0),
     # The paper's scenario (Section 7): 40 s from rest at 1 Hz (see docs/model.md, eq. 22).
