@@ -253,7 +253,7 @@ rosbag2_bagfile_information:
     ucika_ros.parameters.integrator.method: rkf45
     ucika_ros.parameters.integrator.rtol: '0.001'
     ucika_ros.parameters.integrator.atol: 1e-05
-    ucika_ros.parameters.integrator.fixed_step: '0.002'
+    ucika_ros.parameters.integrator.fixed_step: '0.005'
     ucika_ros.parameters.integrator.max_step: '0.05'
     ucika_ros.parameters.scenario.duration: '40.0'
     ucika_ros.parameters.scenario.torque: '4.554644808743169'
