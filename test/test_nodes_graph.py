@@ -104,7 +104,7 @@ def test_motor_torque_sets_the_tail_frequency(ros_context, ros_executor, spin_un
 def test_ucika_run_prints_the_table(capsys):
     from ucika_ros.cli.main import main
 
-    assert main(["run", "--duration", "1.0", "--no-progress"]) == 0
+    assert main(["run", "--duration", "1.0", "--no-progress", "--no-bag"]) == 0
     out = capsys.readouterr().out
     assert out.strip()                               # the reproduction table or the summary
 
@@ -122,3 +122,16 @@ def test_ucika_run_records_a_bag(tmp_path, capsys):
     assert counts["/odom"] == 51                     # 0, 0.02, ..., 1.0 s: nothing missed
     assert counts["/motor_torque"] == 1 and counts["/tail_actuation"] >= 1
     assert counts["/clock"] >= 51
+
+
+def test_ucika_run_records_into_bags_by_default(tmp_path, capsys, monkeypatch):
+    from pathlib import Path
+
+    from ucika_ros.cli.main import main
+
+    monkeypatch.chdir(tmp_path)
+    assert main(["run", "--duration", "1.0", "--no-progress"]) == 0
+    runs = sorted((tmp_path / "bags").iterdir())
+    assert len(runs) == 1 and runs[0].name.startswith("run_")
+    assert (runs[0] / "metadata.yaml").is_file()
+    assert f"bag: {Path('bags') / runs[0].name}" in capsys.readouterr().out

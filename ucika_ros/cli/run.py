@@ -14,15 +14,18 @@ def add_parser(subparsers) -> argparse.ArgumentParser:
         "run", help="run fish_sim and motor_driver as ROS 2 nodes in one process",
         description="Starts fish_sim, motor_driver and a scenario node publishing a constant "
                     "/motor_torque as real ROS 2 nodes in one process (DDS on loopback only), "
-                    "runs as fast as possible until the sim time reaches the duration and "
-                    "prints the reproduction table. See docs/nodes.md.")
+                    "runs as fast as possible until the sim time reaches the duration, records "
+                    "the run with the recorder node into bags/run_<date>_<time>/ (a rosbag2 "
+                    "MCAP bag) and prints the reproduction table. See docs/nodes.md.")
     parser.add_argument("--duration", type=float, metavar="S",
                         help="seconds of sim time (default: scenario.duration)")
     parser.add_argument("--torque", type=float, metavar="T",
                         help="constant motor torque [N m] (default: scenario.torque)")
     parser.add_argument("--params", metavar="FILE", help="ROS 2 params file "
                         "(default: config/ucika1.yaml)")
-    parser.add_argument("--bag", metavar="DIR", help="record the run with the recorder node")
+    parser.add_argument("--bag", metavar="DIR",
+                        help="where the recorder writes the bag (default: bags/run_<date>_<time>)")
+    parser.add_argument("--no-bag", action="store_true", help="do not record the run")
     parser.add_argument("--real-time-factor", type=float, default=0.0, metavar="F",
                         help="pace the simulation (default 0: as fast as possible)")
     parser.add_argument("--progress", action=argparse.BooleanOptionalAction, default=None,
@@ -75,13 +78,30 @@ def run(args) -> int:
         raise UserError(f"--duration {duration!r}: allowed: a finite number > 0 s")
     if args.torque is not None and not math.isfinite(args.torque):
         raise UserError(f"--torque {args.torque!r}: allowed: a finite number [N m]")
-    if args.bag is not None and not recorder_available():
-        raise UserError("--bag needs the recorder node (ucika_ros.nodes.recorder), not available")
+    bag = None if args.no_bag else (args.bag or default_bag_path())
+    if bag is not None and not recorder_available():
+        raise UserError("recording needs the recorder node (ucika_ros.nodes.recorder), not available")
     progress = sys.stderr.isatty() if args.progress is None else args.progress
     try:
         result = run_graph(duration=duration, torque=args.torque, params_file=args.params,
-                           bag=args.bag, real_time_factor=args.real_time_factor, progress=progress)
+                           bag=bag, real_time_factor=args.real_time_factor, progress=progress)
     except RuntimeError as err:
         raise UserError(str(err)) from None
     print(_table(result))
+    if bag is not None:
+        print(f"\nbag: {bag}  (ucika bag info {bag})")
     return 0
+
+
+def default_bag_path():
+    """bags/run_<date>_<time> under the current directory (a new name each second)."""
+    import time
+    from pathlib import Path
+
+    base = Path("bags") / time.strftime("run_%Y%m%d_%H%M%S")
+    path, n = base, 1
+    while path.exists():
+        n += 1
+        path = base.with_name(f"{base.name}_{n}")
+    path.parent.mkdir(parents=True, exist_ok=True)
+    return path
