@@ -24,11 +24,9 @@ import bisect
 import math
 import time
 
-import rclpy
 from diagnostic_msgs.msg import DiagnosticArray
 from rcl_interfaces.msg import FloatingPointRange, ParameterDescriptor
 from rclpy.clock import Clock, ClockType
-from rclpy.executors import ExternalShutdownException
 from rclpy.node import Node
 from rclpy.qos import QoSProfile
 from geometry_msgs.msg import PoseStamped, TwistStamped
@@ -43,6 +41,7 @@ from ucika_ros.bridge import messages
 from ucika_ros.bridge.ros_parameters import declare_model_parameters, make_validator, parameters_from_node
 from ucika_ros.model.dynamics import FishModel
 from ucika_ros.model.parameters import PARAMETER_SPECS, ParameterError
+from ucika_ros.nodes.runner import run_node
 
 __all__ = ["FishSim", "TrajectoryBuffer", "main"]
 
@@ -527,29 +526,8 @@ class FishSim(Node):
 
 
 def main(args=None) -> int:
-    import sys
+    return run_node("fish_sim", FishSim, args)
 
-    from rclpy.exceptions import InvalidParameterTypeException, InvalidParameterValueException
-
-    from ucika_ros.bridge.dds import ensure_loopback_dds
-
-    ensure_loopback_dds()
-    rclpy.init(args=args)
-    node = None
-    status = 0
-    try:
-        node = FishSim()
-        rclpy.spin(node)
-    except (KeyboardInterrupt, ExternalShutdownException):
-        pass
-    except (ParameterError, InvalidParameterValueException, InvalidParameterTypeException) as err:
-        print(f"fish_sim: error: {err}", file=sys.stderr)  # a bad parameter: no traceback
-        status = 2
-    finally:
-        if node is not None:
-            node.destroy_node()
-        rclpy.try_shutdown()
-    return status
 
 
 if __name__ == "__main__":

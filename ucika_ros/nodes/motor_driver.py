@@ -42,7 +42,6 @@ import time
 
 import rclpy
 from rcl_interfaces.msg import FloatingPointRange, ParameterDescriptor
-from rclpy.executors import ExternalShutdownException
 from rclpy.node import Node
 from rclpy.qos import QoSProfile, ReliabilityPolicy
 from rosgraph_msgs.msg import Clock
@@ -54,7 +53,7 @@ from diagnostic_msgs.msg import DiagnosticArray
 from ucika_ros.bridge import messages
 from ucika_ros.bridge.ros_parameters import declare_model_parameters, make_validator, parameters_from_node, specs_named
 from ucika_ros.model.motor import MotorCurve
-from ucika_ros.model.parameters import ParameterError
+from ucika_ros.nodes.runner import run_node
 
 __all__ = ["MotorDriver", "PhaseSegments", "main"]
 
@@ -384,29 +383,8 @@ class MotorDriver(Node):
 
 
 def main(args=None) -> int:
-    import sys
+    return run_node("motor_driver", MotorDriver, args)
 
-    from rclpy.exceptions import InvalidParameterTypeException, InvalidParameterValueException
-
-    from ucika_ros.bridge.dds import ensure_loopback_dds
-
-    ensure_loopback_dds()
-    rclpy.init(args=args)
-    node = None
-    status = 0
-    try:
-        node = MotorDriver()
-        rclpy.spin(node)
-    except (KeyboardInterrupt, ExternalShutdownException):
-        pass
-    except (ParameterError, InvalidParameterValueException, InvalidParameterTypeException) as err:
-        print(f"motor_driver: error: {err}", file=sys.stderr)  # a bad parameter: no traceback
-        status = 2
-    finally:
-        if node is not None:
-            node.destroy_node()
-        rclpy.try_shutdown()
-    return status
 
 
 if __name__ == "__main__":

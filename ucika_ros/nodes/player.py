@@ -18,7 +18,6 @@ import time
 from typing import Any
 
 import rclpy
-from rclpy.executors import ExternalShutdownException
 from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
 from std_srvs.srv import SetBool
@@ -26,6 +25,7 @@ from std_srvs.srv import SetBool
 from ucika_ros.bag.errors import BagError
 from ucika_ros.bag.reader import open_bag
 from ucika_ros.nodes.recorder import message_class
+from ucika_ros.nodes.runner import run_node
 
 __all__ = ["Player", "qos_from_bag", "main"]
 
@@ -143,29 +143,14 @@ class Player(Node):
         return response
 
 
+def _spin_until_finished(node) -> None:
+    while rclpy.ok() and not node.finished:
+        rclpy.spin_once(node, timeout_sec=0.05)
+
+
 def main(args=None) -> int:
-    import sys
+    return run_node("player", Player, args, spin=_spin_until_finished)
 
-    from ucika_ros.bridge.dds import ensure_loopback_dds
-
-    ensure_loopback_dds()
-    rclpy.init(args=args)
-    node = None
-    status = 0
-    try:
-        node = Player()
-        while rclpy.ok() and not node.finished:
-            rclpy.spin_once(node, timeout_sec=0.05)
-    except BagError as err:
-        print(f"player: error: {err}", file=sys.stderr)
-        status = 2
-    except (KeyboardInterrupt, ExternalShutdownException):
-        pass
-    finally:
-        if node is not None:
-            node.destroy_node()
-        rclpy.try_shutdown()
-    return status
 
 
 if __name__ == "__main__":

@@ -25,8 +25,6 @@ import importlib
 import time
 from typing import Any
 
-import rclpy
-from rclpy.executors import ExternalShutdownException
 from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
 
@@ -34,6 +32,7 @@ from ucika_ros.bag.errors import BagError
 from ucika_ros.bag.writer import DEFAULT_CHUNK_SIZE, BagWriter, QosProfile
 from ucika_ros.bridge.ros_parameters import declare_model_parameters, parameters_from_node
 from ucika_ros.model.parameters import PARAMETER_SPECS, ParameterError
+from ucika_ros.nodes.runner import run_node
 
 __all__ = ["Recorder", "make_recorder", "DEFAULT_TOPICS", "main"]
 
@@ -224,27 +223,8 @@ def make_recorder(context=None, output: str = "", **kwargs) -> Recorder:
 
 
 def main(args=None) -> int:
-    from ucika_ros.bridge.dds import ensure_loopback_dds
+    return run_node("recorder", Recorder, args)
 
-    ensure_loopback_dds()
-    rclpy.init(args=args)
-    node = None
-    status = 0
-    try:
-        node = Recorder()
-        rclpy.spin(node)
-    except BagError as err:
-        import sys
-
-        print(f"recorder: error: {err}", file=sys.stderr)
-        status = 2
-    except (KeyboardInterrupt, ExternalShutdownException):
-        pass
-    finally:
-        if node is not None:
-            node.destroy_node()
-        rclpy.try_shutdown()
-    return status
 
 
 if __name__ == "__main__":
