@@ -2,7 +2,10 @@
 
 * ``fish_sim``     ``FishSim``: integrates the model, publishes state, /clock, diagnostics.
 * ``motor_driver`` ``MotorDriver``: /motor_torque -> tail_actuation (eq. 22, phase continuous).
+* ``recorder``     ``Recorder``: topics -> a rosbag2 MCAP bag (serialized subscriptions).
+* ``player``       ``Player``: a bag -> its topics again, with /clock.
 * ``graph``        runs the nodes in one process (``ucika run``).
+* ``runner``       the ``main()`` they share (loopback DDS, init, spin, clean shutdown).
 
-Each module has ``main(args=None)`` for ``ros2 run ucika_ros <node>``. See docs/nodes.md.
+Each node module has ``main(args=None)`` for ``ros2 run ucika_ros <node>``. See docs/nodes.md.
 """
