@@ -28,12 +28,13 @@ from std_msgs.msg import Float64  # noqa: E402
 from std_srvs.srv import Trigger  # noqa: E402
 
 from ucika_ros.bridge import messages  # noqa: E402
+from ucika_ros.model.parameters import Parameters  # noqa: E402
 from ucika_ros.nodes.fish_sim import FishSim  # noqa: E402
 from ucika_ros.nodes.motor_driver import MotorDriver  # noqa: E402
 
 NS = 1_000_000_000
 STIFF = {"fin.spring_stiffness": 1.0e4, "fin.inertia": 1.0e-6, "integrator.fixed_step": 0.05}
-SANE = {"fin.spring_stiffness": 9.62, "fin.inertia": 0.0007, "integrator.fixed_step": 0.002}
+SANE = {name: Parameters.defaults()[name] for name in STIFF}
 
 
 def all_floats(msg, path=""):
@@ -139,7 +140,7 @@ def test_stiff_parameters_blow_up_cleanly_and_reset_recovers(ros_context, ros_ex
         assert spin_until(ros_executor, future.done, timeout=5) and future.result().success
         assert sim.failure is None and sim.t_ns < NS
         assert spin_until(ros_executor, lambda: sim.t_ns >= NS, timeout=10)  # the driver restarted too
-        assert all(math.isfinite(v) for v in sim.state) and sim.dt_ns == 2_000_000
+        assert all(math.isfinite(v) for v in sim.state) and sim.dt_ns == round(SANE["integrator.fixed_step"] * NS)
         assert spin_until(ros_executor, lambda: watcher.sim_statuses()[-1].level == DiagnosticStatus.OK,
                           timeout=3)
         assert watcher.bad == []

@@ -335,8 +335,9 @@ def test_frequency_change_on_a_grid_point_is_followed_exactly(ros_context, ros_e
     from ucika_ros.model.dynamics import FishModel
     from ucika_ros.nodes.motor_driver import PhaseSegments
 
-    sim = FishSim(context=ros_context, parameter_overrides=[
-        Parameter("real_time_factor", value=0.0), Parameter("wait_for_actuation", value=True)])
+    sim = FishSim(context=ros_context, parameter_overrides=[  # 2 ms: the step of the case found
+        Parameter("real_time_factor", value=0.0), Parameter("wait_for_actuation", value=True),
+        Parameter("integrator.fixed_step", value=0.002)])
     pub_node = Node("exact_driver", context=ros_context)
     pub = pub_node.create_publisher(JointTrajectory, "tail_actuation", 10)
     graph(sim, pub_node)
