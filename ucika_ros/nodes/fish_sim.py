@@ -28,7 +28,7 @@ from diagnostic_msgs.msg import DiagnosticArray
 from rcl_interfaces.msg import FloatingPointRange, ParameterDescriptor
 from rclpy.clock import Clock, ClockType
 from rclpy.node import Node
-from rclpy.qos import QoSProfile
+from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
 from geometry_msgs.msg import PoseStamped, TwistStamped
 from nav_msgs.msg import Odometry
 from rosgraph_msgs.msg import Clock as ClockMsg
@@ -46,6 +46,11 @@ from ucika_ros.nodes.runner import run_node
 __all__ = ["FishSim", "TrajectoryBuffer", "main"]
 
 _NS = 1_000_000_000
+# joint_states is latched (transient_local): a motor_driver started while fish_sim waits
+# (no new ticks) still gets the tail's last state and continues it without a jump.
+# Volatile subscribers (robot_state_publisher, rviz) are compatible with it.
+JOINT_STATES_QOS = QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE,
+                              durability=DurabilityPolicy.TRANSIENT_LOCAL)
 _TYPES = {"odom": Odometry, "pose": PoseStamped, "twist": TwistStamped, "joint_states": JointState,
           "fin_angle": JointState, "markers": MarkerArray, "/clock": ClockMsg}
 
@@ -214,7 +219,7 @@ class FishSim(Node):
         self._reset_time()
 
         qos = QoSProfile(depth=10)
-        self.pubs = {topic: self.create_publisher(kind, topic, qos)
+        self.pubs = {topic: self.create_publisher(kind, topic, JOINT_STATES_QOS if topic == "joint_states" else qos)
                      for topic, kind in _TYPES.items() if topic != "/clock" or self.publish_clock}
         self.diag_pub = self.create_publisher(DiagnosticArray, "/diagnostics", 10)
         self.create_subscription(JointTrajectory, "tail_actuation", self.on_actuation, QoSProfile(depth=1000))

@@ -43,7 +43,7 @@ import time
 import rclpy
 from rcl_interfaces.msg import FloatingPointRange, ParameterDescriptor
 from rclpy.node import Node
-from rclpy.qos import QoSProfile, ReliabilityPolicy
+from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
 from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64
@@ -174,8 +174,12 @@ class MotorDriver(Node):
         self.diag_pub = self.create_publisher(DiagnosticArray, "/diagnostics", 10)
         self.create_subscription(Float64, "/motor_torque", self.on_torque, 10)
         self.joint: tuple[int, float, float] | None = None  # (stamp, theta1, rate) measured
+        self.joint_state_timeout = 1.0  # s of wall time a restart waits for joint_states
+        # fish_sim latches joint_states: a (re)started driver gets the tail's last state at once.
         self.create_subscription(JointState, "joint_states", self.on_joint_states,
-                                 QoSProfile(depth=1, reliability=ReliabilityPolicy.BEST_EFFORT))
+                                 QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE,
+                                            durability=DurabilityPolicy.TRANSIENT_LOCAL))
+        self._deferred_start: tuple[float, float] | None = None  # (omega, since) waiting for joint_states
         self.create_subscription(Clock, "/clock", self.on_clock,
                                  # depth 1: always the latest clock, however far behind
                                  # the executor serves this subscription
@@ -225,9 +229,24 @@ class MotorDriver(Node):
             self.pending_omega = None
             self._apply(omega)
 
-    def _start(self, omega: float) -> None:
+    def _start(self, omega: float, give_up_waiting: bool = False) -> None:
         """The first trajectory (nothing sent yet): phase 0, or continuing the measured
         tail motion (a driver started while fish_sim holds another one's trajectory)."""
+        if self.clock_ns > 0 and self.joint is None and self._stuck[2] >= 2:
+            # A driver (re)started while fish_sim waits at t > 0 (it had a driver before)
+            # continues the tail from fish_sim's measured state; starting at phase 0 would
+            # make theta1 jump. joint_states is latched, so it comes at once; wait for it at
+            # most joint_state_timeout, then start at phase 0 with a warning.
+            if self._deferred_start is None:
+                self._deferred_start = (omega, time.monotonic())
+                retry = []
+                retry.append(self.create_timer(self.joint_state_timeout, lambda: self._retry_start(retry[0])))
+            if not give_up_waiting and time.monotonic() - self._deferred_start[1] < self.joint_state_timeout:
+                self._deferred_start = (omega, self._deferred_start[1])
+                return
+            self._warn("nojoint", "no joint_states from fish_sim: starting the tail at phase 0 "
+                                  "(theta1 may jump)")
+        self._deferred_start = None
         # A running fish_sim (at rest) may be ahead of the clock we saw: start_lead ahead.
         # A waiting one (clock 0 with wait_for_actuation, or a clock repeated while it
         # waits for a restarted driver): at the clock's grid point, at once.
@@ -237,6 +256,13 @@ class MotorDriver(Node):
         self.phase.start(effect, omega, self._joint_phase(effect, omega) if self.clock_ns > 0 else 0.0)
         self.last_effect_ns = effect
         self._publish(effect, max(effect + self.grid_ns, _ceil(self.clock_ns + self.horizon_ns, self.grid_ns)))
+
+    def _retry_start(self, timer) -> None:
+        """The deferred start's deadline (a fish_sim that neither re-publishes /clock nor
+        latches joint_states)."""
+        self.destroy_timer(timer)
+        if self._deferred_start is not None and self.sent_end_ns is None:
+            self._start(self._deferred_start[0], give_up_waiting=True)
 
     def _apply(self, omega: float) -> None:
         """The new frequency from the end of what was sent, in a message of its own."""
@@ -298,6 +324,8 @@ class MotorDriver(Node):
             return
         if math.isfinite(theta) and math.isfinite(rate):
             self.joint = (messages.stamp_to_ns(msg.header.stamp), theta, rate)
+            if self._deferred_start is not None and self.sent_end_ns is None:
+                self._start(self._deferred_start[0])
 
     def _joint_phase(self, effect: int, omega: float) -> float:
         """The phase at ``effect`` continuing the measured tail motion (0 when none was
