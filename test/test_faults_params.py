@@ -242,7 +242,6 @@ def test_missing_file_and_directory_are_parameter_errors(tmp_path):
 _LEAD = "ucika_ros/model/parameters.py (lead): "
 
 
-@pytest.mark.xfail(strict=True, reason=_LEAD + "read_text() raises UnicodeDecodeError, not ParameterError")
 def test_binary_junk_is_a_parameter_error():
     for data in (b"\xff\xfe\x00\x81junk", bytes(range(256)), BASE_TEXT.encode("utf-16")):
         path = write(data)
@@ -251,7 +250,6 @@ def test_binary_junk_is_a_parameter_error():
         assert str(path) in str(info.value)
 
 
-@pytest.mark.xfail(strict=True, reason=_LEAD + "float(10**400) raises OverflowError in ParameterSpec.validate")
 def test_huge_integer_is_a_parameter_error_naming_it():
     path = write(BASE_TEXT.replace("mass: 4.12", "mass: 1" + "0" * 400))
     with pytest.raises(ParameterError, match="body.mass"):
@@ -264,7 +262,6 @@ def test_huge_integer_is_a_parameter_error_naming_it():
     + "  " * 2003 + "b: 1\n",
     "/**: &a\n  ros__parameters:\n    body: *a\n",
 ], ids=["sequence", "mapping", "cyclic-anchor"])
-@pytest.mark.xfail(strict=True, reason=_LEAD + "yaml.safe_load / _flatten raise RecursionError")
 def test_deep_nesting_is_a_parameter_error(text):
     path = write(text)
     with pytest.raises(ParameterError) as info:
@@ -272,7 +269,6 @@ def test_deep_nesting_is_a_parameter_error(text):
     assert str(path) in str(info.value)
 
 
-@pytest.mark.xfail(strict=True, reason=_LEAD + "_flatten takes an empty mapping for no value: the default is used")
 def test_empty_mapping_as_a_value_is_refused():
     path = write(BASE_TEXT.replace("area_x: 0.014", "area_x: {}"))
     with pytest.raises(ParameterError, match="body.area_x"):

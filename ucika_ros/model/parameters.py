@@ -87,7 +87,10 @@ class ParameterSpec:
         # Numbers: bool is an int in Python, but true/false for a mass is a typo.
         if isinstance(value, bool) or not isinstance(value, (int, float)):
             raise fail("not a number")
-        number = float(value)
+        try:
+            number = float(value)
+        except OverflowError:  # an integer beyond the float range
+            raise fail("too large") from None
         if not math.isfinite(number):
             raise fail("not finite")
         if self.minimum is not None:
@@ -242,13 +245,23 @@ class Parameters:
         return isinstance(other, Parameters) and dict(self.values) == dict(other.values)
 
 
-def _flatten(prefix: str, tree: Mapping[str, Any], out: dict[str, Any], where: str) -> None:
+# A params file nests node / ros__parameters / group / name: anything deeper is a mistake
+# (or a YAML alias that refers to itself).
+_MAX_DEPTH = 8
+
+
+def _flatten(prefix: str, tree: Mapping[str, Any], out: dict[str, Any], where: str, depth: int = 0) -> None:
+    if depth > _MAX_DEPTH:
+        raise ParameterError(f"{where}: '{prefix}' is nested more than {_MAX_DEPTH} levels deep")
     for key, value in tree.items():
         if not isinstance(key, str):
             raise ParameterError(f"{where}: key {key!r} is not a string")
         name = f"{prefix}.{key}" if prefix else key
         if isinstance(value, Mapping):
-            _flatten(name, value, out, where)
+            if not value and name in _SPECS_BY_NAME:
+                # `area_x: {}` would silently mean "the default"; an empty group is fine.
+                raise ParameterError(f"{where}: parameter '{name}' = {{}}: an empty mapping, not a value")
+            _flatten(name, value, out, where, depth + 1)
         else:
             out[name] = value
 
@@ -295,13 +308,19 @@ def load_parameters(path: str | Path | None = None) -> Parameters:
 
     path = Path(path) if path is not None else default_config_path()
     try:
-        text = path.read_text()
+        raw = path.read_bytes()
     except OSError as err:
         raise ParameterError(f"cannot read parameter file '{path}': {err.strerror}") from None
+    try:
+        text = raw.decode("utf-8")
+    except UnicodeDecodeError as err:
+        raise ParameterError(f"{path}: not UTF-8 text (byte {err.start}): a params file is YAML") from None
     try:
         tree = yaml.safe_load(text)
     except yaml.YAMLError as err:
         raise ParameterError(f"{path}: not valid YAML: {err}") from None
+    except RecursionError:
+        raise ParameterError(f"{path}: nested too deeply to be a params file") from None
     return parameters_from_params_tree(tree, where=str(path))
 
 
