@@ -16,7 +16,7 @@ from pathlib import Path
 
 import pytest
 import yaml
-from hypothesis import HealthCheck, assume, example, given, settings
+from hypothesis import HealthCheck, example, given, settings
 from hypothesis import strategies as st
 
 from ucika_ros.model.parameters import PARAMETER_SPECS, ParameterError, Parameters, load_parameters
@@ -40,7 +40,7 @@ def good_value(spec, value) -> bool:
         return isinstance(value, str)
     if isinstance(value, bool) or not isinstance(value, (int, float)):
         return False
-    if isinstance(value, int) and abs(value) > 1e300:
+    if isinstance(value, int) and abs(value) > 1e308:
         return False
     x = float(value)
     if not math.isfinite(x):
@@ -110,7 +110,7 @@ _numbers = st.one_of(
     st.floats(allow_nan=True, allow_infinity=True),
     st.floats(min_value=-2.0, max_value=2.0),
     st.integers(min_value=-10**6, max_value=10**6),
-    st.integers(min_value=-10**300, max_value=10**300),
+    st.integers(min_value=-10**400, max_value=10**400),
     st.sampled_from([0.0, -0.0, 5e-324, 2.2250738585072014e-308, 1e308, -1e308]),
 )
 _junk = st.one_of(
@@ -211,7 +211,9 @@ _base_chunks = st.integers(0, len(BASE_TEXT))
     st.sampled_from(["", " ", "\n", "---\n", "...", "/**:", "/**:\n  ros__parameters:\n",
                      "/**:\n  ros__parameters: 3\n", "[1, 2", "{", "- a\n- b\n", "!!python/object:os.system x",
                      "/**:\n  ros__parameters:\n    body: {mass: .inf}\n",
-                     "/**:\n  ros__parameters:\n    body:\n      mass: 4.12\n      mass: 5.0\n"]),
+                     "/**:\n  ros__parameters:\n    body:\n      mass: 4.12\n      mass: 5.0\n",
+                     "/**: &a\n  ros__parameters:\n    body: *a\n",
+                     "/**:\n  ros__parameters:\n    body: " + "[" * 3000 + "]" * 3000 + "\n"]),
 ))
 def test_broken_text_is_a_parameter_error_naming_the_file(text):
     path = write(text)
@@ -223,11 +225,11 @@ def test_broken_text_is_a_parameter_error_naming_the_file(text):
         assert str(path) in str(info.value)
         return
     except RecursionError:
-        assume(False)  # deep nesting: test_deep_nesting_is_a_parameter_error
+        tree = None  # too deep for the oracle: must be refused
     try:
         expectation(tree)
     except TooDeep:
-        assume(False)  # cyclic or deep: test_deep_nesting_is_a_parameter_error
+        tree = None  # cyclic or deep
     check_file(path, tree)
 
 
@@ -237,9 +239,7 @@ def test_missing_file_and_directory_are_parameter_errors(tmp_path):
             load_parameters(path)
 
 
-# Found by this file; model/parameters.py belongs to the lead (docs/faults.md, "Found, for the owner").
-# strict xfail: when the owner fixes one, its XPASS fails the run; then drop the mark.
-_LEAD = "ucika_ros/model/parameters.py (lead): "
+# Found by this file (docs/faults.md F4); fixed in b1ff587.
 
 
 def test_binary_junk_is_a_parameter_error():
