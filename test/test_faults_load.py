@@ -20,10 +20,6 @@ from ucika_ros.nodes.graph import run_graph  # noqa: E402
 NS = 1_000_000_000
 
 
-@pytest.mark.xfail(strict=True, reason="graph.py/fish_sim.py (nodes engineer), recorder.py (bag engineer): "
-                   "as fast as possible fish_sim publishes several ticks per executor cycle, the "
-                   "recorder takes one message per topic per cycle; its 1000-deep queues overflow "
-                   "after ~20 s of sim time (docs/faults.md F9)")
 def test_recorded_graph_run_loses_nothing(tmp_path, ros_domain_id):
     duration = 40.0
     bag = tmp_path / "run"

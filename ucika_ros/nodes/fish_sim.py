@@ -213,6 +213,11 @@ class FishSim(Node):
         self.waiting = False
         self.steps = 0
         self.wait_count = 0  # times the integration had to wait for tail_actuation
+        self.ticks_published = 0
+        # Backpressure for in-process runs (nodes/graph.py): while hold() is true, the
+        # as-fast-as-possible mode takes no step, so a recorder in the same executor, which
+        # takes one message per topic per executor cycle, is never outrun.
+        self.hold = None
         self._wait_clock_wall = 0.0
         self.finished = False
         self.end_ns = round(self.get_parameter("end_time").value * _NS)
@@ -401,6 +406,8 @@ class FishSim(Node):
                     self.buffer.prune(self.t_ns)
                 if deadline is not None and time.perf_counter() >= deadline:
                     break  # let the other callbacks (the driver's /clock) run
+                if self.hold is not None and self.hold():
+                    break  # an in-process consumer (the recorder) is behind: let it catch up
         return done
 
     def update(self) -> None:
@@ -420,10 +427,13 @@ class FishSim(Node):
                 self._wait_clock_wall = now
                 self.pubs["/clock"].publish(messages.clock(self.t_ns))
         if rtf == 0.0:
-            self.advance(max_steps=1_000_000, budget=self.AFAP_BUDGET)
+            if self.hold is None or not self.hold():
+                self.advance(max_steps=1_000_000, budget=self.AFAP_BUDGET)
         else:
             now = time.monotonic()
             if self._anchor is None or self.waiting:
+                if self.waiting and self._can_step(self.dt_ns):
+                    self._set_waiting(False)  # the actuation came: pace on from here
                 self._anchor = (now, self.t_ns)
             wall0, sim0 = self._anchor
             target = sim0 + round((now - wall0) * rtf * _NS)
@@ -457,6 +467,7 @@ class FishSim(Node):
             out = [("/clock", messages.clock(self.t_ns))] if self.publish_clock else []
         for topic, msg in out:
             self.pubs[topic].publish(msg)
+        self.ticks_published += 1
         period = self.pub_period_ns
         while self.next_pub_ns <= self.t_ns:
             self.next_pub_ns += period

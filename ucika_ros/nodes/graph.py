@@ -165,6 +165,7 @@ def run_graph(duration: float = 5.0, torque: float | None = None, params_file: s
             executor.add_node(node)
         if recorder is not None:
             _wait_for_recorder(executor, recorder)
+            _hold_for(sim, recorder)
             scenario.go = True
         if on_start is not None:
             on_start(nodes, executor)
@@ -219,6 +220,23 @@ def run_graph(duration: float = 5.0, torque: float | None = None, params_file: s
         for node in nodes:
             node.destroy_node()
         rclpy.try_shutdown(context=context)
+
+
+# How many publish ticks fish_sim may be ahead of the recorder (its queues hold 1000).
+RECORDER_LAG_TICKS = 100
+
+
+def _hold_for(sim, recorder) -> None:
+    """Backpressure: fish_sim stops stepping while the recorder is RECORDER_LAG_TICKS ticks
+    behind on odom. In one executor the recorder takes one message per topic per cycle,
+    while fish_sim, as fast as possible, publishes several ticks per cycle: without this
+    the recorder's queues overflow and messages are lost (docs/faults.md F9)."""
+    topic = sim.pubs["odom"].topic_name
+    if topic not in getattr(recorder, "subs", {}):
+        return  # odom not recorded: nothing to pace on
+    received = recorder.received
+    baseline = sim.ticks_published - received.get(topic, 0)
+    sim.hold = lambda: sim.ticks_published - received.get(topic, 0) - baseline > RECORDER_LAG_TICKS
 
 
 def _wait_for_recorder(executor, recorder, timeout: float = 10.0) -> None:

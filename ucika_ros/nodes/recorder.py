@@ -67,6 +67,7 @@ class Recorder(Node):
         self.all_topics = bool(self.get_parameter("all_topics").value)
         self.wanted = {self.resolve_topic_name(t) for t in self.get_parameter("topics").value}
         self.subs: dict[str, Any] = {}
+        self.received: dict[str, int] = {}  # messages taken per topic (graph.py paces on it)
         self.failed: dict[str, str] = {}
         self.error: str | None = None
         self._params_done = False
@@ -186,6 +187,7 @@ class Recorder(Node):
             if isinstance(source, int) and source > 0:
                 publish_ns = source
         self._guard(self.writer.write, topic, type_name, bytes(data), max(log_ns, 0), publish_ns)
+        self.received[topic] = self.received.get(topic, 0) + 1
 
     def _guard(self, func, *args) -> None:
         try:
