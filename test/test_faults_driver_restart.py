@@ -165,9 +165,6 @@ def test_driver_process_sigkilled_and_restarted(ros_context, ros_executor, spin_
             n.destroy_node()
 
 
-@pytest.mark.xfail(strict=True, reason="fish_sim.py (nodes engineer): paced, a waiting fish_sim re-anchors "
-                   "its pacing at every update, so its target is its own time and advance() breaks "
-                   "before it checks the actuation again: waiting for ever (docs/faults.md F8)")
 @pytest.mark.parametrize("rtf", [1.0, 10.0])
 def test_paced_sim_goes_on_after_waiting(ros_context, ros_executor, spin_until, rtf):
     """Real-time pacing (``real_time_factor`` > 0) after a wait: the first trajectory (with
