@@ -196,8 +196,6 @@ def test_cli_on_damaged_bags_exits_cleanly(kind, arg, text, command, name):
             assert status == 0
 
 
-@pytest.mark.xfail(strict=True, reason="ucika_ros/bag/plot.py (bag engineer): the topic's type is not "
-                   "checked; AttributeError escapes as a traceback (docs/faults.md F6)")
 @pytest.mark.parametrize("option,topic", [("--odom-topic", "/fin_angle"), ("--odom-topic", "/pose"),
                                           ("--fin-topic", "/odom"), ("--fin-topic", "/clock")])
 def test_plot_with_a_topic_of_the_wrong_type(tmp_path, option, topic):
@@ -207,8 +205,6 @@ def test_plot_with_a_topic_of_the_wrong_type(tmp_path, option, topic):
     assert status == 2 and topic in err
 
 
-@pytest.mark.xfail(strict=True, reason="ucika_ros/bag (bag engineer): the error echoes the topic name "
-                   "raw; a newline in it makes the error two lines (docs/faults.md F7, minor)")
 def test_a_newline_in_a_name_keeps_the_error_on_one_line(tmp_path):
     argv = ["bag", "export", str(GOOD), "--topic", "/odom\nx", "--csv", str(tmp_path / "x.csv")]
     status, out, err, _ = run_cli(argv)

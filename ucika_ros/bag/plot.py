@@ -28,14 +28,22 @@ def _t(raw, msg) -> float:
     return raw.log_time_s
 
 
+def _typed(bag: Bag, name: str, type_name: str) -> str:
+    """The topic the user named, if it has the type the plot reads."""
+    info = bag.topic(name)
+    if info.type != type_name:
+        raise BagError(f"topic {info.name!r} of bag '{bag.path}' is {info.type}, not {type_name}")
+    return info.name
+
+
 def read_series(bag: Bag, odom_topic: str | None = None, fin_topic: str | None = None):
     """Arrays of the odometry (t, x, y, yaw, speed) and the fin angle (t, angle)."""
     import numpy as np
 
     bag.require_messages()
-    odom_topic = odom_topic and bag.topic(odom_topic).name or find_topic(
+    odom_topic = odom_topic and _typed(bag, odom_topic, "nav_msgs/msg/Odometry") or find_topic(
         bag, "odom", "nav_msgs/msg/Odometry")
-    fin_topic = fin_topic and bag.topic(fin_topic).name or find_topic(
+    fin_topic = fin_topic and _typed(bag, fin_topic, "sensor_msgs/msg/JointState") or find_topic(
         bag, "fin_angle", "sensor_msgs/msg/JointState")
     if odom_topic is None:
         raise BagError(f"bag '{bag.path}' has no odom topic (nav_msgs/msg/Odometry) to plot; "

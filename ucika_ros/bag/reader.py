@@ -443,7 +443,8 @@ class Bag:
             info = self.topics.get("/" + name)
         if info is None:
             known = ", ".join(sorted(self.topics)) or "none"
-            raise BagError(f"bag '{self.path}' has no topic '{name}' (topics: {known})")
+            # repr: a name with a newline or control characters stays on one line
+            raise BagError(f"bag '{self.path}' has no topic {name!r} (topics: {known})")
         return info
 
     # -- messages -------------------------------------------------------------------------
