@@ -171,7 +171,8 @@ def main(argv=None) -> int:
     ap.add_argument("--json", type=Path, help="write the samples and checks as JSON")
     ap.add_argument("--backpressure", type=int, default=0, metavar="N",
                     help="pause fish_sim while the recorder is more than N messages behind on a topic "
-                         "(0: never; the recorder's queues hold 1000)")
+                         "(0: never; the workaround for docs/faults.md F9, which run_graph now "
+                         "does itself)")
     ap.add_argument("--rtf", type=float, default=0.0,
                     help="fish_sim's real_time_factor (default 0: as fast as possible)")
     ap.add_argument("--domain-id", type=int, default=150 + os.getpid() % 50)
