@@ -361,3 +361,39 @@ def test_frequency_change_on_a_grid_point_is_followed_exactly(ros_context, ros_e
     error = max(abs(a - b) for a, b in zip(state, sim.state))
     assert error < 1e-6, f"state differs by {error:.3g} after the change (fin rate {sim.state[7]:.4g} " \
                          f"vs {state[7]:.4g} rad/s)"
+
+
+@pytest.mark.xfail(strict=True, reason="motor_driver.py (nodes engineer): on a /clock far ahead of what it "
+                   "sent, the driver publishes every point of the gap (one per point period: 1.2 s "
+                   "and 100 000 points for a 1000 s jump; a wall-clock-like stamp never ends), "
+                   "docs/faults.md F10")
+def test_clock_jump_forward_is_bounded(ros_context, ros_executor, spin_until, graph):
+    """A stray /clock far ahead (a second clock source on the domain: a bag played with its
+    /clock, a wall-clock stamp) must not make the driver fill the gap point by point."""
+    from rosgraph_msgs.msg import Clock  # noqa: F401 - the type published below
+
+    driver = MotorDriver(context=ros_context)
+    op = Node("clock_rogue", context=ros_context)
+    clock = op.create_publisher(Clock, "/clock", 10)
+    torque = op.create_publisher(Float64, "/motor_torque", 10)
+    sizes: list[int] = []
+    op.create_subscription(JointTrajectory, "tail_actuation", lambda m: sizes.append(len(m.points)), 1000)
+    graph(driver, op)
+    assert spin_until(ros_executor, lambda: clock.get_subscription_count() >= 1
+                      and torque.get_subscription_count() >= 1 and driver.count_publishers("/clock") >= 1)
+    for t in (0, 0):
+        clock.publish(messages.clock(t))
+        spin_until(ros_executor, lambda: False, timeout=0.1)
+    torque.publish(Float64(data=4.5546))
+    assert spin_until(ros_executor, lambda: driver.command is not None, timeout=3)
+    clock.publish(messages.clock(10_000_000))
+    assert spin_until(ros_executor, lambda: driver.sent_end_ns is not None and sizes, timeout=3), \
+        "the driver never started"
+    per_message = round(driver.horizon_ns / driver.grid_ns) + 3
+    n = len(sizes)
+    t0 = time.monotonic()
+    clock.publish(messages.clock(driver.clock_ns + 1000 * NS))
+    spin_until(ros_executor, lambda: False, timeout=1.5)
+    took = time.monotonic() - t0
+    assert max(sizes[n:], default=0) <= per_message, \
+        f"{max(sizes[n:])} points in one tail_actuation message after a 1000 s clock jump ({took:.1f} s)"
