@@ -194,3 +194,29 @@ def test_paced_sim_goes_on_after_waiting(ros_context, ros_executor, spin_until, 
     finally:
         for n in nodes:
             n.destroy_node()
+
+
+def test_fish_sim_destroyed_and_recreated_under_a_running_driver(ros_context, ros_executor, spin_until):
+    """The other way round: fish_sim goes away mid-run and a new one starts at t = 0 (its
+    /clock jumps back); the running driver must restart its trajectory for it."""
+    sim, op = _graph(ros_context, ros_executor)
+    driver = MotorDriver(context=ros_context)
+    ros_executor.add_node(driver)
+    nodes = [sim, op, driver]
+    try:
+        assert spin_until(ros_executor, lambda: sim.t_ns >= 2 * NS, timeout=15)
+        sim.destroy_node()
+        nodes.remove(sim)
+        spin_until(ros_executor, lambda: False, timeout=0.3)
+        new = FishSim(context=ros_context, parameter_overrides=[
+            Parameter("real_time_factor", value=0.0), Parameter("wait_for_actuation", value=True)])
+        nodes.append(new)
+        ros_executor.add_node(new)
+        assert spin_until(ros_executor, lambda: new.t_ns >= NS, timeout=6), (
+            f"the new fish_sim did not get going: t = {new.t_ns} ns, waiting={new.waiting}, "
+            f"held {new.buffer.start_ns}..{new.buffer.end_ns}; driver clock {driver.clock_ns}, "
+            f"sent to {driver.sent_end_ns}")
+        assert new.failure is None and all(v == v for v in new.state)
+    finally:
+        for n in nodes:
+            n.destroy_node()
