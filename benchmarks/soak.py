@@ -115,8 +115,12 @@ class Probe:
 
     def backlog(self) -> int:
         """Messages of the busiest topic published but not yet written by the recorder."""
-        topics = getattr(self.recorder.writer, "_topics", {})
-        return max((n - (topics[t].count if t in topics else 0) for t, n in self.published.items()), default=0)
+        writer = self.recorder.writer
+        count = getattr(writer, "topic_count", None)
+        if count is None:  # older BagWriter: its per-topic entries
+            topics = getattr(writer, "_topics", {})
+            count = lambda t: topics[t].count if t in topics else 0  # noqa: E731
+        return max((n - count(t) for t, n in self.published.items()), default=0)
 
     def hold(self):
         """--backpressure: pause fish_sim (its ~/pause handler) while the recorder catches up."""
