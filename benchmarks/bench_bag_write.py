@@ -7,8 +7,11 @@ twist, joint_states, fin_angle, clock, in turn) with the same chunk size (768 Ki
 rosbag2) and the same compression (zstd), to files in the same temporary directory.
 "Ours" is the whole path of a bag: directory, schemas from the ament index, channels with
 QoS and type hashes, parameters (metadata record, attachment), per-topic counts, the
-summary and metadata.yaml. "Plain" is mcap.writer.Writer with a schema and channel per
-topic and nothing else. Times are the best of --repeat runs.
+summary and metadata.yaml. "Recorder" is the recorder node's own write path: its raw
+subscription callback (``Recorder._on_message``: the node's clock, the message info's
+source timestamp, BagWriter) called with each message and an info dict as rclpy hands them
+over, without DDS in the timing (a real Recorder node on a loopback-only context). "Plain" is mcap.writer.Writer
+with a schema and channel per topic and nothing else. Times are the best of --repeat runs.
 Target (issue "Bags"): ours costs no more than 1.5x the plain writer.
 """
 
@@ -99,6 +102,27 @@ def write_plain(path: Path, messages) -> None:
         writer.finish()
 
 
+def write_recorder(path: Path, messages, context) -> None:
+    from rclpy.parameter import Parameter
+
+    from ucika_ros.nodes.recorder import make_recorder
+
+    # No topic discovered (topics: a name nobody publishes): only the callback path is timed.
+    node = make_recorder(context=context, output=str(path), parameter_overrides=[
+        Parameter("topics", value=["/nobody"]), Parameter("parameters_from", value="")])
+    try:
+        for topic, type_name in TOPICS:
+            node.writer.add_topic(topic, type_name, None)
+        on_message = node._on_message
+        for topic, type_name, data, t_ns in messages:
+            # what rclpy hands a raw subscription callback with two free arguments
+            info = {"source_timestamp": t_ns + 1, "received_timestamp": t_ns + 2,
+                    "publication_sequence_number": 0, "reception_sequence_number": 0}
+            on_message(topic, type_name, data, info)
+    finally:
+        node.destroy_node()  # closes the bag (summary, metadata.yaml)
+
+
 def best_time(fn, repeat: int) -> float:
     best = float("inf")
     for _ in range(repeat):
@@ -133,17 +157,36 @@ def main(argv=None) -> int:
         last["plain"] = tmp / f"plain{counter['n']}.mcap"
         write_plain(last["plain"], messages)
 
+    from ucika_ros.bridge.dds import ensure_loopback_dds
+
+    ensure_loopback_dds()
+    import rclpy
+    from rclpy.context import Context
+
+    context = Context()
+    rclpy.init(context=context)
+
+    def recorder():
+        counter["n"] += 1
+        type_info.cache_clear()
+        last["recorder"] = tmp / f"rec{counter['n']}"
+        write_recorder(last["recorder"], messages, context)
+
     try:
         plain()  # warm up imports and zstd
         ours()
+        recorder()
         t_plain = best_time(plain, args.repeat)
         t_ours = best_time(ours, args.repeat)
+        t_rec = best_time(recorder, args.repeat)
         size_ours = (last["ours"] / f"{last['ours'].name}_0.mcap").stat().st_size
         size_plain = last["plain"].stat().st_size
     finally:
+        rclpy.try_shutdown(context=context)
         shutil.rmtree(tmp, ignore_errors=True)
     n = len(messages)
     ratio = t_ours / t_plain
+    ratio_rec = t_rec / t_plain
     payload = sum(len(m[2]) for m in messages)
     print(f"messages: {n} ({payload / n:.0f} B mean CDR payload, {payload / 1e6:.1f} MB), "
           f"chunk {DEFAULT_CHUNK_SIZE // 1024} KiB, zstd; best of {args.repeat}")
@@ -151,13 +194,16 @@ def main(argv=None) -> int:
           f"file {size_plain / 1024:.0f} KiB")
     print(f"ucika BagWriter   : {t_ours * 1e3:8.1f} ms  {n / t_ours:10.0f} msg/s  "
           f"file {size_ours / 1024:.0f} KiB (+ metadata.yaml)")
-    print(f"ratio ours/plain  : {ratio:.3f}x  (target <= 1.5x: {'met' if ratio <= 1.5 else 'NOT met'})")
+    print(f"recorder callback : {t_rec * 1e3:8.1f} ms  {n / t_rec:10.0f} msg/s")
+    print(f"ratio ours/plain  : {ratio:.3f}x")
+    print(f"ratio recorder/plain: {ratio_rec:.3f}x  (target <= 1.5x: {'met' if ratio_rec <= 1.5 else 'NOT met'})")
     if args.json:
         Path(args.json).write_text(json.dumps({
             "messages": n, "plain_s": t_plain, "ours_s": t_ours,
             "plain_msgs_per_s": n / t_plain, "ours_msgs_per_s": n / t_ours, "ratio": ratio,
+            "recorder_s": t_rec, "recorder_msgs_per_s": n / t_rec, "recorder_ratio": ratio_rec,
             "target_ratio": 1.5}, indent=2))
-    return 0 if ratio <= 1.5 else 1
+    return 0 if max(ratio, ratio_rec) <= 1.5 else 1
 
 
 if __name__ == "__main__":

@@ -355,10 +355,14 @@ class BagWriter:
             entry = self._topics[topic]
         if self.closed:
             raise BagError(f"bag '{self.path}' is closed")
-        log_time_ns = int(log_time_ns)
+        if type(log_time_ns) is not int:  # noqa: E721 - the common case skips the conversion
+            log_time_ns = int(log_time_ns)
         if log_time_ns < 0:
             raise BagError(f"topic '{topic}': negative log time {log_time_ns} ns")
-        publish = log_time_ns if publish_time_ns is None else int(publish_time_ns)
+        if publish_time_ns is None:
+            publish = log_time_ns
+        else:
+            publish = publish_time_ns if type(publish_time_ns) is int else int(publish_time_ns)  # noqa: E721
         try:
             self._writer.add_message(entry.channel_id, log_time_ns, data, publish)
         except OSError as err:
@@ -369,6 +373,11 @@ class BagWriter:
             self.start_ns = log_time_ns
         if self.end_ns is None or log_time_ns > self.end_ns:
             self.end_ns = log_time_ns
+
+    def topic_count(self, topic: str) -> int:
+        """Messages written on ``topic`` so far (0 for a topic not in the bag)."""
+        entry = self._topics.get(topic)
+        return 0 if entry is None else entry.count
 
     def flush(self) -> None:
         """End the chunk in progress and hand it to the OS (it survives a crash after this)."""

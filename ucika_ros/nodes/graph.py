@@ -234,9 +234,9 @@ def _hold_for(sim, recorder) -> None:
     topic = sim.pubs["odom"].topic_name
     if topic not in getattr(recorder, "subs", {}):
         return  # odom not recorded: nothing to pace on
-    received = recorder.received
-    baseline = sim.ticks_published - received.get(topic, 0)
-    sim.hold = lambda: sim.ticks_published - received.get(topic, 0) - baseline > RECORDER_LAG_TICKS
+    count = recorder.writer.topic_count
+    baseline = sim.ticks_published - count(topic)
+    sim.hold = lambda: sim.ticks_published - count(topic) - baseline > RECORDER_LAG_TICKS
 
 
 def _wait_for_recorder(executor, recorder, timeout: float = 10.0) -> None:

@@ -67,7 +67,9 @@ class Recorder(Node):
         self.all_topics = bool(self.get_parameter("all_topics").value)
         self.wanted = {self.resolve_topic_name(t) for t in self.get_parameter("topics").value}
         self.subs: dict[str, Any] = {}
-        self.received: dict[str, int] = {}  # messages taken per topic (graph.py paces on it)
+        self._clock_handle = self.get_clock().handle
+        self._sim_time = bool(self.get_parameter("use_sim_time").value)
+        self.add_on_set_parameters_callback(self._follow_use_sim_time)
         self.failed: dict[str, str] = {}
         self.error: str | None = None
         self._params_done = False
@@ -177,25 +179,43 @@ class Recorder(Node):
         self.get_logger().info(f"recording '{topic}' ({type_name})")
 
     def _on_message(self, topic: str, type_name: str, data: bytes, info: Any) -> None:
-        if self.writer.closed:
+        # The hot path of a recording: kept to the bare steps (benchmarks/bench_bag_write.py).
+        writer = self.writer
+        if writer.closed:
             return
-        log_ns = self.get_clock().now().nanoseconds
+        # Not Clock.now(): it builds a validated Time object, ~2.4 us of a ~4 us callback.
+        # Under use_sim_time the clock's handle (it follows /clock as Clock.now() does);
+        # otherwise the ROS clock is the system clock, time.time_ns().
+        log_ns = self._clock_handle.get_now().nanoseconds if self._sim_time else time.time_ns()
         publish_ns = None
         if info is not None:
             source = info.get("source_timestamp") if isinstance(info, dict) else getattr(
                 info, "source_timestamp", None)
             if isinstance(source, int) and source > 0:
                 publish_ns = source
-        self._guard(self.writer.write, topic, type_name, bytes(data), max(log_ns, 0), publish_ns)
-        self.received[topic] = self.received.get(topic, 0) + 1
+        try:
+            writer.write(topic, type_name, data, log_ns if log_ns > 0 else 0, publish_ns)
+        except BagError as err:
+            self._note_error(err)
+
+    def _follow_use_sim_time(self, params):
+        from rcl_interfaces.msg import SetParametersResult
+
+        for param in params:
+            if param.name == "use_sim_time":
+                self._sim_time = bool(param.value)
+        return SetParametersResult(successful=True)
+
+    def _note_error(self, err: BagError) -> None:
+        if self.error is None:
+            self.error = str(err)
+            self.get_logger().error(self.error)
 
     def _guard(self, func, *args) -> None:
         try:
             func(*args)
         except BagError as err:
-            if self.error is None:
-                self.error = str(err)
-                self.get_logger().error(self.error)
+            self._note_error(err)
 
     # ------------------------------------------------------------------ lifetime
     def close(self) -> None:
