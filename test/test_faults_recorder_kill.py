@@ -113,3 +113,43 @@ def test_recorder_sigkilled_bag_is_readable_and_repairable(ros_context, ros_exec
     assert err == "" and f"Messages:          {recovered}" in out
     print(f"\nrecorder SIGKILL: sim reached {published_ns * 1e-9:.2f} s; recovered {recovered} messages, "
           f"odom {odom[0] * 1e-9:.2f}..{odom[-1] * 1e-9:.2f} s; repaired bag complete")
+
+
+def test_ucika_run_sigkilled_bag_is_repairable(tmp_path, ros_domain_id, capsys):
+    """The user's command: ``ucika run`` (fish_sim, driver, scenario and the recorder in one
+    process) SIGKILLed mid-run. Its bag is read up to the last flushed chunk and repaired."""
+    bag = tmp_path / "run"
+    env = dict(os.environ)
+    env["FASTRTPS_DEFAULT_PROFILES_FILE"] = str(REPO / "config" / "fastdds_loopback.xml")
+    env["ROS_DOMAIN_ID"] = str(ros_domain_id)
+    env["PYTHONPATH"] = str(REPO) + os.pathsep + env.get("PYTHONPATH", "")
+    proc = subprocess.Popen([sys.executable, "-m", "ucika_ros.cli", "run", "--duration", "100000",
+                             "--real-time-factor", "20", "--bag", str(bag), "--no-progress"],
+                            env=env, cwd=str(tmp_path), stdout=subprocess.DEVNULL, stderr=subprocess.PIPE)
+    try:
+        deadline = time.monotonic() + 30
+        while _mcap_size(bag) < 50_000 and time.monotonic() < deadline and proc.poll() is None:
+            time.sleep(0.1)
+        assert proc.poll() is None, proc.stderr.read().decode()[-2000:]
+        assert _mcap_size(bag) >= 50_000, "nothing flushed within 30 s"
+        time.sleep(0.5)
+        proc.send_signal(signal.SIGKILL)
+        proc.wait(timeout=5)
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+            proc.wait()
+    assert proc.returncode == -signal.SIGKILL and not (bag / "metadata.yaml").exists()
+    opened = open_bag(bag)
+    recovered = opened.message_count
+    assert recovered > 0 and any("recovered" in n for n in opened.notes), opened.notes
+    odom = [messages.stamp_to_ns(m.header.stamp) for _, m in opened.decoded("/odom")]
+    assert odom == list(range(odom[0], odom[0] + (NS // 50) * len(odom), NS // 50))
+    capsys.readouterr()
+    assert ucika(["bag", "repair", str(bag)]) == 0
+    out, err = capsys.readouterr()
+    assert "Traceback" not in err and f"({recovered} messages" in out
+    repaired = open_bag(bag)
+    assert repaired.notes == [] and repaired.message_count == recovered
+    assert (bag / "metadata.yaml").is_file()
+    print(f"\nucika run SIGKILL: recovered {recovered} messages, odom to {odom[-1] * 1e-9:.2f} s; repaired")
