@@ -363,10 +363,6 @@ def test_frequency_change_on_a_grid_point_is_followed_exactly(ros_context, ros_e
                          f"vs {state[7]:.4g} rad/s)"
 
 
-@pytest.mark.xfail(strict=True, reason="motor_driver.py (nodes engineer): on a /clock far ahead of what it "
-                   "sent, the driver publishes every point of the gap (one per point period: 1.2 s "
-                   "and 100 000 points for a 1000 s jump; a wall-clock-like stamp never ends), "
-                   "docs/faults.md F10")
 def test_clock_jump_forward_is_bounded(ros_context, ros_executor, spin_until, graph):
     """A stray /clock far ahead (a second clock source on the domain: a bag played with its
     /clock, a wall-clock stamp) must not make the driver fill the gap point by point."""

@@ -367,7 +367,15 @@ class MotorDriver(Node):
 
     # -------------------------------------------------------------------- publishing
     def _publish(self, start_ns: int, end_ns: int, left_limit: bool = False) -> None:
-        """Points from start_ns to end_ns (both included) on the grid (start may be off it)."""
+        """Points from start_ns to end_ns (both included) on the grid (start may be off it).
+
+        Never more than one horizon: after a /clock far ahead of what was sent (a second
+        clock source on the domain, a jump) nothing before that clock can be used, so only
+        its last horizon is sent; the phase is analytic, skipping points keeps it exact.
+        """
+        if end_ns - start_ns > self.horizon_ns + self.grid_ns:
+            start_ns = _ceil(end_ns - self.horizon_ns, self.grid_ns)
+            left_limit = False
         times = []
         samples = []
         if left_limit and start_ns > 0:
