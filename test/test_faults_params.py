@@ -361,3 +361,44 @@ def test_fish_sim_refuses_bad_values_over_the_parameter_service(ros_context, ros
     finally:
         client_node.destroy_node()
         sim.destroy_node()
+
+
+def _node_process(module, *ros_args, timeout=30):
+    import os
+    import subprocess
+    import sys
+
+    from conftest import TEST_DOMAIN_ID
+
+    env = dict(os.environ, FASTRTPS_DEFAULT_PROFILES_FILE=str(REPO / "config" / "fastdds_loopback.xml"),
+               ROS_DOMAIN_ID=str(TEST_DOMAIN_ID),
+               PYTHONPATH=str(REPO) + os.pathsep + os.environ.get("PYTHONPATH", ""))
+    return subprocess.run([sys.executable, "-m", module, "--ros-args", *ros_args], env=env,
+                          capture_output=True, text=True, timeout=timeout, cwd=str(_TMP))
+
+
+@pytest.mark.ros
+def test_node_processes_refuse_bad_parameters_in_one_line():
+    """As processes (the nodes' shared main): a bad value is one error line and status 2."""
+    for module, args, name in [
+        ("ucika_ros.nodes.fish_sim", ["-p", "body.mass:=-1.0"], "body.mass"),
+        ("ucika_ros.nodes.motor_driver", ["-p", "horizon:=-1.0"], "horizon"),
+        ("ucika_ros.nodes.recorder", ["-p", f"output:={Path(tempfile.mkdtemp(dir=_TMP)) / 'bag'}",
+                                      "-p", "compression:=rar"], "rar"),
+    ]:
+        proc = _node_process(module, *args)
+        errors = [line for line in proc.stderr.splitlines() if ": error: " in line]
+        assert proc.returncode != 0 and "Traceback" not in proc.stderr, (module, proc.stderr[-1500:])
+        assert len(errors) == 1 and name in errors[0], (module, proc.stderr[-1500:])
+
+
+@pytest.mark.ros
+@pytest.mark.xfail(strict=True, reason="ucika_ros/nodes/recorder.py (bag engineer): a topic name rcl cannot "
+                   "resolve raises RCLError out of __init__: a traceback (docs/faults.md F11)")
+@pytest.mark.parametrize("topic", ["", "bad name!"])
+def test_recorder_refuses_a_bad_topic_name_in_one_line(topic):
+    out = Path(tempfile.mkdtemp(dir=_TMP)) / "bag"   # a new one each time: the recorder refuses an existing path
+    proc = _node_process("ucika_ros.nodes.recorder", "-p", f"output:={out}", "-p", f"topics:=['{topic}']")
+    errors = [line for line in proc.stderr.splitlines() if ": error: " in line]
+    assert proc.returncode != 0 and "Traceback" not in proc.stderr, proc.stderr[-1500:]
+    assert len(errors) == 1, proc.stderr[-1500:]
