@@ -393,8 +393,6 @@ def test_node_processes_refuse_bad_parameters_in_one_line():
 
 
 @pytest.mark.ros
-@pytest.mark.xfail(strict=True, reason="ucika_ros/nodes/recorder.py (bag engineer): a topic name rcl cannot "
-                   "resolve raises RCLError out of __init__: a traceback (docs/faults.md F11)")
 @pytest.mark.parametrize("topic", ["", "bad name!"])
 def test_recorder_refuses_a_bad_topic_name_in_one_line(topic):
     out = Path(tempfile.mkdtemp(dir=_TMP)) / "bag"   # a new one each time: the recorder refuses an existing path

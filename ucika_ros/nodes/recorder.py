@@ -30,7 +30,7 @@ from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
 
 from ucika_ros.bag.errors import BagError
 from ucika_ros.bag.writer import DEFAULT_CHUNK_SIZE, BagWriter, QosProfile
-from ucika_ros.bridge.ros_parameters import declare_model_parameters, parameters_from_node
+from ucika_ros.bridge.ros_parameters import declare_model_parameters, make_validator, parameters_from_node
 from ucika_ros.model.parameters import PARAMETER_SPECS, ParameterError
 from ucika_ros.nodes.runner import run_node
 
@@ -58,14 +58,19 @@ class Recorder(Node):
         self.declare_parameter("compression", "zstd")
         self.declare_parameter("parameters_from", "fish_sim")
         declare_model_parameters(self)
+        # The model parameters it stores when fish_sim's cannot be fetched: validated as
+        # fish_sim validates them (a bad value stops the recorder with one line).
+        parameters_from_node(self)
+        self.add_on_set_parameters_callback(make_validator())
 
+        # Topic names first: a bad one is refused before the bag directory exists.
+        self.wanted = {self._resolve(t) for t in self.get_parameter("topics").value}
         output = self.get_parameter("output").value or (
             "ucika_" + _dt.datetime.now(_dt.timezone.utc).strftime("%Y_%m_%d-%H_%M_%S"))
         self.writer = BagWriter(output, chunk_size=int(self.get_parameter("chunk_size").value),
                                 compression=str(self.get_parameter("compression").value),
                                 custom_data={"ucika_ros.source": "recorder node"})
         self.all_topics = bool(self.get_parameter("all_topics").value)
-        self.wanted = {self.resolve_topic_name(t) for t in self.get_parameter("topics").value}
         self.subs: dict[str, Any] = {}
         self._clock_handle = self.get_clock().handle
         self._sim_time = bool(self.get_parameter("use_sim_time").value)
@@ -82,6 +87,15 @@ class Recorder(Node):
         self.create_timer(max(period, 0.01), self._discover)
         self._discover()
         self.get_logger().info(f"recording to '{self.writer.path}'")
+
+    def _resolve(self, topic: str) -> str:
+        from rclpy.exceptions import InvalidTopicNameException
+
+        try:
+            return self.resolve_topic_name(topic)
+        except (InvalidTopicNameException, RuntimeError) as err:  # RCLError is a RuntimeError
+            raise BagError(f"parameter 'topics': {topic!r} is not a valid topic name "
+                           f"({str(err).splitlines()[0]})") from None
 
     # ------------------------------------------------------------------ parameters
     def _fetch_parameters(self) -> None:
