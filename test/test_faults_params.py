@@ -276,7 +276,7 @@ def test_empty_mapping_as_a_value_is_refused():
 
 
 # ---------------------------------------------------------------------- fish_sim's ROS side
-rclpy = pytest.importorskip("rclpy")
+# (marked ``ros``: conftest skips them without rclpy; the tests above need no ROS)
 
 BAD_OVERRIDES = [
     ("body.mass", math.nan), ("body.mass", math.inf), ("body.mass", -math.inf), ("body.mass", -1.0),
