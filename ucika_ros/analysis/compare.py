@@ -344,7 +344,7 @@ def write_report(comp: Comparison, outdir: str | Path) -> list[Path]:
     report = outdir / "report.md"
     report.write_text("\n".join(lines) + "\n")
     data = outdir / "metrics.json"
-    data.write_text(json.dumps(_clean(comp.to_json()), indent=2, default=_json_default, allow_nan=False) + "\n")
+    data.write_text(json.dumps(json_safe(comp.to_json()), indent=2, default=_json_default, allow_nan=False) + "\n")
     return [report, data, *comp.figures]
 
 
@@ -356,12 +356,12 @@ def _json_default(obj):
     raise TypeError(type(obj).__name__)
 
 
-def _clean(obj):
+def json_safe(obj):
     """JSON-safe: non-finite floats become the strings "inf", "-inf", "nan"."""
     if isinstance(obj, dict):
-        return {k: _clean(v) for k, v in obj.items()}
+        return {k: json_safe(v) for k, v in obj.items()}
     if isinstance(obj, (list, tuple)):
-        return [_clean(v) for v in obj]
+        return [json_safe(v) for v in obj]
     if isinstance(obj, (float, np.floating)):
         value = float(obj)
         return value if math.isfinite(value) else str(value)

@@ -30,6 +30,7 @@ from typing import Any, Mapping, Sequence
 
 import numpy as np
 
+from .compare import json_safe
 from .errors import AnalysisError, MetricsError
 from .metrics import compute_metrics
 from .tank import TankSummary
@@ -404,7 +405,7 @@ def write_fit_outputs(fit: FitResult, out: str | Path, source: str = "") -> list
     dump_parameters(fit.params, out, header="\n".join(header))
     stem = out.with_suffix("")
     js = Path(f"{stem}.fit.json")
-    js.write_text(json.dumps(_clean(fit.to_dict()), indent=2) + "\n")
+    js.write_text(json.dumps(json_safe(fit.to_dict()), indent=2) + "\n")
     md = Path(f"{stem}.fit.md")
     lines = ["# Parameter fit", "", f"target: {source or '-'}", "", "```", fit.table(), "```", "",
              f"cost (0.5 sum r^2): {fit.cost_before:.5g} before, {fit.cost_after:.5g} after "
@@ -441,13 +442,3 @@ def write_fit_comparisons(fit: FitResult, target: Any, outdir: str | Path,
         out[label] = comp
     return out
 
-
-def _clean(obj):
-    if isinstance(obj, dict):
-        return {k: _clean(v) for k, v in obj.items()}
-    if isinstance(obj, (list, tuple)):
-        return [_clean(v) for v in obj]
-    if isinstance(obj, (float, np.floating)):
-        v = float(obj)
-        return v if math.isfinite(v) else str(v)
-    return obj
