@@ -154,7 +154,6 @@ def _metric_values(traj: Trajectory, frequency: float | None, periods: float) ->
 class _Problem:
     def __init__(self, target, names, base, duration, torque, use_series, use_metrics, metric_names,
                  series, sigma, rate, periods):
-        from ucika_ros.model import simulate  # noqa: F401 (fail early if the model is missing)
 
         self.names = list(names)
         self.base = base

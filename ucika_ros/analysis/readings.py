@@ -10,7 +10,6 @@ docs/model.md, "Readings tried".
 from __future__ import annotations
 
 import argparse
-import math
 import sys
 
 from ..model import IntegrationError, MotorCurve, Parameters, simulate

@@ -16,7 +16,6 @@ Nested keys become dotted names (``body.mass``), as rclpy does.
 
 from __future__ import annotations
 
-import dataclasses
 import math
 from dataclasses import dataclass
 from pathlib import Path
