@@ -76,11 +76,15 @@ class Player(Node):
                 self.get_logger().warn(f"not playing '{name}': type {info.type} is not installed")
                 continue
             self.pubs[name] = self.create_publisher(cls, name, qos_from_bag(info.offered_qos_profiles))
-        self.messages = [(m.log_time, m.topic, m.data) for m in self.bag.messages(list(self.pubs))]
-        if not self.messages:
+        # Streamed from the bag (chunk by chunk through its index), never loaded whole: a
+        # long bag starts at once and takes no more memory than a short one.
+        self.total = sum(self.bag.topics[name].message_count for name in self.pubs)
+        if not self.total:
             raise BagError(f"bag '{self.bag.path}' holds no messages on the chosen topics")
-        self.first_ns = self.messages[0][0]
-        self.index = 0
+        self._rewind()
+        if self._next is None:
+            raise BagError(f"bag '{self.bag.path}' holds no messages on the chosen topics")
+        self.first_ns = self._next.log_time
         self.published = 0
         self.loops = 0
         self.finished = False
@@ -98,13 +102,16 @@ class Player(Node):
 
                 self.clock_pub = self.create_publisher(Clock, "/clock", 10)
                 self.create_timer(1.0 / clock_rate, self._publish_clock)
-        self.get_logger().info(f"playing '{self.bag.path}': {len(self.messages)} messages on "
+        self.get_logger().info(f"playing '{self.bag.path}': {self.total} messages on "
                                f"{len(self.pubs)} topics at rate {self.rate:g}")
+
+    def _rewind(self) -> None:
+        self._stream = iter(self.bag.messages(list(self.pubs)))
+        self._next = next(self._stream, None)
 
     def _bag_now(self) -> int:
         if self._anchor is None:
-            self._anchor = (time.monotonic(), self.messages[self.index][0] if self.index < len(
-                self.messages) else self.first_ns)
+            self._anchor = (time.monotonic(), self._next.log_time if self._next is not None else self.first_ns)
         wall0, bag0 = self._anchor
         return bag0 + int((time.monotonic() - wall0) * self.rate * 1e9)
 
@@ -112,15 +119,20 @@ class Player(Node):
         if self.paused or self.finished:
             return
         now = self._bag_now()
-        while self.index < len(self.messages) and self.messages[self.index][0] <= now:
-            _, topic, data = self.messages[self.index]
-            self.pubs[topic].publish(data)
-            self.published += 1
-            self.index += 1
-        if self.index >= len(self.messages):
+        try:
+            while self._next is not None and self._next.log_time <= now:
+                message = self._next
+                self.pubs[message.topic].publish(message.data)
+                self.published += 1
+                self._next = next(self._stream, None)
+        except BagError as err:  # a damaged chunk met while playing: stop cleanly, say so
+            self.get_logger().error(f"stopped after {self.published} messages: {err}")
+            self.finished = True
+            return
+        if self._next is None:
             if self.loop:
                 self.loops += 1
-                self.index = 0
+                self._rewind()
                 self._anchor = None
             else:
                 self.finished = True
