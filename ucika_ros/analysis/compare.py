@@ -51,6 +51,20 @@ def load_record(obj: Any, role: str = "run", **tank_options) -> Trajectory | Tan
     return as_trajectory(obj)
 
 
+def split_assignments(text: str, what: str, form: str) -> list[tuple[str, str]]:
+    """``"a=1,b=2"`` -> [("a", "1"), ("b", "2")] (the command-line lists of compare and fit)."""
+    items = []
+    for part in str(text).split(","):
+        part = part.strip()
+        if not part:
+            continue
+        if "=" not in part:
+            raise AnalysisError(f"{what} '{part}': expected {form}")
+        name, _, value = part.partition("=")
+        items.append((name.strip(), value.strip()))
+    return items
+
+
 def parse_tolerances(text: str | Mapping[str, float] | None) -> dict[str, float]:
     """``"cruise_speed=10,yaw_amplitude=15"`` -> {name: percent}; names are checked."""
     if not text:
@@ -58,15 +72,8 @@ def parse_tolerances(text: str | Mapping[str, float] | None) -> dict[str, float]
     if isinstance(text, Mapping):
         items = list(text.items())
     else:
-        items = []
-        for part in str(text).split(","):
-            part = part.strip()
-            if not part:
-                continue
-            if "=" not in part:
-                raise AnalysisError(f"tolerance '{part}': expected QUANTITY=PERCENT")
-            name, _, value = part.partition("=")
-            items.append((name.strip(), value.strip().rstrip("%")))
+        items = [(name, value.rstrip("%"))
+                 for name, value in split_assignments(text, "tolerance", "QUANTITY=PERCENT")]
     out = {}
     for name, value in items:
         if name not in COMPARED_QUANTITIES:

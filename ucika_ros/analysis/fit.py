@@ -30,7 +30,7 @@ from typing import Any, Mapping, Sequence
 
 import numpy as np
 
-from .compare import json_safe
+from .compare import json_safe, split_assignments
 from .errors import AnalysisError, MetricsError
 from .metrics import compute_metrics
 from .tank import TankSummary
@@ -125,18 +125,14 @@ def parse_bounds(text: str | Mapping[str, Sequence[float]] | None) -> dict[str, 
         items = [(k, tuple(v)) for k, v in text.items()]
     else:
         items = []
-        for part in str(text).split(","):
-            part = part.strip()
-            if not part:
-                continue
-            name, sep, rng = part.partition("=")
-            lo, sep2, hi = rng.partition(":")
-            if not sep or not sep2:
-                raise AnalysisError(f"bounds '{part}': expected NAME=LO:HI")
+        for name, rng in split_assignments(text, "bounds", "NAME=LO:HI"):
+            lo, sep, hi = rng.partition(":")
+            if not sep:
+                raise AnalysisError(f"bounds '{name}={rng}': expected NAME=LO:HI")
             try:
-                items.append((name.strip(), (float(lo), float(hi))))
+                items.append((name, (float(lo), float(hi))))
             except ValueError:
-                raise AnalysisError(f"bounds '{part}': LO and HI must be numbers") from None
+                raise AnalysisError(f"bounds '{name}={rng}': LO and HI must be numbers") from None
     out = {}
     for name, (lo, hi) in items:
         if not lo < hi:
