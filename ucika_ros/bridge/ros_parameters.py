@@ -89,6 +89,15 @@ def make_validator(specs: Sequence[ParameterSpec] = PARAMETER_SPECS,
     return validate
 
 
+def node_descriptor(text: str, low: float | None = None, high: float | None = None,
+                    read_only: bool = False) -> ParameterDescriptor:
+    """The descriptor of a node's own (non-model) parameter, with an optional range."""
+    d = ParameterDescriptor(description=text, read_only=read_only)
+    if low is not None:
+        d.floating_point_range = [FloatingPointRange(from_value=low, to_value=high)]
+    return d
+
+
 def declare_model_parameters(node, names: Iterable[str] | None = None,
                              read_only: Iterable[str] = ()) -> tuple[ParameterSpec, ...]:
     """Declare the model parameters ``names`` (all by default) on ``node``.

@@ -25,7 +25,6 @@ import math
 import time
 
 from diagnostic_msgs.msg import DiagnosticArray
-from rcl_interfaces.msg import FloatingPointRange, ParameterDescriptor
 from rclpy.clock import Clock, ClockType
 from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
@@ -38,7 +37,8 @@ from trajectory_msgs.msg import JointTrajectory
 from visualization_msgs.msg import MarkerArray
 
 from ucika_ros.bridge import messages
-from ucika_ros.bridge.ros_parameters import declare_model_parameters, make_validator, parameters_from_node
+from ucika_ros.bridge.ros_parameters import (declare_model_parameters, make_validator, node_descriptor,
+                                             parameters_from_node)
 from ucika_ros.model.dynamics import FishModel
 from ucika_ros.model.parameters import PARAMETER_SPECS, ParameterError
 from ucika_ros.nodes.runner import run_node
@@ -159,14 +159,6 @@ def _at_rest(t: float) -> tuple[float, float, float]:
     return 0.0, 0.0, 0.0
 
 
-def _descriptor(text: str, low: float | None = None, high: float | None = None,
-                read_only: bool = False) -> ParameterDescriptor:
-    d = ParameterDescriptor(description=text, read_only=read_only)
-    if low is not None:
-        d.floating_point_range = [FloatingPointRange(from_value=low, to_value=high)]
-    return d
-
-
 class FishSim(Node):
     """The simulated UC-Ika 1: model integration, publishing, reset and pause."""
 
@@ -183,21 +175,21 @@ class FishSim(Node):
         self._declaring = True  # the whole set is checked once, by building the model below
         self.add_on_set_parameters_callback(self._on_set_parameters)
         declare_model_parameters(self)
-        self.declare_parameter("publish_rate", 50.0, _descriptor(
+        self.declare_parameter("publish_rate", 50.0, node_descriptor(
             "rate of odom, pose, twist, joint_states, fin_angle, markers and /clock [Hz of sim time]",
             0.01, 10000.0))
-        self.declare_parameter("real_time_factor", 1.0, _descriptor(
+        self.declare_parameter("real_time_factor", 1.0, node_descriptor(
             "sim seconds per wall second; 0 runs as fast as possible [-]", 0.0, 10000.0))
-        self.declare_parameter("publish_clock", True, _descriptor(
+        self.declare_parameter("publish_clock", True, node_descriptor(
             "publish /clock (sim time) at publish_rate", read_only=True))
-        self.declare_parameter("wait_for_actuation", False, _descriptor(
+        self.declare_parameter("wait_for_actuation", False, node_descriptor(
             "wait for tail_actuation from t = 0 instead of starting with the tail at rest",
             read_only=True))
-        self.declare_parameter("start_paused", False, _descriptor(
+        self.declare_parameter("start_paused", False, node_descriptor(
             "start paused (resume with ~/pause false)", read_only=True))
-        self.declare_parameter("end_time", 0.0, _descriptor(
+        self.declare_parameter("end_time", 0.0, node_descriptor(
             "stop integrating when the sim time reaches this [s]; 0: never", 0.0, 1.0e9))
-        self.declare_parameter("diagnostics_period", 1.0, _descriptor(
+        self.declare_parameter("diagnostics_period", 1.0, node_descriptor(
             "wall time between /diagnostics messages [s]", 0.01, 3600.0, read_only=True))
 
         self.params = parameters_from_node(self)

@@ -41,7 +41,6 @@ import math
 import time
 
 import rclpy
-from rcl_interfaces.msg import FloatingPointRange, ParameterDescriptor
 from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
 from rosgraph_msgs.msg import Clock
@@ -51,7 +50,8 @@ from trajectory_msgs.msg import JointTrajectory
 from diagnostic_msgs.msg import DiagnosticArray
 
 from ucika_ros.bridge import messages
-from ucika_ros.bridge.ros_parameters import declare_model_parameters, make_validator, parameters_from_node, specs_named
+from ucika_ros.bridge.ros_parameters import (declare_model_parameters, make_validator, node_descriptor,
+                                             parameters_from_node, specs_named)
 from ucika_ros.model.motor import MotorCurve
 from ucika_ros.nodes.runner import run_node
 
@@ -116,34 +116,28 @@ class MotorDriver(Node):
         # use_sim_time says; an extra TimeSource subscription would only cost time).
         self.add_on_set_parameters_callback(make_validator(specs_named(MOTOR_PARAMETERS)))
         declare_model_parameters(self, MOTOR_PARAMETERS, read_only=MOTOR_PARAMETERS)
-        self.declare_parameter("horizon", 0.5, ParameterDescriptor(
-            description="trajectory kept ahead of /clock [s]; a torque command takes effect "
-                        "at the end of what was already sent (latency horizon/2..horizon)",
-            floating_point_range=[FloatingPointRange(from_value=0.005, to_value=10.0)],
-            read_only=True))
-        self.declare_parameter("refill", 0.1, ParameterDescriptor(
-            description="the trajectory is extended to clock + horizon as soon as less than "
-                        "horizon - refill is left ahead of /clock [s]",
-            floating_point_range=[FloatingPointRange(from_value=0.0, to_value=10.0)],
-            read_only=True))
-        self.declare_parameter("start_lead", 0.1, ParameterDescriptor(
-            description="the first command (nothing sent yet) takes effect this much after "
-                        "the clock, or at once when the clock is 0 [s]",
-            floating_point_range=[FloatingPointRange(from_value=0.0, to_value=10.0)],
-            read_only=True))
-        self.declare_parameter("restart_after", 1.0, ParameterDescriptor(
-            description="wall seconds /clock may repeat one value (fish_sim waiting) while "
-                        "more trajectory was sent before it is sent again from the clock [s]",
-            floating_point_range=[FloatingPointRange(from_value=0.1, to_value=3600.0)],
-            read_only=True))
-        self.declare_parameter("point_period", 0.01, ParameterDescriptor(
-            description="time between trajectory points [s] (quintic Hermite between them)",
-            floating_point_range=[FloatingPointRange(from_value=0.0001, to_value=0.1)],
-            read_only=True))
-        self.declare_parameter("diagnostics_period", 1.0, ParameterDescriptor(
-            description="wall time between /diagnostics messages [s]",
-            floating_point_range=[FloatingPointRange(from_value=0.01, to_value=3600.0)],
-            read_only=True))
+        self.declare_parameter("horizon", 0.5, node_descriptor(
+            "trajectory kept ahead of /clock [s]; a torque command takes effect at the end of "
+            "what was already sent (latency horizon/2..horizon)",
+            0.005, 10.0, read_only=True))
+        self.declare_parameter("refill", 0.1, node_descriptor(
+            "the trajectory is extended to clock + horizon as soon as less than horizon - refill "
+            "is left ahead of /clock [s]",
+            0.0, 10.0, read_only=True))
+        self.declare_parameter("start_lead", 0.1, node_descriptor(
+            "the first command (nothing sent yet) takes effect this much after the clock, or at "
+            "once when the clock is 0 [s]",
+            0.0, 10.0, read_only=True))
+        self.declare_parameter("restart_after", 1.0, node_descriptor(
+            "wall seconds /clock may repeat one value (fish_sim waiting) while more trajectory "
+            "was sent before it is sent again from the clock [s]",
+            0.1, 3600.0, read_only=True))
+        self.declare_parameter("point_period", 0.01, node_descriptor(
+            "time between trajectory points [s] (quintic Hermite between them)",
+            0.0001, 0.1, read_only=True))
+        self.declare_parameter("diagnostics_period", 1.0, node_descriptor(
+            "wall time between /diagnostics messages [s]",
+            0.01, 3600.0, read_only=True))
         params = parameters_from_node(self, MOTOR_PARAMETERS)
         self.curve = MotorCurve.from_parameters(params)
         self.phase = PhaseSegments(params["motor.amplitude"])
