@@ -5,6 +5,7 @@
 #   UCIKA_ROOT    the repository (this file's parent's parent)
 #   UCIKA_VENV    the virtual environment, default $UCIKA_ROOT/.venv (override before sourcing)
 #   FASTRTPS_DEFAULT_PROFILES_FILE  this repo's loopback-only Fast DDS profile (always)
+#   SKIP_DEFAULT_XML=1  so a DEFAULT_FASTRTPS_PROFILES.xml in the working directory cannot override it
 #   ROS_DOMAIN_ID kept if set, else 42 (ucika_ros.bridge.dds.DEFAULT_DOMAIN_ID)
 #   RMW_IMPLEMENTATION rmw_fastrtps_cpp (the profile is Fast DDS's)
 #   AMENT_PREFIX_PATH  $UCIKA_VENV first, so ament_index_python finds the pip-installed package
@@ -13,6 +14,8 @@ UCIKA_ROOT="$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)"
 UCIKA_VENV="${UCIKA_VENV:-$UCIKA_ROOT/.venv}"
 export UCIKA_ROOT UCIKA_VENV
 export FASTRTPS_DEFAULT_PROFILES_FILE="$UCIKA_ROOT/config/fastdds_loopback.xml"
+# Fast DDS would prefer a DEFAULT_FASTRTPS_PROFILES.xml in the working directory over the file above.
+export SKIP_DEFAULT_XML=1
 export ROS_DOMAIN_ID="${ROS_DOMAIN_ID:-42}"
 export RMW_IMPLEMENTATION=rmw_fastrtps_cpp
 case ":${AMENT_PREFIX_PATH:-}:" in
