@@ -12,7 +12,7 @@ Two ways in, one layout out (what ``ros2 run`` and ``ament_index_python`` look f
   those commands, so the two never write the same file.
 
 Both install ``share/ament_index/resource_index/packages/ucika_ros``, ``share/ucika_ros/``
-(package.xml, config/, launch/) and the config files again as package data
+(package.xml, config/ with config/profiles/ and config/tank/, launch/) and the config files again as package data
 (``ucika_ros/config/``), so ``importlib.resources`` finds them wherever the package lands.
 """
 
@@ -92,9 +92,10 @@ def data_files():
         (f"share/{PACKAGE}/config", config),
         (f"share/{PACKAGE}/launch", sorted(glob("launch/*.py"))),
     ]
-    tank = sorted(glob("config/tank/*.yaml"))
-    if tank:
-        files.append((f"share/{PACKAGE}/config/tank", tank))
+    for sub in ("profiles", "tank"):
+        extra = sorted(glob(f"config/{sub}/*.yaml"))
+        if extra:
+            files.append((f"share/{PACKAGE}/config/{sub}", extra))
     return files
 
 
@@ -170,7 +171,7 @@ setup(
     + [f"{PACKAGE}.config"],
     # config/ is also package data, ucika_ros/config/ inside the installed package.
     package_dir={f"{PACKAGE}.config": "config"},
-    package_data={f"{PACKAGE}.config": ["*.yaml", "*.xml", "tank/*.yaml"]},
+    package_data={f"{PACKAGE}.config": ["*.yaml", "*.xml", "profiles/*.yaml", "tank/*.yaml"]},
     include_package_data=False,
     data_files=data_files(),
     zip_safe=False,

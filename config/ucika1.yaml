@@ -1,53 +1,19 @@
-# UC-Ika 1 model parameters (ROS 2 params-file format).
+# UC-Ika 1 model parameters: the file to edit (ROS 2 params-file format).
 # One file feeds the model core, every node (--ros-args --params-file) and the offline tools.
-# Sources: Int. J. Adv. Robotic Systems 2015, DOI 10.5772/60059, Tables 1-2, eq. 22.
-# Units are SI; docs/model.md explains every value and each interpretation.
+#
+# `profile` names the parameter set to start from (config/profiles/<name>.yaml):
+#   paper       the equations as printed (reproduces the paper's figures; not energy-consistent)
+#   physical    energy-consistent readings (body-frame drag, eq. 26's lever from the fin joint)
+#   calibrated  physical, with the coefficients the paper leaves open fitted to the tank (default)
+# Every value set below overrides the profile's; leave a value out to keep the profile's.
+# `--profile NAME` on the command line (ucika simulate, run, reproduce, fit, sweep) replaces
+# the profile line; fish_sim, motor_driver and the recorder read the same `profile` parameter.
+# Names, units and allowed values of every parameter: docs/model.md and the profile files.
 /**:
   ros__parameters:
-    linkage:            # Table 1, m
-      mo: 0.081         # M (centre of mass) to motor axis O
-      oc: 0.165         # link 1, O to C (row label lost in extraction)
-      cf: 0.18          # link 3, C to fin joint F (row label lost in extraction)
-      fg: 0.03          # F to the fin's point G
-      ob: 0.082         # O to slot pin B
-      de: 0.22          # link 2, slider D to E
-      ec: 0.025         # E to C
-      solution: exact   # exact: eqs. 2-5 solved; linear: eq. 12 theta3 = lambda theta1
-    body:               # Table 2
-      mass: 4.12                  # kg, M0
-      yaw_inertia: 0.299          # kg m^2, I0
-      semi_axis_vertical: 0.075   # m, a
-      semi_axis_horizontal: 0.06  # m, b
-      nose_length: 0.213          # m, L0
-      area_x: 0.014               # m^2, Sx
-      area_y: 0.078               # m^2, Sy
-    fin:                # Table 2
-      mass: 0.05                  # kg, Mc
-      inertia: 0.0007             # kg m^2, Ic
-      span: 0.17                  # m, S
-      half_chord: 0.028           # m, Cc (chord = 2 Cc)
-      spring_stiffness: 9.62      # N m/rad, k
-      damping: 0.0                # N m s/rad (Section 2 names a damper, no value given)
-    motor:              # Table 2, eq. 22: f [Hz] = slope * T [N m] + intercept
-      amplitude: 0.1308996938995747   # rad, A = pi/24
-      curve_slope: -0.366             # Hz/(N m)
-      curve_intercept: 2.667          # Hz
-    fluid:
-      density: 998.0              # kg/m^3
-    drag:               # Table 2
-      cx: 0.4
-      cy: 0.85
-      cyaw: 0.85
-    interpretation:     # readings of ambiguous equations (docs/model.md)
-      drag_frame: world             # eqs. 14-15 on world-frame X', Y' as printed (or: body)
-      fin_moment_arm: centre_of_mass  # eq. 26 lever arm from M as printed (or: fin_joint)
-      fin_inertia: absolute         # eq. 26 theta4'' absolute (or: relative to the body)
-    integrator:         # Section 6: Runge-Kutta-Fehlberg 4(5)
-      method: rkf45     # rkf45 (adaptive) or rkf45_fixed
-      rtol: 1.0e-3
-      atol: 1.0e-5
-      fixed_step: 0.005 # s (40 s: 0.7 um of position error against rtol 1e-10)
-      max_step: 0.05    # s
-    scenario:           # Section 7: the paper's run
-      duration: 40.0                # s
-      torque: 4.554644808743169     # N m; eq. 22 gives f = 1 Hz (Fig. 7)
+    profile: calibrated
+    # Overrides, for example:
+    # drag:
+    #   cx: 0.45                  # body drag coefficient along X, CDx (eq. 14)
+    # scenario:
+    #   duration: 60.0            # s

@@ -13,12 +13,15 @@ from ucika_ros.cli.main import main
 from ucika_ros.model import load_parameters, simulate
 
 TRUE = {"drag.cx": 0.55, "fin.spring_stiffness": 7.0}
+# The fits below are tests of the method, pinned to one profile (the printed reading, whose
+# 6 s trials determine both parameters well), not to whichever profile is the default.
+PAPER = load_parameters(profile="paper")
 
 
 @pytest.fixture(scope="module")
 def noisy_trial():
     """A synthetic tank trial: the model with perturbed parameters, plus tracking noise."""
-    params = load_parameters().replace(TRUE)
+    params = PAPER.replace(TRUE)
     tr = from_sim_result(simulate(params, duration=6.0, output_rate=50.0), with_tail=False)
     rng = np.random.default_rng(0)
     n = len(tr)
@@ -28,7 +31,7 @@ def noisy_trial():
 
 
 def test_fit_recovers_known_parameters_from_a_noisy_trial(noisy_trial, tmp_path):
-    fit = fit_parameters(noisy_trial, list(TRUE), use=("series",))
+    fit = fit_parameters(noisy_trial, list(TRUE), use=("series",), base_params=PAPER)
     assert fit.success and fit.names == ["drag.cx", "fin.spring_stiffness", "time_offset"]
     for name, value, err in zip(fit.names, fit.values, fit.stderr):
         truth = TRUE.get(name, 0.0)
@@ -48,7 +51,7 @@ def test_fit_recovers_known_parameters_from_a_noisy_trial(noisy_trial, tmp_path)
 def test_fit_to_a_summary_metric(tmp_path):
     summary = tmp_path / "s.yaml"
     summary.write_text("source: test\nquantities:\n  cruise_speed: {value: 0.2, unit: m/s}\n")
-    fit = fit_parameters(summary, ["drag.cx"], duration=12.0, periods=3)
+    fit = fit_parameters(summary, ["drag.cx"], duration=12.0, periods=3, base_params=PAPER)
     assert fit.names == ["drag.cx"] and fit.stderr == [None]
     assert fit.metrics_after["cruise_speed"] == pytest.approx(0.2, rel=2e-3)
     assert fit.values[0] > 0.4          # slower than the default run: more drag
@@ -81,7 +84,8 @@ def test_cli_fit(noisy_trial, tmp_path, capsys):
     csv = write_tank_csv(noisy_trial, tmp_path / "trial.csv")
     out = tmp_path / "fit" / "params.yaml"
     code = main(["fit", str(csv), "--params", "drag.cx,fin.spring_stiffness", "--bounds", "drag.cx=0.1:2",
-                 "--use", "series", "--out", str(out), "--report", str(tmp_path / "rep")])
+                 "--use", "series", "--out", str(out), "--report", str(tmp_path / "rep"),
+                 "--profile", "paper"])
     assert code == 0
     text = capsys.readouterr().out
     assert "drag.cx" in text and "time_offset" in text

@@ -3,8 +3,10 @@
 The oracle is independent of ``ParameterSpec.validate``: a value is good when its YAML type
 matches the spec's kind (an int or float for a number, never a bool), it is finite and in the
 spec's range, or one of the choices. ``load_parameters`` must then either return exactly the
-values the file says (defaults for the keys it leaves out) or raise ``ParameterError`` naming
-the file and, for a bad value, the parameter. Nothing else may escape.
+values the file says (for the keys it leaves out, those of the profile its ``profile`` line
+names, default ``calibrated``, read here from the profile file itself) or raise
+``ParameterError`` naming the file and, for a bad value, the parameter. Nothing else may
+escape. The fuzzed file is the complete ``paper`` profile.
 """
 
 from __future__ import annotations
@@ -22,7 +24,9 @@ from hypothesis import strategies as st
 from ucika_ros.model.parameters import PARAMETER_SPECS, ParameterError, Parameters, load_parameters
 
 REPO = Path(__file__).resolve().parents[1]
-BASE_TEXT = (REPO / "config" / "ucika1.yaml").read_text()
+BASE_FILE = REPO / "config" / "profiles" / "paper.yaml"
+BASE_TEXT = BASE_FILE.read_text()
+PROFILES = ("paper", "physical", "calibrated")
 BASE_TREE = yaml.safe_load(BASE_TEXT)
 SPECS = {s.name: s for s in PARAMETER_SPECS}
 NAMES = sorted(SPECS)
@@ -67,8 +71,19 @@ def flatten(tree, prefix="", depth=0):
     return out
 
 
+def profile_values(name):
+    """The profile file's own values over the specs' defaults (not through load_profile)."""
+    section = dict(yaml.safe_load((REPO / "config" / "profiles" / f"{name}.yaml").read_text())
+                   ["/**"]["ros__parameters"])
+    section.pop("profile", None)
+    flat = {s.name: s.default for s in PARAMETER_SPECS}
+    flat.update({k: (float(v) if isinstance(SPECS[k].default, float) else v)
+                 for k, v in flatten(section).items()})
+    return flat
+
+
 def expectation(tree):
-    """None: must be refused; else the flat dict the file says (defaults filled in).
+    """None: must be refused; else the flat dict the file says (the profile filled in).
 
     Cross-field checks (the linkage must close, ...) live in FishModel, not in
     load_parameters, so only per-value checks are expected here."""
@@ -77,6 +92,10 @@ def expectation(tree):
     section = tree["/**"].get("ros__parameters")
     if not isinstance(section, dict):
         return None
+    section = dict(section)
+    profile = section.pop("profile", "calibrated")
+    if not (isinstance(profile, str) and profile in PROFILES):
+        return None
     flat = flatten(section)
     values = {}
     for name, value in flat.items():
@@ -84,7 +103,8 @@ def expectation(tree):
         if spec is None or not good_value(spec, value):
             return None
         values[name] = float(value) if isinstance(spec.default, float) else value
-    return {s.name: values.get(s.name, s.default) for s in PARAMETER_SPECS}
+    base = profile_values(profile)
+    return {s.name: values.get(s.name, base[s.name]) for s in PARAMETER_SPECS}
 
 
 def check_file(path: Path, tree, bad_names=()):
@@ -135,6 +155,9 @@ _mutation = st.one_of(
     st.tuples(st.just("unknown"), st.sampled_from(["body.colour", "fin.mass_kg", "extra", "motor.x.y"]),
               _values),
     st.tuples(st.just("nest"), st.sampled_from(NAMES), st.integers(1, 40)),
+    st.tuples(st.just("set"), st.just("profile"),
+              st.one_of(st.sampled_from(PROFILES + ("Paper", "rigid_body", " calibrated")), _values)),
+    st.tuples(st.just("drop"), st.just("profile"), st.none()),
 )
 
 
@@ -180,7 +203,12 @@ def teardown_module(module):
 
 # ---------------------------------------------------------------------- load_parameters
 def test_the_unmutated_file_loads_as_the_defaults():
-    assert check_file(REPO / "config" / "ucika1.yaml", BASE_TREE) == Parameters.defaults()
+    assert check_file(BASE_FILE, BASE_TREE) == Parameters.defaults()
+
+
+def test_the_users_file_loads_as_its_profile():
+    path = REPO / "config" / "ucika1.yaml"
+    assert check_file(path, yaml.safe_load(path.read_text())) == Parameters(profile_values("calibrated"))
 
 
 @FUZZ
@@ -193,6 +221,10 @@ def test_the_unmutated_file_loads_as_the_defaults():
 @example([("set", "body.mass", "4.12")])
 @example([("unknown", "body.colour", "red")])
 @example([("nest", "body.mass", 30)])
+@example([("set", "profile", "physical"), ("drop", "interpretation.drag_frame", None)])
+@example([("drop", "profile", None), ("drop", "interpretation.fin_moment_arm", None)])
+@example([("set", "profile", "rigid_body")])
+@example([("set", "profile", 3)])
 def test_mutated_trees_load_exactly_or_fail_naming_the_parameter(mutations):
     tree, bad = mutate(BASE_TREE, mutations)
     text = yaml.safe_dump(tree, sort_keys=False)
@@ -285,6 +317,7 @@ BAD_OVERRIDES = [
     ("linkage.solution", "bent"), ("linkage.solution", 1.0), ("integrator.fixed_step", 0.5),
     ("motor.amplitude", 1.5),                      # in range, but the linkage cannot close
     ("real_time_factor", -1.0), ("publish_rate", 0.0), ("publish_rate", math.nan),
+    ("profile", "rigid_body"), ("profile", 3), ("profile", ""),
 ]
 
 

@@ -189,6 +189,6 @@ def test_rigid_body_reading_never_returns_more_power_than_the_fin_puts_in(freque
 def test_rigid_body_config_loads_and_differs_only_in_the_readings(repo_root):
     from ucika_ros.model import load_parameters
 
-    rigid = load_parameters(repo_root / "config" / "ucika1_rigid_body.yaml")
+    rigid = load_parameters(repo_root / "config" / "profiles" / "physical.yaml")
     diff = {k for k, v in rigid.to_flat().items() if PARAMS[k] != v}
     assert diff == {"interpretation.fin_moment_arm", "interpretation.drag_frame"}

@@ -5,12 +5,17 @@ import math
 import pytest
 import yaml
 
-from ucika_ros.model import (PARAMETER_SPECS, ParameterError, Parameters, default_config_path,
-                             dump_parameters, load_parameters)
+from ucika_ros.model import (DEFAULT_PROFILE, PARAMETER_SPECS, ParameterError, Parameters,
+                             default_config_path, dump_parameters, load_parameters, load_profile)
 
 
-def test_shipped_config_equals_the_defaults():
-    assert load_parameters(default_config_path()) == Parameters.defaults()
+def test_shipped_config_is_the_default_profile():
+    loaded = load_parameters(default_config_path())
+    assert loaded == load_profile(DEFAULT_PROFILE) and loaded.profile == DEFAULT_PROFILE
+
+
+def test_paper_profile_is_the_specs_defaults():
+    assert load_profile("paper") == Parameters.defaults()
 
 
 def test_defaults_are_the_papers_tables():
@@ -32,6 +37,11 @@ def test_round_trip_through_the_params_file(tmp_path):
     path = tmp_path / "p.yaml"
     dump_parameters(p, path, header="test")
     assert load_parameters(path) == p
+    assert "profile" not in yaml.safe_load(path.read_text())["/**"]["ros__parameters"]
+    for name in ("paper", "physical"):
+        dump_parameters(p, path, profile=name)
+        loaded = load_parameters(path)
+        assert loaded == p and loaded.profile == name
     assert "ros__parameters" in yaml.safe_load(path.read_text())["/**"]
 
 

@@ -291,8 +291,11 @@ def test_wheel_contents(wheel):
         f"{PACKAGE}/config/fastdds_loopback.xml",
         f"{PACKAGE}/bridge/dds.py",
     ] + [f"{data}/lib/{PACKAGE}/{name}" for name in CONSOLE_SCRIPTS]
-    for tank in sorted((REPO / "config" / "tank").glob("*.yaml")):
-        expected.append(f"{data}/share/{PACKAGE}/config/tank/{tank.name}")
+    for sub in ("profiles", "tank"):
+        for extra in sorted((REPO / "config" / sub).glob("*.yaml")):
+            expected.append(f"{data}/share/{PACKAGE}/config/{sub}/{extra.name}")
+            expected.append(f"{PACKAGE}/config/{sub}/{extra.name}")
+    assert any("/profiles/" in name for name in expected)
     missing = [name for name in expected if name not in names]
     assert not missing, missing
     assert not any(name.startswith("test/") for name in names)
@@ -344,7 +347,8 @@ def test_installed_layout_is_what_ros2_run_uses(venv):
     assert Path(prefix) == venv
     assert Path(share) == venv / "share" / PACKAGE
     assert set(exes.split()) >= set(CONSOLE_SCRIPTS)
-    for name in ("package.xml", "config/ucika1.yaml", "config/fastdds_loopback.xml", "launch/sim.launch.py"):
+    for name in ("package.xml", "config/ucika1.yaml", "config/fastdds_loopback.xml", "launch/sim.launch.py",
+                 "config/profiles/paper.yaml", "config/profiles/physical.yaml", "config/profiles/calibrated.yaml"):
         assert (venv / "share" / PACKAGE / name).is_file(), name
 
 
@@ -360,13 +364,22 @@ def test_installed_package_finds_its_files(venv):
         "    print(default_config_path())\n"
         "except ImportError:\n"
         "    print('')\n"
+        "from ucika_ros.model.parameters import PROFILE_NAMES, load_parameters, load_profile, profile_path\n"
+        "for name in PROFILE_NAMES:\n"
+        "    print(profile_path(name), load_profile(name).profile)\n"
+        "print(load_parameters().profile)\n"
     )
     lines = _run([venv / "bin" / "python", "-c", code], env=env, cwd=venv).stdout.splitlines()
-    module, profile, config = lines
+    module, profile, config = lines[:3]
     assert Path(module).is_relative_to(venv)
     assert Path(profile).is_relative_to(venv) and Path(profile).is_file()
     if config:
         assert Path(config).is_relative_to(venv) and Path(config).is_file()
+    profiles = [line.split() for line in lines[3:-1]]
+    assert [name for _, name in profiles] == ["paper", "physical", "calibrated"]
+    for path, name in profiles:
+        assert Path(path).is_relative_to(venv) and Path(path).name == f"{name}.yaml", path
+    assert lines[-1] == "calibrated"
 
 
 def test_installed_ucika_help_runs_via_lib(venv):
@@ -448,6 +461,9 @@ def test_colcon_style_install_puts_console_scripts_in_lib(tmp_path):
     assert (install / "share/ament_index/resource_index/packages" / PACKAGE).is_file()
     assert (install / "share" / PACKAGE / "config" / "ucika1.yaml").is_file()
     assert (purelib / PACKAGE / "config" / "ucika1.yaml").is_file()
+    for name in ("paper", "physical", "calibrated"):
+        assert (install / "share" / PACKAGE / "config" / "profiles" / f"{name}.yaml").is_file()
+        assert (purelib / PACKAGE / "config" / "profiles" / f"{name}.yaml").is_file()
 
 
 @pytest.mark.ros

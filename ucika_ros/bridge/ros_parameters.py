@@ -4,6 +4,10 @@ The specs of ``ucika_ros.model.parameters`` are the one place a value is checked
 turns each spec into a declared ROS parameter (unit in the description, FloatingPointRange
 from the spec's min/max, allowed choices in ``additional_constraints``) and refuses a set
 request the spec refuses, with the spec's own message (which names the parameter).
+
+The read-only ``profile`` parameter (declared with the model parameters) names the profile
+(config/profiles/) whose values are the model parameters' defaults; a params file's values
+override them, as ``ucika_ros.model.parameters.load_parameters`` does offline.
 """
 
 from __future__ import annotations
@@ -14,7 +18,9 @@ from typing import Callable, Iterable, Sequence
 from rcl_interfaces.msg import FloatingPointRange, ParameterDescriptor, ParameterType, SetParametersResult
 from rclpy.parameter import Parameter
 
-from ucika_ros.model.parameters import PARAMETER_SPECS, ParameterError, Parameters, ParameterSpec
+from ucika_ros.model.parameters import (DEFAULT_PROFILE, PARAMETER_SPECS, PROFILE_NAMES, PROFILE_PARAMETER,
+                                        ParameterError, Parameters, ParameterSpec, check_profile_name,
+                                        load_profile)
 
 __all__ = [
     "descriptor",
@@ -22,6 +28,8 @@ __all__ = [
     "parameters_from_node",
     "make_validator",
     "specs_named",
+    "declare_profile",
+    "profile_parameters",
 ]
 
 _SPECS = {s.name: s for s in PARAMETER_SPECS}
@@ -98,18 +106,41 @@ def node_descriptor(text: str, low: float | None = None, high: float | None = No
     return d
 
 
+def declare_profile(node) -> Parameters:
+    """Declare the read-only ``profile`` parameter (once) and return that profile's set.
+
+    An unknown name is a ParameterError listing the profiles (the node's main() prints it
+    as one line).
+    """
+    if not node.has_parameter(PROFILE_PARAMETER):
+        node.declare_parameter(PROFILE_PARAMETER, DEFAULT_PROFILE, ParameterDescriptor(
+            name=PROFILE_PARAMETER, type=ParameterType.PARAMETER_STRING, read_only=True,
+            description="parameter profile (config/profiles/<name>.yaml) that gives the model "
+                        "parameters' defaults; the params file's values override it",
+            additional_constraints="one of " + ", ".join(repr(n) for n in PROFILE_NAMES)))
+    return profile_parameters(node)
+
+
+def profile_parameters(node) -> Parameters:
+    """The set of the node's ``profile`` parameter (the specs' defaults if it has none)."""
+    if not node.has_parameter(PROFILE_PARAMETER):
+        return Parameters.defaults()
+    return load_profile(check_profile_name(node.get_parameter(PROFILE_PARAMETER).value))
+
+
 def declare_model_parameters(node, names: Iterable[str] | None = None,
                              read_only: Iterable[str] = ()) -> tuple[ParameterSpec, ...]:
-    """Declare the model parameters ``names`` (all by default) on ``node``.
+    """Declare ``profile`` and the model parameters ``names`` (all by default) on ``node``.
 
-    Values come from the node's overrides (``--ros-args --params-file``), else the spec's
-    default. Register the validator (:func:`make_validator`) before calling this so that a
-    bad file value is refused at declaration (rclpy raises InvalidParameterValueException
-    with the spec's reason).
+    Values come from the node's overrides (``--ros-args --params-file``), else the
+    profile's (:func:`declare_profile`). Register the validator (:func:`make_validator`)
+    before calling this so that a bad file value is refused at declaration (rclpy raises
+    InvalidParameterValueException with the spec's reason).
     """
+    base = declare_profile(node)
     specs = specs_named(names)
     ro = set(read_only)
-    node.declare_parameters("", [(s.name, s.default, descriptor(s, s.name in ro)) for s in specs])
+    node.declare_parameters("", [(s.name, base[s.name], descriptor(s, s.name in ro)) for s in specs])
     return specs
 
 
@@ -117,10 +148,11 @@ def parameters_from_node(node, names: Iterable[str] | None = None, base: Paramet
                          overrides: dict | None = None) -> Parameters:
     """The node's current values of the declared model parameters as a validated Parameters.
 
-    Parameters not in ``names`` come from ``base`` (defaults when None); ``overrides`` (for a
-    change being validated) win over the node's values.
+    Parameters not in ``names`` come from ``base`` (default: the node's profile);
+    ``overrides`` (for a change being validated) win over the node's values.
     """
-    values = dict((base or Parameters.defaults()).values)
+    base = base if base is not None else profile_parameters(node)
+    values = dict(base.values)
     for spec in specs_named(names):
         if node.has_parameter(spec.name):
             values[spec.name] = node.get_parameter(spec.name).value
@@ -129,7 +161,7 @@ def parameters_from_node(node, names: Iterable[str] | None = None, base: Paramet
         spec = _SPECS[name]
         if spec.kind is float and isinstance(value, int) and not isinstance(value, bool):
             values[name] = float(value)
-    return Parameters(values)
+    return Parameters(values, profile=base.profile)
 
 
 def is_finite_number(value) -> bool:

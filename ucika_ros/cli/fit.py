@@ -5,6 +5,7 @@ from __future__ import annotations
 import argparse
 
 from ucika_ros.cli.errors import UserError
+from ucika_ros.cli.model_options import add_model_arguments, model_parameters
 
 
 def add_parser(subparsers) -> argparse.ArgumentParser:
@@ -18,12 +19,13 @@ def add_parser(subparsers) -> argparse.ArgumentParser:
                     "that fish_sim loads, plus <out>.fit.json and <out>.fit.md beside it.")
     parser.add_argument("target", metavar="RUN_OR_TANK",
                         help="a bag, a pose CSV, a tracking export or a summary YAML")
-    parser.add_argument("--params", required=True, metavar="NAME,...",
-                        help="parameters to fit, e.g. drag.cx,fin.spring_stiffness")
+    parser.add_argument("--params", dest="fit_names", required=True, metavar="NAME,...",
+                        help="parameters to fit, e.g. drag.cx,fin.spring_stiffness (the starting "
+                             "params file is --base FILE)")
     parser.add_argument("--bounds", metavar="NAME=LO:HI,...",
                         help="bounds (default: value/10 .. value*10 within the allowed range)")
     parser.add_argument("--out", required=True, metavar="FILE.yaml", help="fitted params file to write")
-    parser.add_argument("--base", metavar="FILE", help="starting params file (default: config/ucika1.yaml)")
+    add_model_arguments(parser, file_options=("--base",), what="params file of the starting values")
     parser.add_argument("--use", default="series,metrics", metavar="KINDS",
                         help="residuals to use: series, metrics or both (default series,metrics)")
     parser.add_argument("--metrics", metavar="NAME,...",
@@ -49,16 +51,15 @@ def run(args) -> int:
     from ucika_ros.analysis.errors import AnalysisError
     from ucika_ros.analysis.fit import fit_parameters, write_fit_comparisons, write_fit_outputs
     from ucika_ros.analysis.trajectory import TrajectoryError
-    from ucika_ros.model import load_parameters
     from ucika_ros.model.integrator import IntegrationError
 
     use = _names(args.use)
     bad = [u for u in use if u not in ("series", "metrics")]
     if bad or not use:
         raise UserError(f"--use {args.use!r}: give series, metrics or both")
-    base = load_parameters(args.base)
+    base = model_parameters(args)
     try:
-        fit = fit_parameters(args.target, _names(args.params), bounds=args.bounds, base_params=base,
+        fit = fit_parameters(args.target, _names(args.fit_names), bounds=args.bounds, base_params=base,
                              duration=args.duration, torque=args.torque, use=use,
                              metrics=_names(args.metrics) if args.metrics else None, rate=args.rate,
                              max_nfev=args.max_evals)

@@ -6,13 +6,15 @@ import json
 import sys
 from pathlib import Path
 
+from ucika_ros.cli.model_options import add_model_arguments, model_parameters
+
 
 def add_parser(subparsers) -> None:
     p = subparsers.add_parser("reproduce", help="run the paper's scenario and print paper vs model",
                               description="Run the paper's 40 s scenario (Section 7) and print, for each "
                                           "quantity the paper reports, the paper's value, this model's and "
                                           "the error in percent.")
-    p.add_argument("--params", metavar="FILE", help="ROS 2 params file (default: config/ucika1.yaml)")
+    add_model_arguments(p)
     p.add_argument("--json", metavar="FILE", help="also write the table as JSON ({quantity: {paper, model, unit}})")
     p.add_argument("--figures", metavar="DIR", help="also write the paper's Figures 7-14 as PNG into DIR")
     p.set_defaults(func=run)
@@ -20,9 +22,9 @@ def add_parser(subparsers) -> None:
 
 def run(args) -> int:
     from ..analysis.reproduce import as_json, format_table, reproduce
-    from ..model import load_parameters, simulate
+    from ..model import simulate
 
-    params = load_parameters(args.params)
+    params = model_parameters(args)
     result = simulate(params)
     table = reproduce(params, result)
     print(format_table(table))

@@ -6,6 +6,7 @@ import argparse
 import sys
 
 from ucika_ros.cli.errors import UserError
+from ucika_ros.cli.model_options import add_model_arguments, model_parameters
 
 
 def add_parser(subparsers) -> argparse.ArgumentParser:
@@ -22,8 +23,7 @@ def add_parser(subparsers) -> argparse.ArgumentParser:
                        help="constant motor torque [N m] (default: scenario.torque)")
     group.add_argument("--torque-schedule", metavar="FILE",
                        help="CSV of time [s], torque [N m] rows (piecewise constant)")
-    parser.add_argument("--params", metavar="FILE", help="ROS 2 params file "
-                        "(default: config/ucika1.yaml)")
+    add_model_arguments(parser)
     parser.add_argument("--bag", required=True, metavar="DIR", help="output bag directory "
                         "(must not exist)")
     parser.add_argument("--rate", type=float, default=50.0, metavar="HZ",
@@ -41,10 +41,10 @@ def add_parser(subparsers) -> argparse.ArgumentParser:
 def run(args) -> int:
     from ucika_ros.bag.errors import BagError
     from ucika_ros.bag.offline import simulate_to_bag
-    from ucika_ros.model import load_parameters, load_torque_schedule
+    from ucika_ros.model import load_torque_schedule
     from ucika_ros.model.integrator import IntegrationError
 
-    params = load_parameters(args.params)
+    params = model_parameters(args)
     torque = args.torque
     if args.torque_schedule:
         try:

@@ -5,6 +5,7 @@ from __future__ import annotations
 import argparse
 
 from ucika_ros.cli.errors import UserError
+from ucika_ros.cli.model_options import add_model_arguments, model_parameters
 
 
 def add_parser(subparsers) -> argparse.ArgumentParser:
@@ -26,7 +27,7 @@ def add_parser(subparsers) -> argparse.ArgumentParser:
                         help="seconds to wait for the Dask scheduler (default 10)")
     parser.add_argument("--workers", type=int, metavar="N",
                         help="local worker processes (default: all cores; 1 = in this process)")
-    parser.add_argument("--base", metavar="FILE", help="params file of the fixed values (default config/ucika1.yaml)")
+    add_model_arguments(parser, file_options=("--params", "--base"), what="params file of the fixed values")
     parser.add_argument("--duration", type=float, metavar="S", help="length of each run (default scenario.duration)")
     parser.add_argument("--periods", type=float, default=5, metavar="N",
                         help="cruising window: the last N tail-beat periods (default 5)")
@@ -39,13 +40,12 @@ def add_parser(subparsers) -> argparse.ArgumentParser:
 def run(args) -> int:
     from ucika_ros.analysis.errors import AnalysisError
     from ucika_ros.analysis.sweep import parse_axis, sweep, write_sweep_csv, write_sweep_plots
-    from ucika_ros.model import load_parameters
 
     if args.workers is not None and args.workers < 1:
         raise UserError(f"--workers {args.workers}: give at least 1")
     if args.duration is not None and not args.duration > 0:
         raise UserError(f"--duration {args.duration}: give a positive number of seconds")
-    base = load_parameters(args.base)
+    base = model_parameters(args)
     try:
         axes = [parse_axis(text) for text in args.param]
         result = sweep(axes, base_params=base, duration=args.duration, periods=args.periods,

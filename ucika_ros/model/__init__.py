@@ -7,9 +7,9 @@ from .dynamics import STATE_NAMES, FishModel, Kinematics
 from .integrator import IntegrationError, integrate_adaptive, rkf45_step
 from .linkage import LinkageError, LinkageState, TailLinkage
 from .motor import MotorCurve, PhaseActuation, TorqueSchedule, load_torque_schedule
-from .parameters import (PARAMETER_SPECS, ParameterError, Parameters, ParameterSpec,
-                         default_config_path, dump_parameters, load_parameters,
-                         parameters_from_params_tree)
+from .parameters import (DEFAULT_PROFILE, PARAMETER_SPECS, PROFILE_NAMES, ParameterError, Parameters,
+                         ParameterSpec, default_config_path, dump_parameters, load_parameters,
+                         load_profile, parameters_from_params_tree, profile_path)
 from .simulate import SimResult, simulate
 
 __all__ = [
@@ -17,5 +17,6 @@ __all__ = [
     "LinkageError", "LinkageState", "TailLinkage", "MotorCurve", "PhaseActuation", "TorqueSchedule",
     "load_torque_schedule", "PARAMETER_SPECS", "ParameterError", "Parameters", "ParameterSpec",
     "default_config_path", "dump_parameters", "load_parameters", "parameters_from_params_tree",
+    "DEFAULT_PROFILE", "PROFILE_NAMES", "load_profile", "profile_path",
     "SimResult", "simulate",
 ]

@@ -8,16 +8,26 @@ The file format is the ROS 2 params file (``ros2 run ... --ros-args --params-fil
 
     /**:
       ros__parameters:
+        profile: calibrated
         body:
           mass: 4.12
 
 Nested keys become dotted names (``body.mass``), as rclpy does.
+
+Profiles. ``config/profiles/`` holds one complete params file per profile (PROFILE_NAMES):
+``paper`` (the equations as printed), ``physical`` (energy-consistent readings) and
+``calibrated`` (``physical`` with the coefficients the paper leaves open fitted to the
+tank; the default). A params file names its profile with the top-level ``profile``
+parameter; its values are the profile's, then the file's own values over them. Without a
+``profile`` line a file builds on DEFAULT_PROFILE (``load_parameters``). fish_sim and the
+other nodes read the same ``profile`` parameter, so a file means the same set to the
+nodes and to the offline tools.
 """
 
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, Iterable, Mapping
 
@@ -29,7 +39,20 @@ __all__ = [
     "load_parameters",
     "dump_parameters",
     "default_config_path",
+    "PROFILE_NAMES",
+    "DEFAULT_PROFILE",
+    "PROFILE_PARAMETER",
+    "profile_path",
+    "load_profile",
+    "check_profile_name",
 ]
+
+#: The shipped profiles (config/profiles/<name>.yaml), in the order tools list them.
+PROFILE_NAMES: tuple[str, ...] = ("paper", "physical", "calibrated")
+#: The profile of a params file without a ``profile`` line, of the nodes and of the CLI.
+DEFAULT_PROFILE = "calibrated"
+#: The top-level parameter of a params file (and of the nodes) that names the profile.
+PROFILE_PARAMETER = "profile"
 
 
 class ParameterError(ValueError):
@@ -185,9 +208,15 @@ def _group_fields(group: str) -> list[str]:
 
 @dataclass(frozen=True)
 class Parameters:
-    """A validated, immutable parameter set. Access as ``p["body.mass"]`` or ``p.body_mass``."""
+    """A validated, immutable parameter set. Access as ``p["body.mass"]`` or ``p.body_mass``.
+
+    ``profile`` names the profile the values were built on (``load_parameters``,
+    ``load_profile``), or is None (the specs' defaults); it is a label, not part of the
+    set's identity: two sets with equal values are equal.
+    """
 
     values: Mapping[str, float | str | bool]
+    profile: str | None = field(default=None, compare=False)
 
     def __post_init__(self) -> None:
         checked = {}
@@ -225,7 +254,7 @@ class Parameters:
             if name not in _SPECS_BY_NAME:
                 raise ParameterError(f"unknown parameter '{name}'")
             merged[name] = value
-        return Parameters(merged)
+        return Parameters(merged, profile=self.profile)
 
     def to_flat(self) -> dict[str, float | str | bool]:
         return dict(self.values)
@@ -265,17 +294,21 @@ def _flatten(prefix: str, tree: Mapping[str, Any], out: dict[str, Any], where: s
             out[name] = value
 
 
-def parameters_from_params_tree(tree: Any, where: str = "params file",
-                                node_names: Iterable[str] = ("/**",)) -> Parameters:
-    """Parse a loaded ROS 2 params-file document into Parameters.
+def check_profile_name(name: Any, where: str = "") -> str:
+    """``name`` if it is a shipped profile, else ParameterError listing the profiles."""
+    if isinstance(name, str) and name in PROFILE_NAMES:
+        return name
+    prefix = f"{where}: " if where else ""
+    raise ParameterError(f"{prefix}parameter '{PROFILE_PARAMETER}' = {name!r}: unknown profile; "
+                         f"allowed: one of " + ", ".join(repr(n) for n in PROFILE_NAMES))
 
-    Accepts the wildcard ``/**`` section and sections for the given node names; keys of
-    other nodes' sections (for example the recorder's own settings) are ignored, but a
-    section that belongs to us may only contain model parameters.
-    """
+
+def _read_params_tree(tree: Any, where: str, node_names: Iterable[str]) -> tuple[str | None, dict[str, Any]]:
+    """(the profile the file names or None, the flat model values it sets)."""
     if not isinstance(tree, Mapping):
         raise ParameterError(f"{where}: expected a mapping of node names to 'ros__parameters'")
     flat: dict[str, Any] = {}
+    profile = None
     wanted = set(node_names)
     found = False
     for node, section in tree.items():
@@ -286,6 +319,9 @@ def parameters_from_params_tree(tree: Any, where: str = "params file",
         params = section["ros__parameters"]
         if not isinstance(params, Mapping):
             raise ParameterError(f"{where}: '{node}.ros__parameters' is not a mapping")
+        if PROFILE_PARAMETER in params:
+            profile = check_profile_name(params[PROFILE_PARAMETER], where)
+            params = {k: v for k, v in params.items() if k != PROFILE_PARAMETER}
         # Node-specific keys that are not model parameters (publish_rate, ...) belong to nodes.
         node_flat: dict[str, Any] = {}
         _flatten("", params, node_flat, where)
@@ -295,17 +331,37 @@ def parameters_from_params_tree(tree: Any, where: str = "params file",
         found = True
     if not found:
         raise ParameterError(f"{where}: no section for {sorted(wanted)}")
+    return profile, flat
+
+
+def parameters_from_params_tree(tree: Any, where: str = "params file",
+                                node_names: Iterable[str] = ("/**",), profile: str | None = None,
+                                default_profile: str | None = None) -> Parameters:
+    """Parse a loaded ROS 2 params-file document into Parameters.
+
+    Accepts the wildcard ``/**`` section and sections for the given node names; keys of
+    other nodes' sections (for example the recorder's own settings) are ignored, but a
+    section that belongs to us may only contain model parameters (and ``profile``).
+
+    The values the file leaves out come from a profile: ``profile`` if given (it replaces
+    the file's own ``profile`` line), else the file's line, else ``default_profile``; with
+    none of them, from the specs' defaults.
+    """
+    named, flat = _read_params_tree(tree, where, node_names)
+    chosen = profile if profile is not None else (named if named is not None else default_profile)
+    if chosen is None:
+        base: dict[str, Any] = {}
+    else:
+        base = load_profile(check_profile_name(chosen)).to_flat()
     try:
-        return Parameters(flat)
+        return Parameters({**base, **flat}, profile=chosen)
     except ParameterError as err:
         raise ParameterError(f"{where}: {err}") from None
 
 
-def load_parameters(path: str | Path | None = None) -> Parameters:
-    """Load a ROS 2 params file (default: the package's ``config/ucika1.yaml``)."""
+def _read_yaml(path: Path) -> Any:
     import yaml
 
-    path = Path(path) if path is not None else default_config_path()
     try:
         raw = path.read_bytes()
     except OSError as err:
@@ -315,19 +371,76 @@ def load_parameters(path: str | Path | None = None) -> Parameters:
     except UnicodeDecodeError as err:
         raise ParameterError(f"{path}: not UTF-8 text (byte {err.start}): a params file is YAML") from None
     try:
-        tree = yaml.safe_load(text)
+        return yaml.safe_load(text)
     except yaml.YAMLError as err:
         raise ParameterError(f"{path}: not valid YAML: {err}") from None
     except RecursionError:
         raise ParameterError(f"{path}: nested too deeply to be a params file") from None
-    return parameters_from_params_tree(tree, where=str(path))
 
 
-def dump_parameters(params: Parameters, path: str | Path | None = None, header: str = "") -> str:
-    """Write (or return) ``params`` as a ROS 2 params file that every node loads."""
+def load_parameters(path: str | Path | None = None, profile: str | None = None) -> Parameters:
+    """Load a ROS 2 params file (default: the package's ``config/ucika1.yaml``).
+
+    The set is the profile's values, then the file's own values over them. The profile is
+    ``profile`` if given (replacing the file's ``profile`` line), else the one the file
+    names, else DEFAULT_PROFILE. An unknown profile is a ParameterError listing the names.
+    """
+    if profile is not None:
+        check_profile_name(profile)
+    path = Path(path) if path is not None else default_config_path()
+    return parameters_from_params_tree(_read_yaml(path), where=str(path), profile=profile,
+                                       default_profile=DEFAULT_PROFILE)
+
+
+_PROFILE_CACHE: dict[str, tuple[tuple, Parameters]] = {}
+
+
+def profile_path(name: str) -> Path:
+    """``config/profiles/<name>.yaml`` (source tree, package data or ``share/ucika_ros``)."""
+    return _config_file("profiles", f"{check_profile_name(name)}.yaml")
+
+
+def load_profile(name: str) -> Parameters:
+    """The parameter set of a shipped profile (PROFILE_NAMES); ParameterError if unknown.
+
+    A profile file is complete on its own: what it leaves out comes from the specs'
+    defaults, never from another profile. Its ``profile`` line, if any, must name it.
+    """
+    path = profile_path(name)
+    try:
+        st = path.stat()
+    except OSError as err:
+        raise ParameterError(f"profile '{name}': cannot read '{path}': {err.strerror}") from None
+    key = (str(path), st.st_mtime_ns, st.st_size)
+    cached = _PROFILE_CACHE.get(name)
+    if cached is not None and cached[0] == key:
+        return cached[1]
+    named, flat = _read_params_tree(_read_yaml(path), str(path), ("/**",))
+    if named is not None and named != name:
+        raise ParameterError(f"{path}: names profile '{named}', expected '{name}'")
+    try:
+        params = Parameters(flat, profile=name)
+    except ParameterError as err:
+        raise ParameterError(f"{path}: {err}") from None
+    _PROFILE_CACHE[name] = (key, params)
+    return params
+
+
+def dump_parameters(params: Parameters, path: str | Path | None = None, header: str = "",
+                    profile: str | None = None) -> str:
+    """Write (or return) ``params`` as a ROS 2 params file that every node loads.
+
+    The file is complete; its ``profile`` line (``profile``, else ``params.profile``; none
+    when both are None) tells the nodes which profile the set was built on.
+    """
     import yaml
 
-    text = yaml.safe_dump({"/**": {"ros__parameters": params.to_nested()}}, sort_keys=False)
+    profile = profile if profile is not None else params.profile
+    section: dict[str, Any] = {}
+    if profile is not None:
+        section[PROFILE_PARAMETER] = check_profile_name(profile)
+    section.update(params.to_nested())
+    text = yaml.safe_dump({"/**": {"ros__parameters": section}}, sort_keys=False)
     if header:
         text = "".join(f"# {line}\n" for line in header.splitlines()) + text
     if path is not None:
@@ -335,20 +448,27 @@ def dump_parameters(params: Parameters, path: str | Path | None = None, header: 
     return text
 
 
-def default_config_path() -> Path:
-    """``config/ucika1.yaml``: from the source tree, or from ``share/ucika_ros`` when installed."""
-    here = Path(__file__).resolve().parents[2] / "config" / "ucika1.yaml"
+def _config_file(*parts: str) -> Path:
+    """A file of ``config/``: from the source tree, the package data or ``share/ucika_ros``."""
+    here = Path(__file__).resolve().parents[2] / "config" / Path(*parts)
     if here.is_file():
         return here
     try:
         from importlib.resources import files
 
-        packaged = Path(str(files("ucika_ros") / "config" / "ucika1.yaml"))
+        packaged = files("ucika_ros") / "config"
+        for part in parts:
+            packaged = packaged / part
+        packaged = Path(str(packaged))
         if packaged.is_file():
             return packaged
     except (ModuleNotFoundError, TypeError):
         pass
     import sys
 
-    installed = Path(sys.prefix) / "share" / "ucika_ros" / "config" / "ucika1.yaml"
-    return installed
+    return Path(sys.prefix) / "share" / "ucika_ros" / "config" / Path(*parts)
+
+
+def default_config_path() -> Path:
+    """``config/ucika1.yaml``: from the source tree, or from ``share/ucika_ros`` when installed."""
+    return _config_file("ucika1.yaml")

@@ -1,7 +1,8 @@
 """fish_sim: integrates the UC-Ika 1 model and publishes its state on sim time.
 
 * Every model parameter is a ROS parameter (``--ros-args --params-file config/ucika1.yaml``),
-  validated by its spec; a valid change of a physical parameter rebuilds the model before
+  its default taken from the read-only ``profile`` parameter (config/profiles/<name>.yaml,
+  default ``calibrated``; the file's values override it), validated by its spec; a valid change of a physical parameter rebuilds the model before
   the next step; an invalid one is refused with the spec's reason.
 * Fixed internal step ``integrator.fixed_step`` (one RKF45 step, ``FishModel.step``); the sim
   time is an integer count of nanoseconds, so it never drifts and never depends on timer

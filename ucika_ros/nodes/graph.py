@@ -33,7 +33,7 @@ from std_msgs.msg import Float64
 
 from ucika_ros.bridge.dds import ensure_loopback_dds
 from ucika_ros.bridge.messages import body_velocity, stamp_to_ns
-from ucika_ros.model.parameters import load_parameters
+from ucika_ros.model.parameters import PROFILE_PARAMETER, default_config_path, load_parameters
 from ucika_ros.nodes.fish_sim import FishSim
 from ucika_ros.nodes.motor_driver import MotorDriver
 
@@ -120,13 +120,18 @@ class OdomMonitor(Node):
         return self.rows[-1][0] if self.rows else -1
 
 
-def _make_nodes(context, params_file, duration, torque, real_time_factor, monitor=True):
+def _profile_override(profile):
+    """``--profile``: a parameter override, so it wins over the params file's profile line."""
+    return [] if profile is None else [Parameter(PROFILE_PARAMETER, value=str(profile))]
+
+
+def _make_nodes(context, params_file, duration, torque, real_time_factor, monitor=True, profile=None):
     cli = ["--ros-args", "--params-file", str(params_file)] if params_file else None
     sim = FishSim(context=context, cli_args=cli, parameter_overrides=[
         Parameter("real_time_factor", value=float(real_time_factor)),
         Parameter("wait_for_actuation", value=True),
-        Parameter("end_time", value=float(duration))])
-    driver = MotorDriver(context=context, cli_args=cli)
+        Parameter("end_time", value=float(duration))] + _profile_override(profile))
+    driver = MotorDriver(context=context, cli_args=cli, parameter_overrides=_profile_override(profile))
     scenario = ScenarioNode(torque, context=context)
     return sim, driver, scenario, OdomMonitor(context=context) if monitor else None
 
@@ -134,15 +139,20 @@ def _make_nodes(context, params_file, duration, torque, real_time_factor, monito
 def run_graph(duration: float = 5.0, torque: float | None = None, params_file: str | Path | None = None,
               bag: str | Path | None = None, real_time_factor: float = 0.0, progress: bool = False,
               timeout: float | None = None, domain_id: int | None = None,
-              on_start: Callable | None = None, monitor: bool = True) -> GraphResult:
+              on_start: Callable | None = None, monitor: bool = True,
+              profile: str | None = None) -> GraphResult:
     """Start the graph, run to ``duration`` s of sim time, return what the monitor received.
 
+    ``params_file`` (default ``config/ucika1.yaml``) goes to every node; ``profile``
+    replaces its profile line (as ``load_parameters(params_file, profile)``).
     ``monitor=False`` leaves the odom monitor out (the benchmark: only fish_sim and
     motor_driver work); the result then holds the final state only.
     """
     ensure_loopback_dds(domain_id=domain_id)
 
-    params = load_parameters(params_file)
+    if params_file is None:
+        params_file = default_config_path()
+    params = load_parameters(params_file, profile=profile)
     if torque is None:
         torque = params["scenario.torque"]
     if not (math.isfinite(duration) and duration > 0):
@@ -154,11 +164,11 @@ def run_graph(duration: float = 5.0, torque: float | None = None, params_file: s
     bar = None
     try:
         sim, driver, scenario, odom_monitor = _make_nodes(context, params_file, duration, torque,
-                                                          real_time_factor, monitor)
+                                                          real_time_factor, monitor, profile)
         nodes = [sim, driver, scenario] + ([odom_monitor] if monitor else [])
         recorder = None
         if bag is not None:
-            recorder = _make_recorder(context, bag, params_file)
+            recorder = _make_recorder(context, bag, params_file, profile)
             nodes.append(recorder)
             scenario.go = False
         for node in nodes:
@@ -266,7 +276,7 @@ def _drain(executor, recorder, quiet: float = 0.3, timeout: float = 30.0) -> Non
         executor.spin_once(timeout_sec=0.01)
 
 
-def _make_recorder(context, bag, params_file):
+def _make_recorder(context, bag, params_file, profile=None):
     """Hook for the bag engineer's recorder node (ucika_ros/nodes/recorder.py)."""
     if not recorder_available():
         raise RuntimeError("recording needs ucika_ros.nodes.recorder, which is not installed yet")
@@ -274,6 +284,8 @@ def _make_recorder(context, bag, params_file):
     factory = getattr(module, "make_recorder", None)
     cli = ["--ros-args", "--params-file", str(params_file)] if params_file else None
     if factory is not None:
-        return factory(context=context, output=str(bag), cli_args=cli)
+        return factory(context=context, output=str(bag), cli_args=cli,
+                       parameter_overrides=_profile_override(profile))
     cls = getattr(module, "Recorder")
-    return cls(context=context, parameter_overrides=[Parameter("output", value=str(bag))])
+    return cls(context=context, parameter_overrides=[Parameter("output", value=str(bag))]
+               + _profile_override(profile))

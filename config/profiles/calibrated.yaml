@@ -1,14 +1,15 @@
-# UC-Ika 1 model parameters, rigid-body reading (ROS 2 params-file format).
-# Same values as ucika1.yaml; two readings differ (docs/model.md, points 4 and 7): body-frame
-# drag and eq. 26's fin moment about the fin joint F. Energy-consistent at every tail-beat
-# frequency (the printed reading returns more thrust power than the fin delivers above
-# ~1.7 Hz), but 22 % slower than the paper at 1 Hz. Use it for studies beyond the paper's
-# scenario, or as the starting point of `ucika fit`.
-# One file feeds the model core, every node (--ros-args --params-file) and the offline tools.
+# UC-Ika 1 model parameters, profile 'calibrated' (ROS 2 params file): the default profile.
+# PENDING CALIBRATION: for now a copy of 'physical'; the coefficients the paper does not pin
+# (drag.cx, fin.spring_stiffness, ...) are to be fitted with `ucika fit` to the tank
+# measurements of config/tank/ucika1_paper.yaml.
+# One file per profile; every value is set, so the file is complete on its own.
 # Sources: Int. J. Adv. Robotic Systems 2015, DOI 10.5772/60059, Tables 1-2, eq. 22.
-# Units are SI; docs/model.md explains every value and each interpretation.
+# Units are SI; docs/model.md explains every value and each reading.
+# Load it as it is: ros2 run ucika_ros fish_sim --ros-args --params-file <this file>,
+# or by name: ucika simulate --profile NAME, fish_sim's 'profile' parameter.
 /**:
   ros__parameters:
+    profile: calibrated        # this file's profile (config/profiles/calibrated.yaml)
     linkage:            # Table 1, m
       mo: 0.081         # M (centre of mass) to motor axis O
       oc: 0.165         # link 1, O to C (row label lost in extraction)
