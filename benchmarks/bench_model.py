@@ -4,7 +4,7 @@
 
 Both runs sample the state at 100 Hz over 40 s. Accuracy is the cruising speed (mean
 forward speed over 30-40 s) against a tight-tolerance reference (this model at rtol 1e-10).
-The baseline is scipy.integrate.solve_ivp(method="RK45") on ucika_ros/model/reference.py,
+The baseline is scipy.integrate.solve_ivp(method="RK45") on test/reference_model.py,
 the right-hand side written the obvious way (fsolve for the linkage, numpy arrays, a 4x4
 linear solve); its tolerance is the loosest of a ladder that meets the same 0.1 % bound.
 Times are the best of --repeat runs (the baseline: of 2), on one core.
@@ -23,9 +23,10 @@ import numpy as np
 from scipy.integrate import solve_ivp
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
+sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "test"))  # reference_model
 
 from ucika_ros.model import Parameters, PhaseActuation, simulate  # noqa: E402
-from ucika_ros.model.reference import ReferenceModel  # noqa: E402
+from reference_model import ReferenceModel  # noqa: E402
 
 DURATION = 40.0
 RATE = 100.0

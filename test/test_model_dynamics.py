@@ -157,8 +157,9 @@ def test_bad_run_arguments():
 
 
 def test_fast_right_hand_side_matches_the_direct_numpy_transcription():
-    """dynamics.py (hand-eliminated, plain floats) against reference.py (arrays, fsolve, 4x4 solve)."""
-    from ucika_ros.model.reference import ReferenceModel
+    """dynamics.py (hand-eliminated, plain floats) against test/reference_model.py (arrays, fsolve,
+    4x4 solve)."""
+    from reference_model import ReferenceModel
 
     model, reference = FishModel(PARAMS), ReferenceModel(PARAMS)
     rng = np.random.default_rng(7)

@@ -4,8 +4,10 @@ This is the right-hand side "written the obvious way": the linkage (eqs. 2-5) so
 ``scipy.optimize.fsolve`` at every call and its rates and accelerations from 4x4 linear
 solves, the fin point's Jacobian assembled as arrays, the full 4x4 mass matrix (with the
 fin's added mass of eq. 18) solved with ``numpy.linalg.solve``. It shares no code with
-dynamics.py or linkage.py, so the test suite uses it to check the fast path, and
-benchmarks/bench_model.py times ``scipy.integrate.solve_ivp(method="RK45")`` on it.
+ucika_ros/model/dynamics.py or linkage.py, so the test suite uses it to check the fast
+path, and the benchmarks (benchmarks/bench_model.py, benchmarks/run_all.py) time
+``scipy.integrate.solve_ivp(method="RK45")`` on it. It lives with the tests, not in the
+installed package: ``from reference_model import ReferenceModel`` (test/ on sys.path).
 
 Same readings as the model's default parameters (world-frame drag, eq. 26's lever arm
 from M, absolute fin inertia); docs/model.md.
@@ -16,7 +18,7 @@ from __future__ import annotations
 import numpy as np
 from scipy.optimize import fsolve
 
-from .parameters import Parameters
+from ucika_ros.model.parameters import Parameters
 
 __all__ = ["ReferenceModel"]
 
