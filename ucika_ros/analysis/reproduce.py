@@ -20,7 +20,8 @@ import numpy as np
 from ..model import MotorCurve, Parameters, SimResult, TailLinkage, simulate
 from .metrics import compute_metrics, oscillation_amplitude
 
-__all__ = ["PAPER", "Quantity", "reproduce", "format_table", "CRUISE_WINDOW"]
+__all__ = ["PAPER", "Quantity", "reproduce", "format_table", "format_side_by_side", "as_json",
+           "CRUISE_WINDOW"]
 
 #: (paper value, unit, description): Section 7 of the paper, as listed in NOTES.md.
 PAPER: dict[str, tuple[float, str, str]] = {
@@ -44,14 +45,14 @@ CRUISE_WINDOW = (30.0, 40.0)
 @dataclass(frozen=True)
 class Quantity:
     name: str
-    paper: float
+    paper: float | None        # None: the paper gives no value
     model: float | None
     unit: str
     description: str
 
     @property
     def error_percent(self) -> float | None:
-        if self.model is None or self.paper == 0:
+        if self.model is None or self.paper is None or self.paper == 0:
             return None
         return 100.0 * (self.model - self.paper) / self.paper
 
@@ -104,18 +105,48 @@ def reproduce(params: Parameters, result: SimResult | None = None) -> list[Quant
             for name, (paper, unit, desc) in PAPER.items()]
 
 
-def as_json(table: list[Quantity]) -> dict[str, dict]:
-    return {q.name: {"paper": q.paper, "model": q.model, "unit": q.unit} for q in table}
+def as_json(table: list[Quantity], profile: str | None = None) -> dict:
+    """``{"profile": NAME, quantity: {"paper", "model", "unit"}, ...}``; paper null where the
+    paper gives no value, model null where the run allows none."""
+    out: dict = {"profile": profile}
+    out.update({q.name: {"paper": q.paper, "model": q.model, "unit": q.unit} for q in table})
+    return out
+
+
+def _cell(value: float | None, fmt: str = ".6g") -> str:
+    return "-" if value is None else format(value, fmt)
+
+
+def _unit(unit: str) -> str:
+    return unit or "-"
+
+
+def _render(rows: list[tuple[str, ...]]) -> str:
+    widths = [max(len(r[i]) for r in rows) for i in range(len(rows[0]))]
+    lines = ["  ".join(cell.ljust(w) if i in (0, len(widths) - 1) else cell.rjust(w)
+                       for i, (cell, w) in enumerate(zip(r, widths))).rstrip() for r in rows]
+    lines.insert(1, "  ".join("-" * w for w in widths))
+    return "\n".join(lines)
 
 
 def format_table(table: list[Quantity]) -> str:
+    """paper | this model | error % | unit, one line per quantity ("-": no value)."""
     rows = [("quantity", "paper", "this model", "error %", "unit")]
     for q in table:
-        model = "n/a" if q.model is None else f"{q.model:.6g}"
-        err = "n/a" if q.error_percent is None else f"{q.error_percent:+.2f}"
-        rows.append((q.name, f"{q.paper:g}", model, err, q.unit))
-    widths = [max(len(r[i]) for r in rows) for i in range(5)]
-    lines = ["  ".join(cell.ljust(w) if i == 0 else cell.rjust(w) for i, (cell, w) in enumerate(zip(r, widths)))
-             for r in rows]
-    lines.insert(1, "  ".join("-" * w for w in widths))
-    return "\n".join(lines)
+        rows.append((q.name, _cell(q.paper, "g"), _cell(q.model), _cell(q.error_percent, "+.2f"), _unit(q.unit)))
+    return _render(rows)
+
+
+def format_side_by_side(tables: dict[str, list[Quantity]]) -> str:
+    """The paper against several profiles: one column (value and error %) per profile."""
+    names = list(tables)
+    first = tables[names[0]]
+    rows = [("quantity", "paper") + tuple(names) + ("unit",)]
+    for i, q in enumerate(first):
+        cells = []
+        for name in names:
+            other = tables[name][i]
+            err = other.error_percent
+            cells.append(_cell(other.model) + ("" if err is None else f" ({err:+.2f} %)"))
+        rows.append((q.name, _cell(q.paper, "g"), *cells, _unit(q.unit)))
+    return _render(rows)

@@ -1,0 +1,65 @@
+"""``ucika reproduce``: one profile (table, JSON) or the paper against every profile."""
+
+from __future__ import annotations
+
+import json
+
+import pytest
+
+from ucika_ros.analysis.reproduce import PAPER
+from ucika_ros.cli.main import main
+from ucika_ros.model import PROFILE_NAMES, load_profile
+
+
+@pytest.fixture(scope="module")
+def side_by_side():
+    import contextlib
+    import io
+
+    out = io.StringIO()
+    with contextlib.redirect_stdout(out):
+        assert main(["reproduce"]) == 0
+    return out.getvalue()
+
+
+def test_without_profile_every_profile_is_side_by_side(side_by_side):
+    lines = side_by_side.splitlines()
+    header = next(line for line in lines if line.startswith("quantity"))
+    assert header.split() == ["quantity", "paper", *PROFILE_NAMES, "unit"]
+    rows = {line.split()[0]: line for line in lines if line.split() and line.split()[0] in PAPER}
+    assert set(rows) == set(PAPER)
+    for name, row in rows.items():
+        assert row.rstrip().endswith(PAPER[name][1] or "-"), row      # a unit on every line
+        assert row.count("%") == len(PROFILE_NAMES), row
+    # the printed reading and the energy-consistent one differ in speed
+    speeds = rows["cruise_speed"].split()
+    assert speeds[2] != speeds[4]
+
+
+def test_one_profile_writes_the_json(tmp_path, capsys):
+    path = tmp_path / "r.json"
+    assert main(["reproduce", "--profile", "paper", "--json", str(path)]) == 0
+    out = capsys.readouterr().out
+    assert out.splitlines()[0] == "profile: paper"
+    data = json.loads(path.read_text())
+    assert data["profile"] == "paper"
+    for name, (paper, unit, _) in PAPER.items():
+        assert data[name]["paper"] == paper and data[name]["unit"] == unit
+        assert isinstance(data[name]["model"], float)
+    # paper profile: the linkage to 0.01 %
+    assert data["theta3_amplitude"]["model"] == pytest.approx(16.177, rel=1e-4)
+
+
+def test_json_without_profile_is_the_files_profile(tmp_path, capsys):
+    params = tmp_path / "p.yaml"
+    params.write_text("/**:\n  ros__parameters:\n    profile: physical\n    scenario:\n      duration: 40.0\n")
+    path = tmp_path / "r.json"
+    assert main(["reproduce", "--params", str(params), "--json", str(path)]) == 0
+    assert json.loads(path.read_text())["profile"] == "physical"
+    assert load_profile("physical")["interpretation.drag_frame"] == "body"
+
+
+def test_unwritable_json_is_one_line(tmp_path, capsys):
+    assert main(["reproduce", "--profile", "paper", "--json", str(tmp_path / "no" / "r.json")]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and "cannot write" in err[0]
