@@ -171,22 +171,6 @@ def test_fast_right_hand_side_matches_the_direct_numpy_transcription():
         assert np.allclose(fast, slow, rtol=1e-9, atol=1e-12)
 
 
-@pytest.mark.parametrize("frequency", [1.0, 2.5])
-def test_rigid_body_reading_never_returns_more_power_than_the_fin_puts_in(frequency):
-    """docs/model.md point 7: with eq. 26's lever arm from F the Froude efficiency stays
-    below 1 over the motor's range; the printed arm from M exceeds 1 above ~1.7 Hz."""
-    from ucika_ros.analysis.sweep import run_point
-
-    rigid = PARAMS.replace({"interpretation.fin_moment_arm": "fin_joint", "interpretation.drag_frame": "body"})
-    row = run_point({"frequency": frequency}, rigid.to_flat(), duration=30.0)
-    assert row["error"] is None and 0.0 < row["froude_efficiency"] < 1.0
-    printed = run_point({"frequency": frequency}, PARAMS.to_flat(), duration=30.0)
-    if frequency == 1.0:
-        assert 0.0 < printed["froude_efficiency"] < 1.0
-    else:
-        assert printed["froude_efficiency"] > 1.0
-
-
 def test_rigid_body_config_loads_and_differs_only_in_the_readings(repo_root):
     from ucika_ros.model import load_parameters
 

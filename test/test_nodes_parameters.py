@@ -39,7 +39,8 @@ def test_params_file_loads(ros_context, repo_root):
     try:
         rp.declare_model_parameters(node)
         assert rp.parameters_from_node(node) == load_parameters(repo_root / "config" / "ucika1.yaml")
-        assert len(node.get_parameters_by_prefix("body")) == 7
+        body_specs = [s for s in PARAMETER_SPECS if s.name.startswith("body.")]
+        assert len(node.get_parameters_by_prefix("body")) == len(body_specs) >= 7
     finally:
         node.destroy_node()
 

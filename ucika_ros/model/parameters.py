@@ -147,8 +147,12 @@ PARAMETER_SPECS: tuple[ParameterSpec, ...] = (
     # Table 2: body.
     _spec("body.mass", 4.12, "kg", "mass of the robot, M0", "Table 2", **_POSITIVE, maximum=1000.0),
     _spec("body.yaw_inertia", 0.299, "kg m^2", "moment of inertia about M (yaw), I0", "Table 2", **_POSITIVE, maximum=1000.0),
-    _spec("body.semi_axis_vertical", 0.075, "m", "vertical semi-axis a (not used by eqs. 14-26)", "Table 2", **_POSITIVE, maximum=5.0),
-    _spec("body.semi_axis_horizontal", 0.06, "m", "horizontal semi-axis b (not used by eqs. 14-26)", "Table 2", **_POSITIVE, maximum=5.0),
+    _spec("body.semi_axis_vertical", 0.075, "m", "vertical semi-axis a of the body (physics.body_added_mass; not used by eqs. 14-26)", "Table 2", **_POSITIVE, maximum=5.0),
+    _spec("body.semi_axis_horizontal", 0.06, "m", "horizontal semi-axis b of the body (physics.body_added_mass; not used by eqs. 14-26)", "Table 2", **_POSITIVE, maximum=5.0),
+    _spec("body.semi_axis_length", 0.213, "m",
+          "semi-axis along x of the body ellipsoid (physics.body_added_mass): taken as L0, the ellipsoid "
+          "centred at M reaching the nose; with a and b it displaces 4.00 kg of water, M0 = 4.12 kg",
+          "this project (Table 2's L0, a, b)", **_POSITIVE, maximum=5.0),
     _spec("body.nose_length", 0.213, "m", "nose tip to M, L0 (eq. 16)", "Table 2", **_POSITIVE, maximum=5.0),
     _spec("body.area_x", 0.014, "m^2", "projected area along X, Sx (eq. 14)", "Table 2", **_POSITIVE, maximum=10.0),
     _spec("body.area_y", 0.078, "m^2", "projected area along Y, Sy (eqs. 15-16)", "Table 2", **_POSITIVE, maximum=10.0),
@@ -158,6 +162,10 @@ PARAMETER_SPECS: tuple[ParameterSpec, ...] = (
     _spec("fin.span", 0.17, "m", "fin span S (eqs. 17-18)", "Table 2", **_POSITIVE, maximum=5.0),
     _spec("fin.half_chord", 0.028, "m", "half chord Cc; the chord is 2 Cc (eqs. 17-18)", "Table 2", **_POSITIVE, maximum=5.0),
     _spec("fin.spring_stiffness", 9.62, "N m/rad", "rubber joint stiffness k (eq. 26)", "Table 2", **_POSITIVE, maximum=1.0e4),
+    _spec("fin.stall_angle", math.radians(15.0), "rad",
+          "angle of attack where the fin's lift saturates (physics.lift_stall); flat plates of aspect ratio "
+          "2-3 at Re 1e4-1e5 stall at 12-20 deg (Torres and Mueller, AIAA J. 42(5), 2004)",
+          "this project (chosen, not in the paper)", **_POSITIVE, maximum=math.pi / 4.0),
     _spec("fin.damping", 0.0, "N m s/rad", "rubber joint damping (Section 2 names a damper, gives no value)",
           "Section 2", minimum=0.0, maximum=1.0e3),
     # Table 2 and eq. 22: motor.
@@ -167,6 +175,9 @@ PARAMETER_SPECS: tuple[ParameterSpec, ...] = (
           minimum=-100.0, maximum=-1.0e-9),
     _spec("motor.curve_intercept", 2.667, "Hz", "no-load frequency of the torque-frequency line (eq. 22)", "eq. 22",
           **_POSITIVE, maximum=100.0),
+    _spec("motor.efficiency", 0.0, "",
+          "motor and gearbox efficiency for the electrical power estimate; 0: not given (no estimate)",
+          "this project (not in the paper)", minimum=0.0, maximum=1.0),
     # Table 2: fluid and drag.
     _spec("fluid.density", 998.0, "kg/m^3", "water density rho", "Table 2", **_POSITIVE, maximum=2000.0),
     _spec("drag.cx", 0.4, "", "body drag coefficient along X, CDx (eq. 14)", "Table 2", minimum=0.0, maximum=100.0),
@@ -182,6 +193,27 @@ PARAMETER_SPECS: tuple[ParameterSpec, ...] = (
     _spec("interpretation.fin_inertia", "absolute", "",
           "eq. 26's theta4'' as the fin's absolute angular acceleration, or relative to the body",
           "eq. 26", choices=("absolute", "relative")),
+    _spec("interpretation.fin_added_mass", "implicit", "",
+          "eq. 18's acceleration terms solved with the unknown accelerations (implicit, an added mass in the "
+          "mass matrix) or only its kinematic part (the terms known from the state and the tail's motion)",
+          "eq. 18, Section 1 ('directly employed as a force in the right-hand side')",
+          choices=("implicit", "kinematic")),
+    _spec("interpretation.body_yaw_moment", "printed", "",
+          "eq. 25's yaw moment on the body: the fin force's moment about M as printed, or the moment the tail "
+          "transmits (that minus I_c theta4'': the fin's own angular momentum is not the body's)",
+          "eq. 25", choices=("printed", "transmitted")),
+    # Physics the paper leaves out (docs/model.md, "Physics options"); each can be switched on alone.
+    _spec("physics.body_added_mass", False, "",
+          "added mass of the body ellipsoid in surge, sway and yaw (Lamb, Hydrodynamics, sec. 114-115) and "
+          "Kirchhoff's equations of the body in the body frame (the Munk moment)",
+          "Lamb (1932) sec. 114-115; Newman, Marine Hydrodynamics (1977) sec. 4.13"),
+    _spec("physics.fin_aspect_ratio", False, "",
+          "finite span of the fin: lift slope 2 pi AR / (2 + sqrt(AR^2 + 4)) (Helmbold) and the strip-theory added "
+          "mass times 1/E(e) (the elliptic plate of the fin's span and chord), AR = S / (2 Cc)",
+          "Helmbold (1942); Newman (1977) sec. 4.13 (elliptic disk)"),
+    _spec("physics.lift_stall", False, "",
+          "lift saturates smoothly past fin.stall_angle instead of following eq. 17 at any angle of attack",
+          "this project (quasi-steady stall model)"),
     # Integrator (Section 6: Runge-Kutta-Fehlberg).
     _spec("integrator.method", "rkf45", "", "adaptive Runge-Kutta-Fehlberg 4(5), or its 5th-order formula at a fixed step",
           "Section 6", choices=("rkf45", "rkf45_fixed")),
@@ -199,7 +231,8 @@ PARAMETER_SPECS: tuple[ParameterSpec, ...] = (
 )
 
 _SPECS_BY_NAME = {s.name: s for s in PARAMETER_SPECS}
-_GROUPS = ("linkage", "body", "fin", "motor", "fluid", "drag", "interpretation", "integrator", "scenario")
+_GROUPS = ("linkage", "body", "fin", "motor", "fluid", "drag", "interpretation", "physics", "integrator",
+           "scenario")
 
 
 def _group_fields(group: str) -> list[str]:

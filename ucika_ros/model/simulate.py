@@ -39,6 +39,47 @@ class SimResult:
     params: Parameters
     steps: int = 0             # accepted integrator steps
     extra: dict = field(default_factory=dict)
+    readings: Readings | None = None  # the readings the run used (None: those of params)
+
+    @property
+    def power(self):
+        """The power budget at every sample (power.PowerSeries; computed once, on first use)."""
+        if "power" not in self.extra:
+            from .power import power_series
+
+            self.extra["power"] = power_series(self)
+        return self.extra["power"]
+
+    @property
+    def mechanical_power(self) -> np.ndarray:
+        """P_m [W], the power the linkage delivers (power.py)."""
+        return self.power.mechanical_power
+
+    @property
+    def wake_power(self) -> np.ndarray:
+        """P_wake [W], the power the fin gives the water (power.py)."""
+        return self.power.wake_power
+
+    @property
+    def drag_power(self) -> np.ndarray:
+        """P_drag [W], the power of the body drag (power.py)."""
+        return self.power.drag_power
+
+    @property
+    def thrust(self) -> np.ndarray:
+        """Fin force along the body x axis [N] (power.py)."""
+        return self.power.thrust
+
+    @property
+    def energy_residual(self) -> np.ndarray:
+        """P_m - dE/dt - P_wake - P_drag - P_damper [W] (power.py)."""
+        return self.power.energy_residual
+
+    def power_summary(self, window: tuple[float, float] | None = None):
+        """power.summarize_power over ``window`` (default: the last 10 s)."""
+        from .power import summarize_power
+
+        return summarize_power(self, window)
 
     @property
     def surge(self) -> np.ndarray:
@@ -62,8 +103,11 @@ class SimResult:
 def simulate(params: Parameters, duration: float | None = None,
              torque: float | TorqueSchedule | None = None, output_rate: float = 100.0,
              method: str | None = None, on_progress: Callable[[float], None] | None = None,
-             readings: Readings | None = None) -> SimResult:
+             readings: Readings | None = None,
+             initial_pose: tuple[float, float, float] = (0.0, 0.0, 0.0)) -> SimResult:
     """Run the model from rest for ``duration`` s (default: scenario.duration).
+
+    initial_pose: (x [m], y [m], yaw [rad]) of M in ``odom`` at t = 0 (at rest, fin in line).
 
     torque: a constant [N m], a TorqueSchedule, or None for scenario.torque.
     method: 'rkf45' (adaptive, rtol/atol/max_step from params) or 'rkf45_fixed'
@@ -85,7 +129,11 @@ def simulate(params: Parameters, duration: float | None = None,
 
     n_out = int(math.floor(duration * output_rate + 1e-9)) + 1
     t_out = [i / output_rate for i in range(n_out)]
-    y0 = model.initial_state()
+    try:
+        x0, y0_, yaw0 = initial_pose
+    except (TypeError, ValueError):
+        raise ParameterError(f"initial_pose = {initial_pose!r}: allowed: (x, y, yaw)") from None
+    y0 = model.initial_state(x0, y0_, yaw0)
 
     def rhs(t, y):
         return model.derivatives(y, actuation.sample(t))
@@ -113,7 +161,7 @@ def simulate(params: Parameters, duration: float | None = None,
         theta3=theta3, theta3_rate=theta3_rate,
         torque=np.asarray(schedule.torques)[segment],
         frequency=actuation.frequency_array(t_arr),
-        params=params, steps=steps)
+        params=params, steps=steps, readings=readings)
 
 
 def _integrate_fixed(rhs, y0, t_out, dt, on_progress):

@@ -1,0 +1,72 @@
+"""Hydrodynamic coefficients the paper does not give: body added mass, finite-span fin.
+
+Computed once per parameter set (scipy), never in the right-hand side.
+
+* Body added mass: the body as the ellipsoid of semi-axes a1 (x, forward), a2 (y), a3 (z)
+  in an ideal fluid. Lamb, *Hydrodynamics* (6th ed., 1932), sec. 114-115, gives the
+  integrals alpha0, beta0, gamma0 and from them the added masses for translation along each
+  axis, k_i rho V with k_1 = alpha0 / (2 - alpha0), and the added moment of inertia for
+  rotation about each axis (Newman, *Marine Hydrodynamics*, 1977, sec. 4.13, tabulates the
+  same for spheroids). The integrals are written with Carlson's symmetric integral R_D:
+  integral_0^inf dl / ((a^2 + l)^(3/2) (b^2 + l)^(1/2) (c^2 + l)^(1/2)) = (2/3) R_D(b^2, c^2, a^2).
+* Fin, finite span: the lift slope of a wing of aspect ratio AR by Helmbold's formula
+  (Helmbold 1942; the low-aspect-ratio extension of Prandtl's lifting line),
+  dC_L/dalpha = 2 pi AR / (2 + sqrt(AR^2 + 4)); and the added mass of a flat plate moving
+  normal to itself, exact for the elliptic plate (Newman 1977, sec. 4.13: elliptic disk,
+  4/3 pi rho a b^2 / E(e)), as a ratio to strip theory (the 2-D plate section pi rho (c/2)^2
+  integrated over the span, which is what eq. 18 is).
+"""
+
+from __future__ import annotations
+
+import math
+
+__all__ = ["lamb_integrals", "ellipsoid_added_mass", "helmbold_lift_factor", "elliptic_plate_added_mass_ratio"]
+
+
+def lamb_integrals(a1: float, a2: float, a3: float) -> tuple[float, float, float]:
+    """Lamb's alpha0, beta0, gamma0 (sec. 114) of the ellipsoid with semi-axes a1, a2, a3 [m]."""
+    from scipy.special import elliprd
+
+    v = a1 * a2 * a3
+    q1, q2, q3 = a1 * a1, a2 * a2, a3 * a3
+    return (2.0 / 3.0 * v * float(elliprd(q2, q3, q1)),
+            2.0 / 3.0 * v * float(elliprd(q3, q1, q2)),
+            2.0 / 3.0 * v * float(elliprd(q1, q2, q3)))
+
+
+def ellipsoid_added_mass(a1: float, a2: float, a3: float, rho: float) -> tuple[float, float, float]:
+    """Added mass in surge and sway [kg] and added moment of inertia in yaw [kg m^2].
+
+    Lamb sec. 115: translation along x: alpha0 / (2 - alpha0) rho V; rotation about z:
+    (1/5) rho V (a1^2 - a2^2)^2 (beta0 - alpha0) / (2 (a1^2 - a2^2) + (a1^2 + a2^2)(alpha0 - beta0)),
+    V = 4/3 pi a1 a2 a3 (zero for a body of revolution about z, a1 = a2).
+    """
+    alpha0, beta0, _ = lamb_integrals(a1, a2, a3)
+    mass = rho * 4.0 / 3.0 * math.pi * a1 * a2 * a3
+    surge = alpha0 / (2.0 - alpha0) * mass
+    sway = beta0 / (2.0 - beta0) * mass
+    d = a1 * a1 - a2 * a2
+    denom = 2.0 * d + (a1 * a1 + a2 * a2) * (alpha0 - beta0)
+    yaw = 0.0 if d == 0.0 else 0.2 * mass * d * d * (beta0 - alpha0) / denom
+    return surge, sway, yaw
+
+
+def helmbold_lift_factor(aspect_ratio: float) -> float:
+    """Finite-span lift slope over the 2-D slope 2 pi: AR / (2 + sqrt(AR^2 + 4)) (Helmbold)."""
+    return aspect_ratio / (2.0 + math.sqrt(aspect_ratio * aspect_ratio + 4.0))
+
+
+def elliptic_plate_added_mass_ratio(span: float, chord: float) -> float:
+    """Added mass of the elliptic plate (axes span and chord) over strip theory along the span.
+
+    Exact (Newman 1977): 4/3 pi rho A B^2 / E(e), A >= B the semi-axes, e^2 = 1 - B^2 / A^2;
+    strip theory along the span: integral of pi rho (c(y)/2)^2 dy = 4/3 pi rho (span/2) (chord/2)^2.
+    For span >= chord the ratio is 1 / E(e) (0.90 for the fin's 0.17 m x 0.056 m).
+    """
+    from scipy.special import ellipe
+
+    a, b = 0.5 * max(span, chord), 0.5 * min(span, chord)
+    exact = a * b * b / float(ellipe(1.0 - (b / a) ** 2))
+    strip = 0.5 * span * (0.5 * chord) ** 2
+    return exact / strip

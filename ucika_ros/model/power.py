@@ -1,0 +1,185 @@
+"""The power budget of a run: what the tail linkage delivers and where it goes.
+
+Per output sample (world frame, SI; docs/model.md, "Power budget"):
+
+* ``mechanical_power`` P_m [W]: the power the motor delivers through the linkage,
+  P_m = -F . v_F,rel - tau theta3', with F the fin force (at G, carried by the massless
+  tail to F), v_F,rel the velocity of F relative to the body (the linkage's motion) and
+  tau = k (fin - theta3) + c (fin' - theta3') the joint's torque on the fin's twist, whose
+  reaction turns link 3.
+* ``wake_power`` P_wake = -F . v_G [W]: the power the fin gives the water (eqs. 17-18).
+* ``drag_power`` P_drag = D . v + M_D Phi' [W]: the body drag (eqs. 14-16).
+* ``damper_power`` c (fin' - theta3')^2 [W]: dissipated in the joint's damper.
+* ``energy`` E [J]: kinetic energy of body and fin (with the body's added mass, i.e. the
+  fluid's kinetic energy it carries) plus the spring's: 1/2 m_surge u^2 + 1/2 m_sway v^2 +
+  1/2 J r^2 + 1/2 I_c theta4'^2 + 1/2 k (fin - theta3)^2; ``energy_rate`` dE/dt [W] from the
+  equations of motion at the sample (not a finite difference).
+* ``energy_residual`` P_m - dE/dt - P_wake - P_drag - P_damper [W]: zero for equations
+  that conserve energy (to rounding), whatever the integrator's tolerance; not zero for
+  the printed eqs. 25-26 (docs/model.md).
+* ``thrust`` [N]: the fin force along the body's x axis; ``angle_of_attack`` [rad] (eq. 19).
+
+``summarize_power`` averages over a window (default: the last 10 s of the run).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import asdict, dataclass
+
+import numpy as np
+
+__all__ = ["PowerSeries", "PowerSummary", "power_series", "summarize_power", "GRAVITY"]
+
+GRAVITY = 9.80665  # m/s^2, standard gravity (cost of transport)
+
+
+@dataclass
+class PowerSeries:
+    """Power budget per output sample of a SimResult (same time base ``t``)."""
+
+    t: np.ndarray
+    mechanical_power: np.ndarray  # P_m [W]
+    wake_power: np.ndarray        # P_wake [W]
+    drag_power: np.ndarray        # P_drag [W]
+    damper_power: np.ndarray      # [W]
+    energy: np.ndarray            # E [J]
+    energy_rate: np.ndarray       # dE/dt [W]
+    energy_residual: np.ndarray   # [W]
+    thrust: np.ndarray            # [N], fin force along the body x axis
+    lateral_force: np.ndarray     # [N], fin force along the body y axis
+    angle_of_attack: np.ndarray   # [rad], eq. 19, in (-pi/2, pi/2]
+
+
+@dataclass(frozen=True)
+class PowerSummary:
+    """Means over a window of a run (SI units; angles in rad)."""
+
+    window: tuple[float, float]    # [s]
+    mean_speed: float              # U [m/s]: displacement of M over the window / its length
+    thrust: float                  # T [N]: mean fin force along the mean course
+    mechanical_power: float        # mean P_m [W]
+    wake_power: float              # mean P_wake [W]
+    drag_power: float              # mean P_drag [W]
+    damper_power: float            # mean damper power [W]
+    froude_efficiency: float | None  # T U / P_m
+    cost_of_transport: float | None  # P_m / (m g U)
+    energy_residual: float         # mean |residual| [W]
+    energy_residual_max: float     # max |residual| [W]
+    energy_residual_mean: float    # mean residual (signed) [W]
+    max_angle_of_attack: float     # max |alpha| [rad]
+    fin_joint_amplitude: float     # half the peak-to-peak fin joint angle [rad]
+    electrical_power: float | None  # mean max(P_m, 0) / motor.efficiency [W], an estimate; None if not given
+
+    def to_dict(self) -> dict:
+        d = asdict(self)
+        d["window"] = list(self.window)
+        return d
+
+
+def power_series(result) -> PowerSeries:
+    """The power budget at every sample of ``result`` (a SimResult)."""
+    from .dynamics import FishModel
+
+    model = FishModel(result.params, result.readings)
+    k = model.coefficients
+    m_surge, m_sway, j_yaw, i_c = k[4], k[5], k[6], k[7]
+    mo, oc, cf = k[0], k[1], k[2]
+    stiffness, damping = k[8], k[9]
+    n = result.t.size
+    out = {name: np.empty(n) for name in ("mechanical_power", "wake_power", "drag_power", "damper_power",
+                                            "energy", "energy_rate", "energy_residual", "thrust",
+                                            "lateral_force", "angle_of_attack")}
+    states = result.states
+    for i in range(n):
+        x, y, yaw, fin, vx, vy, wyaw, wfin = states[i]
+        (ax, ay, yaw_acc, fin_acc, rgx, rgy, vgx, vgy, normal, nx, ny, v_n, v_t, tau,
+         d_surge, d_sway, d_yaw, a_surge, a_sway, theta3, w3) = model.forces(states[i], result.actuation(i))
+        theta1, w1 = float(result.theta1[i]), float(result.theta1_rate[i])
+        fx, fy = normal * nx, normal * ny
+        # velocity of F relative to the body, in the world frame
+        s1, c1 = math.sin(yaw + theta1), math.cos(yaw + theta1)
+        s3, c3 = math.sin(yaw + theta3), math.cos(yaw + theta3)
+        vrx = oc * w1 * s1 + cf * w3 * s3
+        vry = -(oc * w1 * c1 + cf * w3 * c3)
+        p_m = -(fx * vrx + fy * vry) - tau * w3
+        p_wake = -(fx * vgx + fy * vgy)
+        cb, sb = math.cos(yaw), math.sin(yaw)
+        surge, sway = vx * cb + vy * sb, -vx * sb + vy * cb
+        p_drag = d_surge * surge + d_sway * sway + d_yaw * wyaw
+        twist_rate = wfin - w3
+        p_damper = damping * twist_rate * twist_rate
+        w4 = wyaw + wfin  # theta4'
+        twist = fin - theta3
+        energy = 0.5 * (m_surge * surge * surge + m_sway * sway * sway + j_yaw * wyaw * wyaw
+                        + i_c * w4 * w4 + stiffness * twist * twist)
+        # d/dt in base_link: u' = a_surge + r v, v' = a_sway - r u
+        rate = (m_surge * surge * (a_surge + wyaw * sway) + m_sway * sway * (a_sway - wyaw * surge)
+                + j_yaw * wyaw * yaw_acc + i_c * w4 * (yaw_acc + fin_acc) + stiffness * twist * twist_rate)
+        alpha = math.atan2(-v_n, v_t) if (v_n or v_t) else 0.0
+        if alpha > math.pi / 2:
+            alpha -= math.pi
+        elif alpha <= -math.pi / 2:
+            alpha += math.pi
+        out["mechanical_power"][i] = p_m
+        out["wake_power"][i] = p_wake
+        out["drag_power"][i] = p_drag
+        out["damper_power"][i] = p_damper
+        out["energy"][i] = energy
+        out["energy_rate"][i] = rate
+        out["energy_residual"][i] = p_m - rate - p_wake - p_drag - p_damper
+        out["thrust"][i] = fx * cb + fy * sb
+        out["lateral_force"][i] = -fx * sb + fy * cb
+        out["angle_of_attack"][i] = alpha
+    return PowerSeries(t=result.t, **out)
+
+
+def summarize_power(result, window: tuple[float, float] | None = None, series: PowerSeries | None = None) -> PowerSummary:
+    """Window means of the power budget of ``result`` (default window: its last 10 s, or
+    its second half if it is shorter than 20 s)."""
+    from .parameters import ParameterError
+
+    t = result.t
+    t_end = float(t[-1])
+    if window is None:
+        span = 10.0 if t_end >= 20.0 else 0.5 * t_end
+        window = (t_end - span, t_end)
+    start, stop = float(window[0]), float(window[1])
+    if not (math.isfinite(start) and math.isfinite(stop) and stop > start):
+        raise ParameterError(f"power window = {window!r}: allowed: two finite times, start < end")
+    sel = np.flatnonzero((t >= start - 1e-9) & (t <= stop + 1e-9))
+    if sel.size < 2:
+        raise ParameterError(f"power window = {window!r}: fewer than two samples of the run "
+                             f"(0 to {t_end:g} s)")
+    s = series if series is not None else result.power
+    i0, i1 = sel[0], sel[-1]
+    duration = float(t[i1] - t[i0])
+    dx, dy = float(result.x[i1] - result.x[i0]), float(result.y[i1] - result.y[i0])
+    speed = math.hypot(dx, dy) / duration
+    if speed > 0.0:
+        ux, uy = dx / (speed * duration), dy / (speed * duration)
+    else:
+        ux, uy = math.cos(float(result.yaw[i0])), math.sin(float(result.yaw[i0]))
+    cb, sb = np.cos(result.yaw[sel]), np.sin(result.yaw[sel])
+    fx = s.thrust[sel] * cb - s.lateral_force[sel] * sb
+    fy = s.thrust[sel] * sb + s.lateral_force[sel] * cb
+    thrust = float(np.mean(fx * ux + fy * uy))
+    p_m = float(np.mean(s.mechanical_power[sel]))
+    params = result.params
+    mass = float(params["body.mass"])
+    froude = thrust * speed / p_m if p_m > 0.0 else None
+    cot = p_m / (mass * GRAVITY * speed) if speed > 0.0 else None
+    efficiency = float(params["motor.efficiency"])
+    electrical = (float(np.mean(np.maximum(s.mechanical_power[sel], 0.0))) / efficiency
+                  if efficiency > 0.0 else None)
+    residual = s.energy_residual[sel]
+    fin = result.fin_angle[sel]
+    return PowerSummary(
+        window=(float(t[i0]), float(t[i1])), mean_speed=speed, thrust=thrust, mechanical_power=p_m,
+        wake_power=float(np.mean(s.wake_power[sel])), drag_power=float(np.mean(s.drag_power[sel])),
+        damper_power=float(np.mean(s.damper_power[sel])), froude_efficiency=froude, cost_of_transport=cot,
+        energy_residual=float(np.mean(np.abs(residual))), energy_residual_max=float(np.max(np.abs(residual))),
+        energy_residual_mean=float(np.mean(residual)),
+        max_angle_of_attack=float(np.max(np.abs(s.angle_of_attack[sel]))),
+        fin_joint_amplitude=0.5 * float(np.max(fin) - np.min(fin)),
+        electrical_power=electrical)
