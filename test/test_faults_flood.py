@@ -333,7 +333,7 @@ def test_frequency_change_on_a_grid_point_is_followed_exactly(ros_context, ros_e
     Hermite between the old and the new frequency gives an acceleration of ~1.6e4 rad/s^2
     instead of -2 rad/s^2 (docs/faults.md F2; fixed in 7ce774f)."""
     from ucika_ros.model.dynamics import FishModel
-    from ucika_ros.nodes.motor_driver import PhaseSegments
+    from ucika_ros.model.motor import PhaseActuation
 
     sim = FishSim(context=ros_context, parameter_overrides=[  # 2 ms: the step of the case found
         Parameter("real_time_factor", value=0.0), Parameter("wait_for_actuation", value=True),
@@ -342,19 +342,19 @@ def test_frequency_change_on_a_grid_point_is_followed_exactly(ros_context, ros_e
     pub = pub_node.create_publisher(JointTrajectory, "tail_actuation", 10)
     graph(sim, pub_node)
     change, end = 2_010_000_000, 2_200_000_000
-    phase = PhaseSegments(math.pi / 24)
-    phase.start(0, 2 * math.pi * 1.0)
-    phase.change(change, 2 * math.pi * 2.5)
+    phase = PhaseActuation(math.pi / 24)
+    phase.start(0.0, 2 * math.pi * 1.0)
+    phase.change(change * 1e-9, 2 * math.pi * 2.5)
     grid = list(range(0, change, 10_000_000))
     times = grid + [change - 1, change] + list(range(change + 10_000_000, end + 1, 10_000_000))
-    samples = [phase.sample(t, left=(t == change - 1)) for t in times]
+    samples = [phase.sample(t * 1e-9, left=(t == change - 1)) for t in times]
     assert spin_until(ros_executor, lambda: pub.get_subscription_count() >= 1)
     pub.publish(messages.joint_trajectory(0, times, samples))
     assert spin_until(ros_executor, lambda: sim.waiting and sim.t_ns > change, timeout=10)
 
     model = FishModel(sim.params)
     state, t_ns, dt = model.initial_state(), 0, sim.dt_ns
-    exact = lambda t: phase.sample(round(t * 1e9))          # noqa: E731 - no interpolation at all
+    exact = lambda t: phase.sample(round(t * 1e9) * 1e-9)  # noqa: E731 - no interpolation at all
     while t_ns < sim.t_ns:
         state = model.step(state, t_ns * 1e-9, dt * 1e-9, exact)
         t_ns += dt

@@ -48,9 +48,9 @@ def test_restarted_driver_continues_theta1_without_a_jump(ros_context, ros_execu
         assert spin_until(ros_executor, lambda: sim.t_ns >= t_wait + NS // 2, timeout=10)
         assert sim.failure is None
         # The new driver's phase equals the old one's at its first point (phase 2 pi f t).
-        start, phase, omega = new.phase.segments[0]
-        assert start >= t_wait
-        assert math.sin(phase) == pytest.approx(math.sin(omega * start * 1e-9), abs=1e-9)
+        start, phase, omega = new.phase.segments[0]  # start in s of sim time
+        assert start >= t_wait * 1e-9
+        assert math.sin(phase) == pytest.approx(math.sin(omega * start), abs=1e-9)
         # theta1 seen on joint_states: no step larger than the motion allows between ticks.
         amplitude, rate_bound = math.pi / 24, math.pi / 24 * omega
         joints.sort()

@@ -19,7 +19,8 @@ from ucika_ros.bridge import messages  # noqa: E402
 from ucika_ros.model.motor import MotorCurve  # noqa: E402
 from ucika_ros.model.parameters import Parameters  # noqa: E402
 from ucika_ros.nodes.fish_sim import TrajectoryBuffer  # noqa: E402
-from ucika_ros.nodes.motor_driver import MotorDriver, PhaseSegments  # noqa: E402
+from ucika_ros.model.motor import PhaseActuation  # noqa: E402
+from ucika_ros.nodes.motor_driver import MotorDriver  # noqa: E402
 
 NS = 1_000_000_000
 P = Parameters.defaults()
@@ -83,10 +84,10 @@ def _assert_exact(buffer, start, end, omega, t0=0.0, phase0=0.0, n=400):
 
 
 def test_phase_segments_continuous():
-    seg = PhaseSegments(A)
-    seg.start(0, 10.0)
-    seg.change(NS // 2, 5.0)
-    left, right = seg.sample(NS // 2, left=True), seg.sample(NS // 2)
+    seg = PhaseActuation(A)
+    seg.start(0.0, 10.0)
+    seg.change(0.5, 5.0)
+    left, right = seg.sample(0.5, left=True), seg.sample(0.5)
     assert left[0] == pytest.approx(right[0], abs=1e-15)
     assert left[1] == pytest.approx(A * 10.0 * math.cos(5.0))
     assert right[1] == pytest.approx(A * 5.0 * math.cos(5.0))

@@ -7,7 +7,9 @@ that range is clamped to it: a negative torque to 0 (the line does not model dri
 motor backwards), a torque past stall to the stall torque (the tail stands still).
 
 The phase is integrated from the frequency, so theta1 stays continuous (and its rate jumps
-only by the change of frequency) when the torque changes.
+only by the change of frequency) when the torque changes. One class, ``PhaseActuation``,
+holds that phase for offline runs (a torque schedule) and for motor_driver (commands as
+they arrive).
 """
 
 from __future__ import annotations
@@ -25,6 +27,7 @@ __all__ = [
     "TorqueSchedule",
     "PhaseActuation",
     "ActuationSample",
+    "phase_sample",
     "load_torque_schedule",
 ]
 
@@ -121,64 +124,156 @@ def load_torque_schedule(path: str | Path) -> TorqueSchedule:
         raise ParameterError(f"{path}: {err}") from None
 
 
-class PhaseActuation:
-    """theta1(t) = A sin(phase(t)), phase' = 2 pi f(T(t)) (eqs. 11, 22), phase(0) = 0.
+def phase_segment(starts, t: float, left: bool = False) -> int:
+    """Index of the phase segment in force at t: the last one starting at or before t
+    (``left``: strictly before t, the limit from the left at a change); 0 before the first.
+    ``starts`` increases (a list or an array; binary search)."""
+    lo, hi = 0, len(starts)
+    while lo < hi:
+        mid = (lo + hi) // 2
+        if starts[mid] < t or (not left and starts[mid] == t):
+            lo = mid + 1
+        else:
+            hi = mid
+    return lo - 1 if lo > 0 else 0
 
-    ``sample(t)`` is exact (closed form per constant-torque segment), so an integrator can
-    ask for any sub-step time.
+
+def phase_sample(amplitude: float, starts, phases, omegas, t: float, left: bool = False) -> ActuationSample:
+    """Eq. 11 on a phase that is piecewise linear in time: (theta1, rate, accel) at t.
+
+    Segment i starts at ``starts[i]`` [s] with phase ``phases[i]`` [rad] and runs at the
+    angular frequency ``omegas[i]`` = 2 pi f [rad/s] (eq. 22) until the next start.
+    """
+    i = phase_segment(starts, t, left)
+    omega = omegas[i]
+    phase = phases[i] + omega * (t - starts[i])
+    s, c = math.sin(phase), math.cos(phase)
+    return amplitude * s, amplitude * omega * c, -amplitude * omega * omega * s
+
+
+class PhaseActuation:
+    """theta1(t) = A sin(phase(t)), phase' = 2 pi f (eqs. 11, 22): the tail actuation.
+
+    The phase is a list of segments of constant angular frequency, continuous at every
+    change, so theta1 never jumps and its rate jumps only by the change of frequency.
+    ``sample(t)`` is exact (closed form per segment), so an integrator can ask for any
+    sub-step time. Built from a torque schedule for offline runs (``from_parameters``), or
+    grown segment by segment (``start``, ``change``, ``prune``) by motor_driver as torque
+    commands arrive. Times in s, angles in rad.
     """
 
-    def __init__(self, amplitude: float, curve: MotorCurve, schedule: TorqueSchedule):
-        self.amplitude = amplitude
-        self.curve = curve
-        self.schedule = schedule
-        self.frequencies = tuple(curve.frequency(q) for q in schedule.torques)
-        phases = [0.0]
-        for i in range(1, len(schedule.times)):
-            span = schedule.times[i] - schedule.times[i - 1]
-            phases.append(phases[-1] + 2.0 * math.pi * self.frequencies[i - 1] * span)
-        self.start_phases = tuple(phases)
+    def __init__(self, amplitude: float, segments: Sequence[tuple[float, float, float]] = ()):
+        self.amplitude = float(amplitude)
+        # Three parallel lists (start [s], phase at start [rad], omega [rad/s]): what
+        # phase_sample reads, here and in compiled code (as arrays).
+        self.starts: list[float] = [float(s[0]) for s in segments]
+        self.phases: list[float] = [float(s[1]) for s in segments]
+        self.omegas: list[float] = [float(s[2]) for s in segments]
+        self._arrays = None
+
+    @classmethod
+    def from_schedule(cls, amplitude: float, curve: MotorCurve, schedule: TorqueSchedule) -> "PhaseActuation":
+        """Phase 0 at t = 0, each torque of the schedule turned into a frequency by eq. 22."""
+        act = cls(amplitude)
+        act.start(schedule.times[0], 2.0 * math.pi * curve.frequency(schedule.torques[0]))
+        for t, torque in zip(schedule.times[1:], schedule.torques[1:]):
+            act.change(t, 2.0 * math.pi * curve.frequency(torque))
+        return act
 
     @classmethod
     def from_parameters(cls, params: Parameters, schedule: TorqueSchedule | float) -> "PhaseActuation":
         if not isinstance(schedule, TorqueSchedule):
             schedule = TorqueSchedule.constant(float(schedule))
-        return cls(params["motor.amplitude"], MotorCurve.from_parameters(params), schedule)
+        return cls.from_schedule(params["motor.amplitude"], MotorCurve.from_parameters(params), schedule)
 
-    def _segment(self, t: float) -> int:
-        return max(bisect.bisect_right(self.schedule.times, t) - 1, 0)
+    @property
+    def segments(self) -> list[tuple[float, float, float]]:
+        """(start [s], phase at start [rad], omega [rad/s]) of each segment."""
+        return list(zip(self.starts, self.phases, self.omegas))
 
-    def phase(self, t: float) -> float:
-        i = self._segment(t)
-        return self.start_phases[i] + 2.0 * math.pi * self.frequencies[i] * (t - self.schedule.times[i])
+    # ------------------------------------------------------------------ building
+    def start(self, t: float, omega: float, phase: float = 0.0) -> None:
+        """Forget every segment: from t on, angular frequency omega, starting at ``phase``."""
+        self.starts, self.phases, self.omegas = [float(t)], [float(phase)], [float(omega)]
+        self._arrays = None
+
+    def change(self, t: float, omega: float) -> None:
+        """New angular frequency from t on (segments from t on are dropped), phase continuous."""
+        phase = self.phase(t)
+        keep = phase_segment(self.starts, t, left=True) + 1 if self.starts and self.starts[0] < t else 0
+        del self.starts[keep:], self.phases[keep:], self.omegas[keep:]
+        self.starts.append(float(t))
+        self.phases.append(phase)
+        self.omegas.append(float(omega))
+        self._arrays = None
+
+    def prune(self, before: float) -> None:
+        """Forget segments that ended at or before ``before``."""
+        drop = 0
+        while drop + 1 < len(self.starts) and self.starts[drop + 1] <= before:
+            drop += 1
+        if drop:
+            del self.starts[:drop], self.phases[:drop], self.omegas[:drop]
+            self._arrays = None
+
+    def clear(self) -> None:
+        self.starts, self.phases, self.omegas = [], [], []
+        self._arrays = None
+
+    # ------------------------------------------------------------------ evaluation
+    def arrays(self):
+        """(starts, phases, omegas) as float arrays, for phase_sample in compiled code."""
+        if self._arrays is None:
+            import numpy as np
+
+            self._arrays = (np.array(self.starts, dtype=float), np.array(self.phases, dtype=float),
+                            np.array(self.omegas, dtype=float))
+        return self._arrays
+
+    @property
+    def omega(self) -> float:
+        """The angular frequency of the last segment [rad/s]."""
+        return self.omegas[-1]
+
+    def phase(self, t: float, left: bool = False) -> float:
+        i = phase_segment(self.starts, t, left)
+        return self.phases[i] + self.omegas[i] * (t - self.starts[i])
 
     def frequency(self, t: float) -> float:
-        return self.frequencies[self._segment(t)]
+        """Tail-beat frequency [Hz] in force at t."""
+        return self.omegas[phase_segment(self.starts, t)] / (2.0 * math.pi)
 
-    def sample(self, t: float) -> ActuationSample:
-        """(theta1, theta1_rate, theta1_accel) at time t [rad, rad/s, rad/s^2]."""
-        i = self._segment(t) if len(self.start_phases) > 1 else 0
-        omega = 2.0 * math.pi * self.frequencies[i]
-        phase = self.start_phases[i] + omega * (t - self.schedule.times[i])
-        s, c = math.sin(phase), math.cos(phase)
-        a = self.amplitude
-        return a * s, a * omega * c, -a * omega * omega * s
+    def sample(self, t: float, left: bool = False) -> ActuationSample:
+        """(theta1, theta1_rate, theta1_accel) at time t [rad, rad/s, rad/s^2]; ``left``: the
+        limit from before a segment start."""
+        return _phase_sample(self.amplitude, self.starts, self.phases, self.omegas, t, left)
 
     __call__ = sample
+
+    def _segment_array(self, t):
+        import numpy as np
+
+        starts, _, _ = self.arrays()
+        return np.clip(np.searchsorted(starts, t, side="right") - 1, 0, None)
 
     def sample_array(self, t):
         """sample() over an array of times: arrays (theta1, rate, accel)."""
         import numpy as np
 
         t = np.asarray(t, dtype=float)
-        seg = np.clip(np.searchsorted(self.schedule.times, t, side="right") - 1, 0, None)
-        omega = 2.0 * math.pi * np.asarray(self.frequencies)[seg]
-        phase = np.asarray(self.start_phases)[seg] + omega * (t - np.asarray(self.schedule.times)[seg])
+        starts, phases, omegas = self.arrays()
+        seg = self._segment_array(t)
+        omega = omegas[seg]
+        phase = phases[seg] + omega * (t - starts[seg])
         s, c = np.sin(phase), np.cos(phase)
         return self.amplitude * s, self.amplitude * omega * c, -self.amplitude * omega * omega * s
 
     def frequency_array(self, t):
+        """frequency() over an array of times [Hz]."""
         import numpy as np
 
-        seg = np.clip(np.searchsorted(self.schedule.times, np.asarray(t, float), side="right") - 1, 0, None)
-        return np.asarray(self.frequencies)[seg]
+        return self.arrays()[2][self._segment_array(np.asarray(t, dtype=float))] / (2.0 * math.pi)
+
+
+# The Python function on the lists (a compiled phase_sample would be called from compiled code).
+_phase_sample = getattr(phase_sample, "py_func", phase_sample)

@@ -52,55 +52,13 @@ from diagnostic_msgs.msg import DiagnosticArray
 from ucika_ros.bridge import messages
 from ucika_ros.bridge.ros_parameters import (declare_model_parameters, make_validator, node_descriptor,
                                              parameters_from_node, specs_named)
-from ucika_ros.model.motor import MotorCurve
+from ucika_ros.model.motor import MotorCurve, PhaseActuation
 from ucika_ros.nodes.runner import run_node
 
-__all__ = ["MotorDriver", "PhaseSegments", "main"]
+__all__ = ["MotorDriver", "main"]
 
 MOTOR_PARAMETERS = ("motor.amplitude", "motor.curve_slope", "motor.curve_intercept")
 _NS = 1_000_000_000
-
-
-class PhaseSegments:
-    """theta1(t) = A sin(phase(t)) as segments of constant angular frequency, times in ns."""
-
-    def __init__(self, amplitude: float):
-        self.amplitude = amplitude
-        self.segments: list[tuple[int, float, float]] = []  # (start_ns, phase at start, omega)
-
-    def clear(self) -> None:
-        self.segments.clear()
-
-    def _index(self, t_ns: int, left: bool = False) -> int:
-        i = len(self.segments) - 1
-        while i > 0 and (self.segments[i][0] >= t_ns if left else self.segments[i][0] > t_ns):
-            i -= 1
-        return i
-
-    def phase(self, t_ns: int, left: bool = False) -> float:
-        start, phase0, omega = self.segments[self._index(t_ns, left)]
-        return phase0 + omega * ((t_ns - start) * 1e-9)
-
-    def sample(self, t_ns: int, left: bool = False) -> tuple[float, float, float]:
-        """(theta1, rate, accel) at t_ns; ``left``: the limit from before a segment start."""
-        start, phase0, omega = self.segments[self._index(t_ns, left)]
-        phase = phase0 + omega * ((t_ns - start) * 1e-9)
-        s, c = math.sin(phase), math.cos(phase)
-        a = self.amplitude
-        return a * s, a * omega * c, -a * omega * omega * s
-
-    def start(self, t_ns: int, omega: float, phase: float = 0.0) -> None:
-        self.segments = [(t_ns, phase, omega)]
-
-    def change(self, t_ns: int, omega: float) -> None:
-        """New frequency from t_ns on, phase continuous."""
-        phase = self.phase(t_ns)
-        self.segments = [s for s in self.segments if s[0] < t_ns] + [(t_ns, phase, omega)]
-
-    def prune(self, before_ns: int) -> None:
-        """Forget segments that ended before ``before_ns``."""
-        while len(self.segments) > 1 and self.segments[1][0] <= before_ns:
-            self.segments.pop(0)
 
 
 def _ceil(t_ns: int, grid_ns: int) -> int:
@@ -140,7 +98,8 @@ class MotorDriver(Node):
             0.01, 3600.0, read_only=True))
         params = parameters_from_node(self, MOTOR_PARAMETERS)
         self.curve = MotorCurve.from_parameters(params)
-        self.phase = PhaseSegments(params["motor.amplitude"])
+        # the phase-continuous actuation, in seconds of sim time (sim ns * 1e-9)
+        self.phase = PhaseActuation(params["motor.amplitude"])
         self.grid_ns = max(1, round(self.get_parameter("point_period").value * _NS))
         self.horizon_ns = max(self.grid_ns, round(self.get_parameter("horizon").value * _NS))
         # extend when less than low_water_ns is left ahead of the clock
@@ -212,7 +171,7 @@ class MotorDriver(Node):
         if self.sent_end_ns is None:
             self._start(omega)
             return
-        if omega == self.phase.segments[-1][2]:
+        if omega == self.phase.omega:
             self.pending_omega = None  # the frequency in force (a re-sent command): no change
             return
         if self.sent_end_ns > self.clock_ns + self.horizon_ns:
@@ -247,7 +206,7 @@ class MotorDriver(Node):
         waiting = self.clock_ns == 0 or self._stuck[2] >= 2
         lead = 0 if waiting else self.start_lead_ns
         effect = _ceil(self.clock_ns + lead, self.grid_ns)
-        self.phase.start(effect, omega, self._joint_phase(effect, omega) if self.clock_ns > 0 else 0.0)
+        self.phase.start(effect * 1e-9, omega, self._joint_phase(effect, omega) if self.clock_ns > 0 else 0.0)
         self.last_effect_ns = effect
         self._publish(effect, max(effect + self.grid_ns, _ceil(self.clock_ns + self.horizon_ns, self.grid_ns)))
 
@@ -261,7 +220,7 @@ class MotorDriver(Node):
     def _apply(self, omega: float) -> None:
         """The new frequency from the end of what was sent, in a message of its own."""
         effect = self.sent_end_ns
-        self.phase.change(effect, omega)
+        self.phase.change(effect * 1e-9, omega)
         self.last_effect_ns = effect
         self._publish(effect, max(effect + self.grid_ns, _ceil(self.clock_ns + self.horizon_ns, self.grid_ns)),
                       left_limit=True)
@@ -296,7 +255,7 @@ class MotorDriver(Node):
             self.pending_omega = None
             if self.command is not None:
                 effect = _ceil(t, self.grid_ns)
-                self.phase.start(effect, 2.0 * math.pi * self.curve.frequency(self.command))
+                self.phase.start(effect * 1e-9, 2.0 * math.pi * self.curve.frequency(self.command))
                 self.last_effect_ns = effect
                 self._publish(effect, max(effect + self.grid_ns, _ceil(t + self.horizon_ns, self.grid_ns)))
             return
@@ -348,12 +307,12 @@ class MotorDriver(Node):
         self._warn("restart", f"fish_sim has waited at {t * 1e-9:.6f} s for {now - since:.1f} s "
                               f"although tail_actuation was sent to {self.sent_end_ns * 1e-9:.6f} s: "
                               f"sending it again from {effect * 1e-9:.6f} s")
-        omega = self.pending_omega if self.pending_omega is not None else self.phase.segments[-1][2]
+        omega = self.pending_omega if self.pending_omega is not None else self.phase.omega
         self.pending_omega = None
         if self.joint is not None and self.joint[0] <= effect:
-            self.phase.start(effect, omega, self._joint_phase(effect, omega))  # the tail as it is
+            self.phase.start(effect * 1e-9, omega, self._joint_phase(effect, omega))  # the tail as it is
         else:
-            self.phase.change(effect, omega)  # phase continuous with our own trajectory
+            self.phase.change(effect * 1e-9, omega)  # phase continuous with our own trajectory
         self.last_effect_ns = effect
         self.restarts += 1
         self._stuck = (t, now, 1)
@@ -374,11 +333,11 @@ class MotorDriver(Node):
         samples = []
         if left_limit and start_ns > 0:
             times.append(start_ns - 1)
-            samples.append(self.phase.sample(start_ns - 1))  # old frequency
+            samples.append(self.phase.sample((start_ns - 1) * 1e-9))  # old frequency
         t = start_ns
         while True:
             times.append(t)
-            samples.append(self.phase.sample(t))
+            samples.append(self.phase.sample(t * 1e-9))
             if t >= end_ns:
                 break
             t = min(_ceil(t + 1, self.grid_ns), end_ns)
@@ -386,7 +345,7 @@ class MotorDriver(Node):
         self.pub.publish(msg)
         self.messages_sent += 1
         self.sent_end_ns = end_ns
-        self.phase.prune(min(self.clock_ns, start_ns))
+        self.phase.prune(min(self.clock_ns, start_ns) * 1e-9)
 
     def publish_diagnostics(self) -> None:
         level = "WARN" if (self.rejected or self.clamped) else "OK"
