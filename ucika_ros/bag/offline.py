@@ -16,7 +16,7 @@ from typing import Any, Callable
 from ucika_ros.bag.errors import BagError
 from ucika_ros.bag.writer import BagWriter
 
-__all__ = ["message_type_name", "write_sim_result", "simulate_to_bag"]
+__all__ = ["message_type_name", "write_sim_result", "simulate_to_bag", "run_to_bag"]
 
 _NS = 1_000_000_000
 
@@ -138,6 +138,15 @@ def simulate_to_bag(params, bag_dir: str | Path, duration: float | None = None,
                     torque=None, rate: float = 50.0, show_progress: bool | None = None,
                     **kwargs) -> BagWriter:
     """Run ``ucika_ros.model.simulate`` and write the bag; tqdm progress on stderr."""
+    return run_to_bag(params, bag_dir, duration, torque, rate, show_progress, **kwargs)[1]
+
+
+def run_to_bag(params, bag_dir: str | Path, duration: float | None = None,
+               torque=None, rate: float = 50.0, show_progress: bool | None = None,
+               initial_pose: tuple[float, float, float] = (0.0, 0.0, 0.0),
+               **kwargs) -> tuple[Any, BagWriter]:
+    """:func:`simulate_to_bag` from ``initial_pose`` (x, y [m], yaw [rad]); returns the run's
+    SimResult with the writer."""
     from ucika_ros.model import simulate
 
     bag_dir = Path(bag_dir)
@@ -157,8 +166,9 @@ def simulate_to_bag(params, bag_dir: str | Path, duration: float | None = None,
             bar.update(max(0.0, float(t) - bar.n))
 
         result = simulate(params, duration=duration, torque=torque, output_rate=rate,
-                          on_progress=on_progress)
+                          on_progress=on_progress, initial_pose=initial_pose)
         bar.update(max(0.0, duration - bar.n))
     with tqdm(total=len(result.t), unit="tick", desc="write bag", file=sys.stderr,
               disable=disable) as bar:
-        return write_sim_result(result, bag_dir, progress=lambda i: bar.update(1), **kwargs)
+        writer = write_sim_result(result, bag_dir, progress=lambda i: bar.update(1), **kwargs)
+    return result, writer

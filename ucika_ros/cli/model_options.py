@@ -18,7 +18,7 @@ import argparse
 
 from ucika_ros.model.parameters import DEFAULT_PROFILE, PROFILE_NAMES
 
-__all__ = ["add_model_arguments", "model_parameters"]
+__all__ = ["add_model_arguments", "model_parameters", "add_initial_pose_argument", "initial_pose"]
 
 
 def add_model_arguments(parser: argparse.ArgumentParser, file_options: tuple[str, ...] = ("--params",),
@@ -31,6 +31,33 @@ def add_model_arguments(parser: argparse.ArgumentParser, file_options: tuple[str
                         help="parameter profile to start from: " + ", ".join(PROFILE_NAMES)
                              + f" (default: the file's 'profile' line, else {DEFAULT_PROFILE}); "
                                "replaces the file's profile line")
+
+
+def add_initial_pose_argument(parser: argparse.ArgumentParser) -> None:
+    """``--initial-pose X,Y,YAW`` (``dest="initial_pose"``, checked by :func:`initial_pose`)."""
+    parser.add_argument("--initial-pose", metavar="X,Y,YAW",
+                        help="start at rest at x, y [m] heading yaw [rad] in odom (default 0,0,0); "
+                             "write --initial-pose=-1,0,0 for a negative first value")
+
+
+def initial_pose(args: argparse.Namespace) -> tuple[float, float, float]:
+    """The ``--initial-pose`` of ``args`` as (x, y, yaw), or UserError in one line."""
+    import math
+
+    from ucika_ros.cli.errors import UserError
+
+    text = getattr(args, "initial_pose", None)
+    if text is None:
+        return (0.0, 0.0, 0.0)
+    parts = text.split(",")
+    try:
+        pose = tuple(float(v) for v in parts)
+    except ValueError:
+        pose = ()
+    if len(pose) != 3 or not all(math.isfinite(v) for v in pose):
+        raise UserError(f"--initial-pose {text!r}: expected X,Y,YAW: three finite numbers "
+                        "(m, m, rad), e.g. 0.5,-0.2,1.5708")
+    return pose
 
 
 def model_parameters(args: argparse.Namespace):

@@ -7,7 +7,8 @@ import math
 import sys
 
 from ucika_ros.cli.errors import UserError
-from ucika_ros.cli.model_options import add_model_arguments, model_parameters
+from ucika_ros.cli.model_options import (add_initial_pose_argument, add_model_arguments, initial_pose,
+                                         model_parameters)
 
 
 def add_parser(subparsers) -> argparse.ArgumentParser:
@@ -23,6 +24,7 @@ def add_parser(subparsers) -> argparse.ArgumentParser:
     parser.add_argument("--torque", type=float, metavar="T",
                         help="constant motor torque [N m] (default: scenario.torque)")
     add_model_arguments(parser, what="ROS 2 params file of the nodes")
+    add_initial_pose_argument(parser)
     parser.add_argument("--bag", metavar="DIR",
                         help="where the recorder writes the bag (default: bags/run_<date>_<time>)")
     parser.add_argument("--no-bag", action="store_true", help="do not record the run")
@@ -72,6 +74,7 @@ def run(args) -> int:
     from ucika_ros.nodes.graph import recorder_available, run_graph
 
     params = model_parameters(args)
+    pose = initial_pose(args)
     duration = params["scenario.duration"] if args.duration is None else args.duration
     if not (math.isfinite(duration) and duration > 0):
         raise UserError(f"--duration {duration!r}: allowed: a finite number > 0 s")
@@ -83,7 +86,7 @@ def run(args) -> int:
     progress = sys.stderr.isatty() if args.progress is None else args.progress
     try:
         result = run_graph(duration=duration, torque=args.torque, params_file=args.params,
-                           profile=args.profile,
+                           profile=args.profile, initial_pose=pose,
                            bag=bag, real_time_factor=args.real_time_factor, progress=progress)
     except RuntimeError as err:
         raise UserError(str(err)) from None

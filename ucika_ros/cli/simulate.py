@@ -6,7 +6,8 @@ import argparse
 import sys
 
 from ucika_ros.cli.errors import UserError
-from ucika_ros.cli.model_options import add_model_arguments, model_parameters
+from ucika_ros.cli.model_options import (add_initial_pose_argument, add_model_arguments, initial_pose,
+                                         model_parameters)
 
 
 def add_parser(subparsers) -> argparse.ArgumentParser:
@@ -24,6 +25,7 @@ def add_parser(subparsers) -> argparse.ArgumentParser:
     group.add_argument("--torque-schedule", metavar="FILE",
                        help="CSV of time [s], torque [N m] rows (piecewise constant)")
     add_model_arguments(parser)
+    add_initial_pose_argument(parser)
     parser.add_argument("--bag", required=True, metavar="DIR", help="output bag directory "
                         "(must not exist)")
     parser.add_argument("--rate", type=float, default=50.0, metavar="HZ",
@@ -40,11 +42,12 @@ def add_parser(subparsers) -> argparse.ArgumentParser:
 
 def run(args) -> int:
     from ucika_ros.bag.errors import BagError
-    from ucika_ros.bag.offline import simulate_to_bag
+    from ucika_ros.bag.offline import run_to_bag
     from ucika_ros.model import load_torque_schedule
     from ucika_ros.model.integrator import IntegrationError
 
     params = model_parameters(args)
+    pose = initial_pose(args)
     torque = args.torque
     if args.torque_schedule:
         try:
@@ -58,10 +61,10 @@ def run(args) -> int:
         raise UserError(f"ucika simulate builds ROS messages and needs the ROS 2 Python "
                         f"packages ({err}); install ucika_ros[ros]") from None
     try:
-        writer = simulate_to_bag(params, args.bag, duration=args.duration, torque=torque,
+        result, writer = run_to_bag(params, args.bag, duration=args.duration, torque=torque,
                                  rate=args.rate, show_progress=args.progress,
                                  namespace=args.namespace, markers=not args.no_markers,
-                                 publish_clock=not args.no_clock)
+                                 publish_clock=not args.no_clock, initial_pose=pose)
     except BagError as err:
         raise UserError(str(err)) from None
     except IntegrationError as err:
@@ -69,4 +72,40 @@ def run(args) -> int:
     print(f"wrote bag {writer.path}: {writer.message_count} messages on "
           f"{len(writer.topics)} topics, {(writer.end_ns or 0) * 1e-9:.3f} s of sim time",
           file=sys.stdout)
+    print(run_summary(result))
     return 0
+
+
+def run_summary(result) -> str:
+    """Final pose and the power budget over the last 10 s (docs/analysis.md, "Power")."""
+    from ucika_ros.model.parameters import ParameterError
+    from ucika_ros.model.power import summarize_power
+
+    rows = [("final pose", f"x {result.x[-1]:.4f} m, y {result.y[-1]:.4f} m, yaw {result.yaw[-1]:.4f} rad")]
+    try:
+        p = summarize_power(result)
+    except ParameterError as err:  # a run too short for a window
+        return "\n".join([f"{k:<34}{v}" for k, v in rows] + [f"(no power budget: {err})"])
+    efficiency = result.params["motor.efficiency"]
+
+    def value(v, unit, fmt=".4g"):
+        return "-" if v is None else f"{v:{fmt}} {unit}".rstrip()
+
+    rows += [
+        ("power window", f"{p.window[0]:.2f}-{p.window[1]:.2f} s"),
+        ("mean speed U", value(p.mean_speed, "m/s")),
+        ("thrust T (along the course)", value(p.thrust, "N")),
+        ("mechanical power P_m", value(p.mechanical_power, "W")),
+        ("wake power P_wake", value(p.wake_power, "W")),
+        ("drag power P_drag", value(p.drag_power, "W")),
+        ("damper power", value(p.damper_power, "W")),
+        ("Froude efficiency T U / P_m", value(p.froude_efficiency, "")),
+        ("cost of transport P_m / (m g U)", value(p.cost_of_transport, "")),
+        ("energy residual, mean |r|", value(p.energy_residual, "W", ".3g")
+         + f" (max {p.energy_residual_max:.3g} W)"),
+    ]
+    if p.electrical_power is not None:
+        rows.append((f"electrical power (estimate, motor.efficiency {efficiency:g})",
+                     value(p.electrical_power, "W")))
+    width = max(len(k) for k, _ in rows) + 2
+    return "\n".join(f"{k:<{width}}{v}" for k, v in rows)

@@ -4,6 +4,8 @@
   its default taken from the read-only ``profile`` parameter (config/profiles/<name>.yaml,
   default ``calibrated``; the file's values override it), validated by its spec; a valid change of a physical parameter rebuilds the model before
   the next step; an invalid one is refused with the spec's reason.
+* The run starts at rest at ``initial_pose.x``, ``initial_pose.y`` [m], ``initial_pose.yaw``
+  [rad] in ``odom`` (default the origin, heading +x); a change applies at the next ``~/reset``.
 * Fixed internal step ``integrator.fixed_step`` (one RKF45 step, ``FishModel.step``); the sim
   time is an integer count of nanoseconds, so it never drifts and never depends on timer
   jitter. ``real_time_factor`` paces it against the wall clock (0: as fast as possible).
@@ -47,6 +49,9 @@ from ucika_ros.nodes.runner import run_node
 __all__ = ["FishSim", "TrajectoryBuffer", "main"]
 
 _NS = 1_000_000_000
+#: The initial pose parameters: (axis, what, unit, |bound|).
+INITIAL_POSE = (("x", "x position", "m", 1.0e6), ("y", "y position", "m", 1.0e6),
+                ("yaw", "heading (yaw)", "rad", 2.0 * math.pi))
 # joint_states is latched (transient_local): a motor_driver started while fish_sim waits
 # (no new ticks) still gets the tail's last state and continues it without a jump.
 # Volatile subscribers (robot_state_publisher, rviz) are compatible with it.
@@ -192,6 +197,10 @@ class FishSim(Node):
             "stop integrating when the sim time reaches this [s]; 0: never", 0.0, 1.0e9))
         self.declare_parameter("diagnostics_period", 1.0, node_descriptor(
             "wall time between /diagnostics messages [s]", 0.01, 3600.0, read_only=True))
+        for axis, what, unit, bound in INITIAL_POSE:
+            self.declare_parameter(f"initial_pose.{axis}", 0.0, node_descriptor(
+                f"{what} of the centre of mass in odom at the start and after ~/reset [{unit}]",
+                -bound, bound))
 
         self.params = parameters_from_node(self)
         self.model = FishModel(self.params)
@@ -242,9 +251,14 @@ class FishSim(Node):
     # ------------------------------------------------------------------ time bookkeeping
     def _reset_time(self) -> None:
         self.t_ns = 0
-        self.state = self.model.initial_state()
+        self.state = self.model.initial_state(*self.initial_pose)
         self.next_pub_ns = 0
         self._anchor = None  # (wall, sim_ns) for real-time pacing
+
+    @property
+    def initial_pose(self) -> tuple[float, float, float]:
+        """(x [m], y [m], yaw [rad]) of the start and of every reset."""
+        return tuple(float(self.get_parameter(f"initial_pose.{axis}").value) for axis, *_ in INITIAL_POSE)
 
     def _timer_period(self) -> float:
         return 0.0 if self._rtf == 0.0 else 0.005
@@ -520,7 +534,8 @@ class FishSim(Node):
         self.publish_tick()
         self.publish_diagnostics()
         response.success = True
-        response.message = "reset to the initial state at t = 0 s"
+        x, y, yaw = self.initial_pose
+        response.message = f"reset to the initial state at t = 0 s (x {x:g} m, y {y:g} m, yaw {yaw:g} rad)"
         return response
 
     def on_pause(self, request, response):

@@ -125,12 +125,15 @@ def _profile_override(profile):
     return [] if profile is None else [Parameter(PROFILE_PARAMETER, value=str(profile))]
 
 
-def _make_nodes(context, params_file, duration, torque, real_time_factor, monitor=True, profile=None):
+def _make_nodes(context, params_file, duration, torque, real_time_factor, monitor=True, profile=None,
+                initial_pose=None):
     cli = ["--ros-args", "--params-file", str(params_file)] if params_file else None
+    pose = [] if initial_pose is None else [
+        Parameter(f"initial_pose.{axis}", value=float(v)) for axis, v in zip(("x", "y", "yaw"), initial_pose)]
     sim = FishSim(context=context, cli_args=cli, parameter_overrides=[
         Parameter("real_time_factor", value=float(real_time_factor)),
         Parameter("wait_for_actuation", value=True),
-        Parameter("end_time", value=float(duration))] + _profile_override(profile))
+        Parameter("end_time", value=float(duration))] + _profile_override(profile) + pose)
     driver = MotorDriver(context=context, cli_args=cli, parameter_overrides=_profile_override(profile))
     scenario = ScenarioNode(torque, context=context)
     return sim, driver, scenario, OdomMonitor(context=context) if monitor else None
@@ -140,11 +143,13 @@ def run_graph(duration: float = 5.0, torque: float | None = None, params_file: s
               bag: str | Path | None = None, real_time_factor: float = 0.0, progress: bool = False,
               timeout: float | None = None, domain_id: int | None = None,
               on_start: Callable | None = None, monitor: bool = True,
-              profile: str | None = None) -> GraphResult:
+              profile: str | None = None,
+              initial_pose: tuple[float, float, float] | None = None) -> GraphResult:
     """Start the graph, run to ``duration`` s of sim time, return what the monitor received.
 
     ``params_file`` (default ``config/ucika1.yaml``) goes to every node; ``profile``
-    replaces its profile line (as ``load_parameters(params_file, profile)``).
+    replaces its profile line (as ``load_parameters(params_file, profile)``); ``initial_pose``
+    (x, y [m], yaw [rad]) sets fish_sim's ``initial_pose.*`` parameters.
     ``monitor=False`` leaves the odom monitor out (the benchmark: only fish_sim and
     motor_driver work); the result then holds the final state only.
     """
@@ -164,7 +169,8 @@ def run_graph(duration: float = 5.0, torque: float | None = None, params_file: s
     bar = None
     try:
         sim, driver, scenario, odom_monitor = _make_nodes(context, params_file, duration, torque,
-                                                          real_time_factor, monitor, profile)
+                                                          real_time_factor, monitor, profile,
+                                                          initial_pose)
         nodes = [sim, driver, scenario] + ([odom_monitor] if monitor else [])
         recorder = None
         if bag is not None:
