@@ -6,7 +6,7 @@ import json
 
 import pytest
 
-from ucika_ros.analysis.reproduce import PAPER
+from ucika_ros.analysis.reproduce import PAPER, POWER
 from ucika_ros.cli.main import main
 from ucika_ros.model import PROFILE_NAMES, load_profile
 
@@ -26,11 +26,16 @@ def test_without_profile_every_profile_is_side_by_side(side_by_side):
     lines = side_by_side.splitlines()
     header = next(line for line in lines if line.startswith("quantity"))
     assert header.split() == ["quantity", "paper", *PROFILE_NAMES, "unit"]
-    rows = {line.split()[0]: line for line in lines if line.split() and line.split()[0] in PAPER}
-    assert set(rows) == set(PAPER)
+    rows = {line.split()[0]: line for line in lines if line.split() and line.split()[0] in {**PAPER, **POWER}}
+    assert set(rows) == set(PAPER) | set(POWER)
     for name, row in rows.items():
-        assert row.rstrip().endswith(PAPER[name][1] or "-"), row      # a unit on every line
-        assert row.count("%") == len(PROFILE_NAMES), row
+        unit = PAPER[name][1] if name in PAPER else POWER[name][0]
+        assert row.rstrip().endswith(unit or "-"), row      # a unit on every line
+        assert row.count("%") == (len(PROFILE_NAMES) if name in PAPER else 0), row
+    # the printed reading's budget does not close, the energy-consistent one's does (to < 1 % of P_m)
+    residual = [float(v) for v in rows["energy_residual"].split()[2:5]]
+    power = [float(v) for v in rows["mechanical_power"].split()[2:5]]
+    assert residual[0] > 0.1 * power[0] and residual[1] < 0.01 * power[1]
     # the printed reading and the energy-consistent one differ in speed
     speeds = rows["cruise_speed"].split()
     assert speeds[2] != speeds[4]
@@ -43,9 +48,16 @@ def test_one_profile_writes_the_json(tmp_path, capsys):
     assert out.splitlines()[0] == "profile: paper"
     data = json.loads(path.read_text())
     assert data["profile"] == "paper"
+    assert set(data) == {"profile"} | set(PAPER) | set(POWER)
     for name, (paper, unit, _) in PAPER.items():
         assert data[name]["paper"] == paper and data[name]["unit"] == unit
         assert isinstance(data[name]["model"], float)
+    for name, (unit, _) in POWER.items():
+        assert data[name] == {"paper": None, "model": data[name]["model"], "unit": unit}
+        assert isinstance(data[name]["model"], float)
+    assert data["mechanical_power"]["model"] > 0 and 0 < data["froude_efficiency"]["model"] < 1
+    # the printed reading's residual is reported, not hidden
+    assert data["energy_residual"]["model"] > 0.1 * data["mechanical_power"]["model"]
     # paper profile: the linkage to 0.01 %
     assert data["theta3_amplitude"]["model"] == pytest.approx(16.177, rel=1e-4)
 

@@ -8,6 +8,11 @@ with tank data (metrics.py), over the cruising window 30-40 s that the paper rep
 
 The caudal-fin amplitude is that of theta4 as eqs. 9-10 use it: the fin's angle to the
 world X axis (yaw + fin joint angle); docs/model.md, point 2.
+
+The power budget (POWER: Froude efficiency, mechanical power, energy-budget residual) is
+averaged over the same cruising window (``ucika_ros.model.power.summarize_power``); the
+paper gives no value for it. A run without the model's states (``ucika run``'s graph
+result) has no power rows' values.
 """
 
 from __future__ import annotations
@@ -20,7 +25,7 @@ import numpy as np
 from ..model import MotorCurve, Parameters, SimResult, TailLinkage, simulate
 from .metrics import compute_metrics, oscillation_amplitude
 
-__all__ = ["PAPER", "Quantity", "reproduce", "format_table", "format_side_by_side", "as_json",
+__all__ = ["PAPER", "POWER", "Quantity", "reproduce", "format_table", "format_side_by_side", "as_json",
            "CRUISE_WINDOW"]
 
 #: (paper value, unit, description): Section 7 of the paper, as listed in NOTES.md.
@@ -37,6 +42,14 @@ PAPER: dict[str, tuple[float, str, str]] = {
     "lateral_amplitude": (0.025, "m", "lateral (Y) oscillation amplitude (Fig. 10)"),
     "yaw_amplitude": (5.56, "deg", "swing about the centre of mass (Fig. 13)"),
     "fin_amplitude": (18.7, "deg", "caudal-fin oscillation amplitude (Fig. 14)"),
+}
+
+#: (unit, description): the power budget over the same window (model/power.py). The paper
+#: gives none of these values.
+POWER: dict[str, tuple[str, str]] = {
+    "froude_efficiency": ("", "T U / P_m: thrust along the course times speed over the mechanical power"),
+    "mechanical_power": ("W", "P_m, mean power the linkage delivers to the fin"),
+    "energy_residual": ("W", "mean |P_m - dE/dt - P_wake - P_drag - P_damper|: 0 when the equations conserve energy"),
 }
 
 CRUISE_WINDOW = (30.0, 40.0)
@@ -101,8 +114,15 @@ def reproduce(params: Parameters, result: SimResult | None = None) -> list[Quant
         "yaw_amplitude": math.degrees(metrics.yaw_amplitude),
         "fin_amplitude": math.degrees(fin),
     }
-    return [Quantity(name, paper, None if model[name] is None else float(model[name]), unit, desc)
-            for name, (paper, unit, desc) in PAPER.items()]
+    table = [Quantity(name, paper, None if model[name] is None else float(model[name]), unit, desc)
+             for name, (paper, unit, desc) in PAPER.items()]
+    power = None
+    if hasattr(result, "power_summary"):
+        power = result.power_summary((metrics.cruise_window_start, metrics.cruise_window_end))
+    for name, (unit, desc) in POWER.items():
+        value = None if power is None else getattr(power, name)
+        table.append(Quantity(name, None, None if value is None else float(value), unit, desc))
+    return table
 
 
 def as_json(table: list[Quantity], profile: str | None = None) -> dict:
