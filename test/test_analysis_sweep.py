@@ -1,7 +1,6 @@
 """Parameter sweeps (ucika_ros.analysis.sweep, `ucika sweep`)."""
 
 import csv
-import math
 
 import numpy as np
 import pytest
@@ -17,8 +16,8 @@ from ucika_ros.model.parameters import ParameterError
 
 DURATION = 8.0
 AXES = ["drag.cx=0.3:0.5:2", "frequency=1:1.5:2"]
-COMPARED = ("cruise_speed", "strouhal", "froude_efficiency", "cost_of_transport", "tail_amplitude",
-            "yaw_amplitude", "transient_time", "torque")
+COMPARED = ("cruise_speed", "strouhal", "froude_efficiency", "cost_of_transport", "mechanical_power",
+            "tail_amplitude", "yaw_amplitude", "transient_time", "torque")
 
 
 def _same(a, b):
@@ -51,9 +50,19 @@ def test_a_point_matches_a_direct_run():
     m = compute_metrics(from_sim_result(res), frequency=1.0)
     assert row["cruise_speed"] == m.cruise_speed and row["strouhal"] == m.strouhal
     assert row["torque"] == pytest.approx(base["scenario.torque"])
+    power = res.power_summary((m.cruise_window_start, m.cruise_window_end))
+    for key in ("froude_efficiency", "cost_of_transport", "mechanical_power", "wake_power", "drag_power",
+                "energy_residual"):
+        assert row[key] == getattr(power, key), key
+    assert row["mean_thrust"] == power.thrust
+    assert row["froude_efficiency"] == pytest.approx(power.thrust * power.mean_speed / power.mechanical_power)
     assert row["cost_of_transport"] == pytest.approx(
-        row["torque"] * 2 * math.pi * 1.0 / (base["body.mass"] * 9.80665 * m.cruise_speed))
-    assert 0 < row["froude_efficiency"] < 1
+        power.mechanical_power / (base["body.mass"] * 9.80665 * power.mean_speed))
+    assert 0 < row["froude_efficiency"] < 1 and row["mechanical_power"] > 0
+    assert row["electrical_power_estimate"] is None                  # no motor efficiency given
+    assert "fin_power" not in row and "motor_power" not in row
+    eff = run_point({"motor.efficiency": 0.5}, base.to_flat(), duration=DURATION)
+    assert eff["electrical_power_estimate"] >= 2 * eff["mechanical_power"] > 0
 
 
 def test_a_sweep_equals_the_same_runs_one_by_one(tmp_path):
@@ -77,7 +86,7 @@ def test_a_sweep_equals_the_same_runs_one_by_one(tmp_path):
     assert float(rows[3]["cruise_speed"]) == pytest.approx(pooled.rows[3]["cruise_speed"], rel=1e-9)
     pngs = write_sweep_plots(pooled, tmp_path)
     assert [p.name for p in pngs] == ["cruise_speed.png", "strouhal.png", "froude_efficiency.png",
-                                      "cost_of_transport.png"]
+                                      "cost_of_transport.png", "mechanical_power.png"]
 
 
 def test_a_failing_point_is_reported_not_raised():

@@ -1,18 +1,21 @@
-"""Parameter sweeps: cruise speed, Strouhal number and efficiency over a grid of model runs.
+"""Parameter sweeps: cruise speed, Strouhal number and the power budget over a grid of runs.
 
 Each grid point is one ``simulate`` run from rest (``duration``, default scenario.duration)
 whose metrics are taken over the cruising window (the last ``periods`` tail-beat periods,
-``ucika_ros.analysis.metrics``). Besides those metrics every point reports:
+``ucika_ros.analysis.metrics``). Besides those metrics every point reports the power budget
+of the model (``ucika_ros.model.power.summarize_power``) over the same window:
 
+mechanical_power, wake_power, drag_power, damper_power, mean_thrust, energy_residual
+    P_m, the mean power the tail linkage delivers to the fin; P_wake, what the fin gives the
+    water; P_drag, the body drag's; the damper's; T, the mean fin force along the mean
+    course; the mean |residual| of the energy budget (0 for energy-consistent equations).
 froude_efficiency
-    eta = <F_fin . u> U / <P_fin>: the mean fin force along the mean course u times the
-    cruise speed U (useful power; at steady cruise it equals the mean body drag power)
-    over the mean hydrodynamic power the fin delivers to the water,
-    P_fin = -F_fin . v_G (F_fin the fluid force on the fin, eqs. 17-21; v_G the velocity of
-    the fin's point G). Means over the cruising window. ``None`` if P_fin <= 0.
-motor_power, cost_of_transport
-    P_motor = T 2 pi f (the commanded torque of eq. 22 at the shaft, the shaft turning once
-    per tail beat) and COT = P_motor / (m g U), dimensionless.
+    eta = T U / P_m (U: the window's mean speed); ``None`` if P_m <= 0.
+cost_of_transport
+    COT = P_m / (m g U), dimensionless, of the mechanical power.
+electrical_power_estimate
+    mean max(P_m, 0) / motor.efficiency, only when the parameter set gives motor.efficiency
+    (> 0); else empty. An estimate: the motor curve of eq. 22 says nothing of its losses.
 
 Grid axes are ``NAME=START:STOP:N`` (N values, ends included, numpy.linspace) of model
 parameters; the pseudo-parameter ``frequency`` (Hz) sets ``scenario.torque`` through the
@@ -40,11 +43,11 @@ from .errors import AnalysisError
 __all__ = ["SweepAxis", "SweepResult", "parse_axis", "grid_points", "run_point", "sweep",
            "write_sweep_csv", "write_sweep_plots", "RESULT_COLUMNS", "PSEUDO_PARAMETERS"]
 
-G = 9.80665
 PSEUDO_PARAMETERS = ("frequency",)
-RESULT_COLUMNS = ("cruise_speed", "strouhal", "froude_efficiency", "cost_of_transport", "tail_beat_frequency",
-                  "tail_amplitude", "lateral_amplitude", "yaw_amplitude", "fin_amplitude", "transient_time",
-                  "mean_thrust", "fin_power", "motor_power", "torque", "wall_time", "error")
+RESULT_COLUMNS = ("cruise_speed", "strouhal", "froude_efficiency", "cost_of_transport", "mechanical_power",
+                  "tail_beat_frequency", "tail_amplitude", "lateral_amplitude", "yaw_amplitude", "fin_amplitude",
+                  "transient_time", "mean_thrust", "wake_power", "drag_power", "damper_power", "energy_residual",
+                  "electrical_power_estimate", "torque", "wall_time", "error")
 
 
 @dataclass(frozen=True)
@@ -115,7 +118,7 @@ def run_point(point: Mapping[str, float], base_flat: Mapping[str, Any], duration
     A top-level function of plain data in and out, so that process pools and Dask workers
     can run it. Errors of one point are reported in its ``error`` column, not raised.
     """
-    from ucika_ros.model import FishModel, simulate
+    from ucika_ros.model import simulate
 
     from .metrics import compute_metrics
     from .trajectory import from_sim_result
@@ -135,25 +138,12 @@ def run_point(point: Mapping[str, float], base_flat: Mapping[str, Any], duration
         for key in ("cruise_speed", "strouhal", "tail_beat_frequency", "tail_amplitude", "lateral_amplitude",
                     "yaw_amplitude", "fin_amplitude", "transient_time"):
             row[key] = getattr(m, key)
-        u = np.array([math.cos(m.mean_heading), math.sin(m.mean_heading)])
-        model = FishModel(params)
-        sel = np.flatnonzero((result.t >= m.cruise_window_start - 1e-9) & (result.t <= m.cruise_window_end + 1e-9))
-        force, power = [], []
-        for i in sel:
-            kin = model.kinematics(result.states[i], result.actuation(i))
-            c, s = math.cos(result.yaw[i]), math.sin(result.yaw[i])
-            fx = kin.thrust * c - kin.lateral_force * s
-            fy = kin.thrust * s + kin.lateral_force * c
-            force.append(fx * u[0] + fy * u[1])
-            vgx, vgy = kin.fin_point_velocity
-            power.append(-(fx * vgx + fy * vgy))
-        thrust, fin_power = float(np.mean(force)), float(np.mean(power))
-        row["mean_thrust"], row["fin_power"] = thrust, fin_power
-        row["froude_efficiency"] = thrust * m.cruise_speed / fin_power if fin_power > 0 else None
-        motor_power = torque * 2.0 * math.pi * freq
-        row["motor_power"] = motor_power
-        if m.cruise_speed > 0:
-            row["cost_of_transport"] = motor_power / (float(params["body.mass"]) * G * m.cruise_speed)
+        power = result.power_summary((m.cruise_window_start, m.cruise_window_end))
+        row["mean_thrust"] = power.thrust
+        row["electrical_power_estimate"] = power.electrical_power
+        for key in ("froude_efficiency", "cost_of_transport", "mechanical_power", "wake_power", "drag_power",
+                    "damper_power", "energy_residual"):
+            row[key] = getattr(power, key)
     except Exception as err:  # one bad point must not end the sweep
         row["error"] = f"{type(err).__name__}: {err}"
     row["wall_time"] = time.perf_counter() - started
@@ -293,7 +283,9 @@ def write_sweep_csv(result: SweepResult, path: str | Path) -> Path:
 
 
 _PLOTTED = (("cruise_speed", "cruise speed [m/s]"), ("strouhal", "Strouhal number St = f A / U"),
-            ("froude_efficiency", "Froude efficiency"), ("cost_of_transport", "cost of transport"))
+            ("froude_efficiency", "Froude efficiency T U / P_m"),
+            ("cost_of_transport", "cost of transport P_m / (m g U)"),
+            ("mechanical_power", "mechanical power P_m [W]"))
 
 
 def write_sweep_plots(result: SweepResult, outdir: str | Path) -> list[Path]:
@@ -309,7 +301,10 @@ def write_sweep_plots(result: SweepResult, outdir: str | Path) -> list[Path]:
     for i, row in enumerate(result.rows):
         groups.setdefault(tuple(row[a.name] for a in others), []).append(i)
     paths = []
-    for key, label in _PLOTTED:
+    plotted = list(_PLOTTED)
+    if np.isfinite(result.column("electrical_power_estimate")).any():
+        plotted.append(("electrical_power_estimate", "electrical power, estimate from motor.efficiency [W]"))
+    for key, label in plotted:
         ys = result.column(key)
         fig = Figure(figsize=(6.5, 4.2))
         FigureCanvasAgg(fig)
