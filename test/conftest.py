@@ -4,6 +4,7 @@ At import (before any test can start rclpy):
 * the source tree is first on ``sys.path``, so tests exercise this checkout;
 * DDS stays on loopback: ``ucika_ros.bridge.dds.ensure_loopback_dds`` sets
   ``FASTRTPS_DEFAULT_PROFILES_FILE`` to this repo's ``config/fastdds_loopback.xml``,
+  ``SKIP_DEFAULT_XML_FILE=1``, ``UCIKA_DDS=loopback`` (processes the tests start inherit it),
   ``RMW_IMPLEMENTATION=rmw_fastrtps_cpp`` and a per-run ``ROS_DOMAIN_ID``
   (``UCIKA_TEST_DOMAIN_ID``, else a non-zero ``ROS_DOMAIN_ID``, else 50 + pid % 100);
 * ``AMENT_PREFIX_PATH`` defaults to ``sys.prefix`` (so ``ament_index_python`` works in a venv).

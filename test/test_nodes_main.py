@@ -46,3 +46,106 @@ def test_main_refuses_a_bad_params_file(repo_root, tmp_path):
     assert proc.returncode == 2
     assert "fish_sim: error:" in proc.stderr and "motor.amplitude" in proc.stderr
     assert "Traceback" not in proc.stderr
+
+
+NODES = ["fish_sim", "motor_driver", "recorder", "player"]
+
+
+def _env(repo_root, **extra):
+    env = dict(os.environ)
+    env["PYTHONPATH"] = str(repo_root) + os.pathsep + env.get("PYTHONPATH", "")
+    env.update(extra)
+    return env
+
+
+def test_help_prints_the_parameters_without_starting_ros(repo_root):
+    """--help lists every parameter the node declares (name, type, default, range,
+    description) and exits 0 before any DDS setup: a UCIKA_DDS that configure_dds would
+    refuse does not matter, and nothing is logged."""
+    import importlib
+
+    from ucika_ros.bridge.ros_parameters import yaml_text
+
+    env = _env(repo_root, UCIKA_DDS="refused-if-read")
+    procs = {n: subprocess.Popen([sys.executable, "-m", f"ucika_ros.nodes.{n}", "--help"], env=env,
+                                 stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True) for n in NODES}
+    for name, proc in procs.items():
+        out, err = proc.communicate(timeout=60)
+        assert proc.returncode == 0, err
+        assert err == "" and "[INFO]" not in out, err
+        module = importlib.import_module(f"ucika_ros.nodes.{name}")
+        declarations = (module.parameter_declarations() if hasattr(module, "parameter_declarations")
+                        else list(module.NODE_PARAMETERS))
+        assert declarations
+        for pname, default, desc in declarations:
+            assert f"  {pname} (" in out and f"default {yaml_text(default)}" in out, (name, pname)
+            assert desc.description and desc.description in out, (name, pname)
+        assert out.startswith(f"usage: ros2 run ucika_ros {name}")
+
+
+def test_fish_sim_help_shows_ranges_and_types(repo_root):
+    proc = subprocess.run([sys.executable, "-m", "ucika_ros.nodes.fish_sim", "-h"], env=_env(repo_root),
+                          capture_output=True, text=True, timeout=60)
+    assert proc.returncode == 0
+    assert "  publish_rate (double, default 50.0, range [0.01, 10000])" in proc.stdout
+    assert "  publish_clock (bool, default true, read-only)" in proc.stdout
+    assert "  linkage.solution (string, default exact)" in proc.stdout
+
+
+@pytest.mark.parametrize("content", [b"", b"# only a comment\n", b"\xff\xfe\x00garbage", b"[1, 2, 3]\n",
+                                     b"fish_sim: {ros__parameters: [1]}\n", b"just text\n", b"{a: [\n"],
+                         ids=["empty", "comment", "binary", "list", "params-not-mapping", "scalar",
+                              "broken-yaml"])
+def test_a_bad_params_file_is_refused_with_one_line(content, repo_root, tmp_path):
+    bad = tmp_path / "bad.yaml"
+    bad.write_bytes(content)
+    proc = subprocess.run([sys.executable, "-m", "ucika_ros.nodes.fish_sim", "--ros-args", "--params-file",
+                           str(bad)], env=_env(repo_root), capture_output=True, text=True, timeout=60)
+    assert proc.returncode == 2, proc.stderr
+    lines = [line for line in proc.stderr.splitlines() if line.strip()]
+    assert len(lines) == 1 and lines[0].startswith("fish_sim: error: ") and str(bad) in lines[0], proc.stderr
+
+
+def test_nodes_start_with_one_line_and_stop_cleanly_on_sigint(repo_root, tmp_path):
+    """Three nodes on one domain, as `ros2 run` starts them; SIGINT right after their
+    startup line (the recorder mid-discovery: its wait set is being rebuilt) and again after a
+    while of running: exit 0, no traceback, no rosout or wait-set error, the bag closed."""
+    params = str(repo_root / "config" / "ucika1.yaml")
+    env = _env(repo_root)
+    runs = []
+    for attempt, delay in enumerate((0.0, 1.5)):
+        bag = tmp_path / f"bag{attempt}"
+        cmds = {
+            "fish_sim": ["--ros-args", "--params-file", params, "-p", "real_time_factor:=5.0"],
+            "motor_driver": ["--ros-args", "--params-file", params],
+            "recorder": ["--ros-args", "-p", f"output:={bag}", "-p", "discovery_period:=0.01",
+                         "-p", "flush_period:=0.1"],
+        }
+        procs = {n: subprocess.Popen([sys.executable, "-m", f"ucika_ros.nodes.{n}", *a], env=env,
+                                     stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+                 for n, a in cmds.items()}
+        try:
+            first = {}
+            for name, proc in procs.items():
+                first[name] = proc.stderr.readline()  # the startup line
+            time.sleep(delay)
+            for proc in procs.values():
+                proc.send_signal(signal.SIGINT)
+            for name, proc in procs.items():
+                _, rest = proc.communicate(timeout=30)
+                runs.append((name, proc.returncode, first[name], first[name] + rest, bag))
+        finally:
+            for proc in procs.values():
+                if proc.poll() is None:
+                    proc.kill()
+                    proc.communicate()
+    for name, code, first, err, bag in runs:
+        assert code == 0, (name, err)
+        assert f"[{name}]: DDS loopback (UCIKA_DDS=loopback)" in first, (name, first)
+        assert "params file" in first
+        for bad in ("Traceback", "Failed to publish log message to rosout", "RCLError",
+                    "failed to initialize wait set", "Exception"):
+            assert bad not in err, (name, err)
+        if name == "recorder":
+            assert (bag / "metadata.yaml").is_file(), err
+            assert "messages" in err.splitlines()[-1], err

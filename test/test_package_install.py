@@ -189,15 +189,18 @@ def test_ensure_loopback_dds():
     assert Path(env["FASTRTPS_DEFAULT_PROFILES_FILE"]).name == "fastdds_loopback.xml"
     assert env["ROS_DOMAIN_ID"] == str(DEFAULT_DOMAIN_ID)
     assert env["RMW_IMPLEMENTATION"] == "rmw_fastrtps_cpp"
-    assert values == env
+    assert values.items() <= env.items()
 
     env = {"ROS_DOMAIN_ID": "7", "FASTRTPS_DEFAULT_PROFILES_FILE": str(REPO / "config" / "fastdds_loopback.xml")}
     ensure_loopback_dds(environ=env)
     assert env["ROS_DOMAIN_ID"] == "7"
     ensure_loopback_dds(domain_id=9, environ=env)
     assert env["ROS_DOMAIN_ID"] == "9"
+    env = {"FASTRTPS_DEFAULT_PROFILES_FILE": "/nonexistent/profile.xml"}
+    ensure_loopback_dds(environ=env)  # forced: the package's profile replaces another
+    assert Path(env["FASTRTPS_DEFAULT_PROFILES_FILE"]).name == "fastdds_loopback.xml"
     with pytest.raises(DdsConfigError):
-        ensure_loopback_dds(environ={"FASTRTPS_DEFAULT_PROFILES_FILE": "/nonexistent/profile.xml"})
+        ensure_loopback_dds(profile="/nonexistent/profile.xml", environ={})
     with pytest.raises(DdsConfigError):
         ensure_loopback_dds(environ={"RMW_IMPLEMENTATION": "rmw_cyclonedds_cpp"})
     with pytest.raises(DdsConfigError):

@@ -30,6 +30,8 @@ __all__ = [
     "specs_named",
     "declare_profile",
     "profile_parameters",
+    "model_declarations",
+    "format_parameter_help",
 ]
 
 _SPECS = {s.name: s for s in PARAMETER_SPECS}
@@ -98,9 +100,10 @@ def make_validator(specs: Sequence[ParameterSpec] = PARAMETER_SPECS,
 
 
 def node_descriptor(text: str, low: float | None = None, high: float | None = None,
-                    read_only: bool = False) -> ParameterDescriptor:
+                    read_only: bool = False, constraints: str = "") -> ParameterDescriptor:
     """The descriptor of a node's own (non-model) parameter, with an optional range."""
-    d = ParameterDescriptor(description=text, read_only=read_only)
+    d = ParameterDescriptor(description=text, read_only=read_only,
+                            additional_constraints=constraints)
     if low is not None:
         d.floating_point_range = [FloatingPointRange(from_value=low, to_value=high)]
     return d
@@ -113,12 +116,17 @@ def declare_profile(node) -> Parameters:
     as one line).
     """
     if not node.has_parameter(PROFILE_PARAMETER):
-        node.declare_parameter(PROFILE_PARAMETER, DEFAULT_PROFILE, ParameterDescriptor(
-            name=PROFILE_PARAMETER, type=ParameterType.PARAMETER_STRING, read_only=True,
-            description="parameter profile (config/profiles/<name>.yaml) that gives the model "
-                        "parameters' defaults; the params file's values override it",
-            additional_constraints="one of " + ", ".join(repr(n) for n in PROFILE_NAMES)))
+        node.declare_parameter(*profile_declaration())
     return profile_parameters(node)
+
+
+def profile_declaration() -> tuple[str, str, ParameterDescriptor]:
+    """``(name, default, descriptor)`` of the ``profile`` parameter."""
+    return (PROFILE_PARAMETER, DEFAULT_PROFILE, ParameterDescriptor(
+        name=PROFILE_PARAMETER, type=ParameterType.PARAMETER_STRING, read_only=True,
+        description="parameter profile (config/profiles/<name>.yaml) that gives the model "
+                    "parameters' defaults; the params file's values override it",
+        additional_constraints="one of " + ", ".join(repr(n) for n in PROFILE_NAMES)))
 
 
 def profile_parameters(node) -> Parameters:
@@ -139,9 +147,126 @@ def declare_model_parameters(node, names: Iterable[str] | None = None,
     """
     base = declare_profile(node)
     specs = specs_named(names)
-    ro = set(read_only)
-    node.declare_parameters("", [(s.name, base[s.name], descriptor(s, s.name in ro)) for s in specs])
+    node.declare_parameters("", model_declarations(names, read_only, base, with_profile=False))
     return specs
+
+
+def model_declarations(names: Iterable[str] | None = None, read_only: Iterable[str] = (),
+                       base: Parameters | None = None, with_profile: bool = True) -> list:
+    """``(name, default, descriptor)`` of ``profile`` (unless ``with_profile`` is false) and of
+    the model parameters ``names`` (all by default), defaults from ``base`` (else the default
+    profile's values)."""
+    ro = set(read_only)
+    base = base if base is not None else load_profile(DEFAULT_PROFILE)
+    return ([profile_declaration()] if with_profile else []) + [
+        (s.name, base[s.name], descriptor(s, s.name in ro)) for s in specs_named(names)]
+
+
+def model_declarations(names: Iterable[str] | None = None,
+                       read_only: Iterable[str] = ()) -> list[tuple[str, object, ParameterDescriptor]]:
+    """``(name, default, descriptor)`` of the model parameters ``names`` (all by default)."""
+    ro = set(read_only)
+    return [(s.name, s.default, descriptor(s, s.name in ro)) for s in specs_named(names)]
+
+
+_TYPE_NAMES = {ParameterType.PARAMETER_BOOL: "bool", ParameterType.PARAMETER_INTEGER: "int",
+               ParameterType.PARAMETER_DOUBLE: "double", ParameterType.PARAMETER_STRING: "string",
+               ParameterType.PARAMETER_STRING_ARRAY: "string[]",
+               ParameterType.PARAMETER_DOUBLE_ARRAY: "double[]",
+               ParameterType.PARAMETER_INTEGER_ARRAY: "int[]", ParameterType.PARAMETER_BOOL_ARRAY: "bool[]"}
+
+
+def _type_name(default, desc: ParameterDescriptor) -> str:
+    if desc.type in _TYPE_NAMES:
+        return _TYPE_NAMES[desc.type]
+    if isinstance(default, bool):
+        return "bool"
+    if isinstance(default, (list, tuple)):
+        return (_type_name(default[0], ParameterDescriptor()) if default else "string") + "[]"
+    return {int: "int", float: "double", str: "string"}.get(type(default), type(default).__name__)
+
+
+def format_parameter_help(declarations: Iterable[tuple[str, object, ParameterDescriptor]]) -> str:
+    """One block per parameter: name, type, default, range or allowed values, description,
+    read-only (what ``ros2 param describe`` shows, without a running node)."""
+    lines = []
+    for name, default, desc in declarations:
+        shown = yaml_text(default)
+        head = f"  {name} ({_type_name(default, desc)}, default {shown}"
+        if desc.floating_point_range:
+            r = desc.floating_point_range[0]
+            head += f", range [{r.from_value:g}, {r.to_value:g}]"
+        if desc.integer_range:
+            r = desc.integer_range[0]
+            head += f", range [{r.from_value}, {r.to_value}]"
+        head += ", read-only)" if desc.read_only else ")"
+        lines.append(head)
+        if desc.description:
+            lines.append(f"      {desc.description}")
+        if desc.additional_constraints:
+            lines.append(f"      allowed: {desc.additional_constraints}")
+    return "\n".join(lines)
+
+
+def yaml_text(value) -> str:
+    """A parameter value as it is written after ``-p name:=``."""
+    if isinstance(value, bool):
+        return "true" if value else "false"
+    if isinstance(value, str):
+        return repr(value) if value == "" or value != value.strip() else value
+    if isinstance(value, (list, tuple)):
+        return "[" + ", ".join(yaml_text(v) for v in value) + "]"
+    return repr(value) if isinstance(value, float) else str(value)
+
+
+_TYPE_NAMES = {ParameterType.PARAMETER_BOOL: "bool", ParameterType.PARAMETER_INTEGER: "int",
+               ParameterType.PARAMETER_DOUBLE: "double", ParameterType.PARAMETER_STRING: "string",
+               ParameterType.PARAMETER_STRING_ARRAY: "string[]",
+               ParameterType.PARAMETER_DOUBLE_ARRAY: "double[]",
+               ParameterType.PARAMETER_INTEGER_ARRAY: "int[]", ParameterType.PARAMETER_BOOL_ARRAY: "bool[]"}
+
+
+def _type_name(default, desc: ParameterDescriptor) -> str:
+    if desc.type in _TYPE_NAMES:
+        return _TYPE_NAMES[desc.type]
+    if isinstance(default, bool):
+        return "bool"
+    if isinstance(default, (list, tuple)):
+        return (_type_name(default[0], ParameterDescriptor()) if default else "string") + "[]"
+    return {int: "int", float: "double", str: "string"}.get(type(default), type(default).__name__)
+
+
+def format_parameter_help(declarations: Iterable[tuple[str, object, ParameterDescriptor]]) -> str:
+    """One block per parameter: name, type, default, range or allowed values, description,
+    read-only (what ``ros2 param describe`` shows, without a running node)."""
+    lines = []
+    for name, default, desc in declarations:
+        shown = yaml_text(default)
+        head = f"  {name} ({_type_name(default, desc)}, default {shown}"
+        if desc.floating_point_range:
+            r = desc.floating_point_range[0]
+            head += f", range [{r.from_value:g}, {r.to_value:g}]"
+        if desc.integer_range:
+            r = desc.integer_range[0]
+            head += f", range [{r.from_value}, {r.to_value}]"
+        head += ", read-only)" if desc.read_only else ")"
+        lines.append(head)
+        if desc.description:
+            lines.append(f"      {desc.description}")
+        if desc.additional_constraints:
+            lines.append(f"      allowed: {desc.additional_constraints}")
+    return "\n".join(lines)
+
+
+def yaml_text(value) -> str:
+    """A parameter value as it is written after ``-p name:=``."""
+    if isinstance(value, bool):
+        return "true" if value else "false"
+    if isinstance(value, str):
+        return repr(value) if value == "" or value != value.strip() else value
+    if isinstance(value, (list, tuple)):
+        return "[" + ", ".join(yaml_text(v) for v in value) + "]"
+    return repr(value) if isinstance(value, float) else str(value)
 
 
 def parameters_from_node(node, names: Iterable[str] | None = None, base: Parameters | None = None,

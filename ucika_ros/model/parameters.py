@@ -392,6 +392,11 @@ def parameters_from_params_tree(tree: Any, where: str = "params file",
         raise ParameterError(f"{where}: {err}") from None
 
 
+def read_params_file(path: str | Path) -> Any:
+    """The YAML document of a params file; ParameterError (one line) when it cannot be read."""
+    return _read_yaml(Path(path))
+
+
 def _read_yaml(path: Path) -> Any:
     import yaml
 
@@ -406,7 +411,11 @@ def _read_yaml(path: Path) -> Any:
     try:
         return yaml.safe_load(text)
     except yaml.YAMLError as err:
-        raise ParameterError(f"{path}: not valid YAML: {err}") from None
+        # One line: where and what (PyYAML's own text spans several, with a caret drawing).
+        mark = getattr(err, "problem_mark", None)
+        at = f" at line {mark.line + 1}, column {mark.column + 1}" if mark is not None else ""
+        problem = getattr(err, "problem", None) or str(err).splitlines()[0]
+        raise ParameterError(f"{path}: not valid YAML{at}: {problem}") from None
     except RecursionError:
         raise ParameterError(f"{path}: nested too deeply to be a params file") from None
 

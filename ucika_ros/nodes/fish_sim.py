@@ -40,8 +40,8 @@ from trajectory_msgs.msg import JointTrajectory
 from visualization_msgs.msg import MarkerArray
 
 from ucika_ros.bridge import messages
-from ucika_ros.bridge.ros_parameters import (declare_model_parameters, make_validator, node_descriptor,
-                                             parameters_from_node)
+from ucika_ros.bridge.ros_parameters import (declare_model_parameters, make_validator, model_declarations,
+                                             node_descriptor, parameters_from_node)
 from ucika_ros.model.dynamics import FishModel
 from ucika_ros.model.parameters import PARAMETER_SPECS, ParameterError
 from ucika_ros.nodes.runner import run_node
@@ -59,6 +59,30 @@ JOINT_STATES_QOS = QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE,
                               durability=DurabilityPolicy.TRANSIENT_LOCAL)
 _TYPES = {"odom": Odometry, "pose": PoseStamped, "twist": TwistStamped, "joint_states": JointState,
           "fin_angle": JointState, "markers": MarkerArray, "/clock": ClockMsg}
+
+
+#: fish_sim's own parameters (the model's come from PARAMETER_SPECS): (name, default, descriptor).
+NODE_PARAMETERS = (
+    ("publish_rate", 50.0, node_descriptor(
+        "rate of odom, pose, twist, joint_states, fin_angle, markers and /clock [Hz of sim time]",
+        0.01, 10000.0)),
+    ("real_time_factor", 1.0, node_descriptor(
+        "sim seconds per wall second; 0 runs as fast as possible [-]", 0.0, 10000.0)),
+    ("publish_clock", True, node_descriptor(
+        "publish /clock (sim time) at publish_rate", read_only=True)),
+    ("wait_for_actuation", False, node_descriptor(
+        "wait for tail_actuation from t = 0 instead of starting with the tail at rest",
+        read_only=True)),
+    ("start_paused", False, node_descriptor(
+        "start paused (resume with ~/pause false)", read_only=True)),
+    ("end_time", 0.0, node_descriptor(
+        "stop integrating when the sim time reaches this [s]; 0: never", 0.0, 1.0e9)),
+    ("diagnostics_period", 1.0, node_descriptor(
+        "wall time between /diagnostics messages [s]", 0.01, 3600.0, read_only=True)),
+) + tuple(
+    (f"initial_pose.{axis}", 0.0, node_descriptor(
+        f"{what} of the centre of mass in odom at the start and after ~/reset [{unit}]", -bound, bound))
+    for axis, what, unit, bound in INITIAL_POSE)
 
 
 class ActuationGap(LookupError):
@@ -181,26 +205,7 @@ class FishSim(Node):
         self._declaring = True  # the whole set is checked once, by building the model below
         self.add_on_set_parameters_callback(self._on_set_parameters)
         declare_model_parameters(self)
-        self.declare_parameter("publish_rate", 50.0, node_descriptor(
-            "rate of odom, pose, twist, joint_states, fin_angle, markers and /clock [Hz of sim time]",
-            0.01, 10000.0))
-        self.declare_parameter("real_time_factor", 1.0, node_descriptor(
-            "sim seconds per wall second; 0 runs as fast as possible [-]", 0.0, 10000.0))
-        self.declare_parameter("publish_clock", True, node_descriptor(
-            "publish /clock (sim time) at publish_rate", read_only=True))
-        self.declare_parameter("wait_for_actuation", False, node_descriptor(
-            "wait for tail_actuation from t = 0 instead of starting with the tail at rest",
-            read_only=True))
-        self.declare_parameter("start_paused", False, node_descriptor(
-            "start paused (resume with ~/pause false)", read_only=True))
-        self.declare_parameter("end_time", 0.0, node_descriptor(
-            "stop integrating when the sim time reaches this [s]; 0: never", 0.0, 1.0e9))
-        self.declare_parameter("diagnostics_period", 1.0, node_descriptor(
-            "wall time between /diagnostics messages [s]", 0.01, 3600.0, read_only=True))
-        for axis, what, unit, bound in INITIAL_POSE:
-            self.declare_parameter(f"initial_pose.{axis}", 0.0, node_descriptor(
-                f"{what} of the centre of mass in odom at the start and after ~/reset [{unit}]",
-                -bound, bound))
+        self.declare_parameters("", NODE_PARAMETERS)
 
         self.params = parameters_from_node(self)
         self.model = FishModel(self.params)
@@ -241,6 +246,14 @@ class FishSim(Node):
         self._level = "OK"
         self._rtf_window = (time.monotonic(), 0)
         self.achieved_rtf = 0.0
+
+    def startup_info(self) -> str:
+        """The node's part of the startup line."""
+        rtf = self._rtf
+        return (f"publish_rate {self.get_parameter('publish_rate').value:g} Hz, fixed step "
+                f"{self.dt_ns * 1e-9:g} s, real_time_factor "
+                + (f"{rtf:g}" if rtf else "0 (as fast as possible)")
+                + f", use_sim_time {str(self.get_parameter('use_sim_time').value).lower()}")
 
     def _warn(self, key: str, text: str, period: float = 2.0) -> None:
         now = time.monotonic()
@@ -549,8 +562,14 @@ class FishSim(Node):
         return response
 
 
+def parameter_declarations() -> list:
+    """Every parameter fish_sim declares, as ``--help`` lists them."""
+    return model_declarations() + list(NODE_PARAMETERS)
+
+
 def main(args=None) -> int:
-    return run_node("fish_sim", FishSim, args)
+    return run_node("fish_sim", FishSim, args, declarations=parameter_declarations,
+                    summary=__doc__.split("\n\n")[0])
 
 
 

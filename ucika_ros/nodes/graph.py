@@ -1,7 +1,7 @@
 """Run the node graph in one process: fish_sim + motor_driver (+ recorder) + a scenario node.
 
 Every node is a real ROS 2 node on its own rclpy Context, talking over DDS (loopback only,
-``ensure_loopback_dds``) and spun by one SingleThreadedExecutor. The scenario node publishes
+``configure_dds``: the user's DDS setup, else loopback only) and spun by one SingleThreadedExecutor. The scenario node publishes
 the torque on /motor_torque; fish_sim waits for the driver's first trajectory
 (``wait_for_actuation``), so the run starts at t = 0 with the torque in force, runs as fast as
 possible and stops at ``duration`` (``end_time``). A monitor node collects odom over DDS.
@@ -31,7 +31,7 @@ from rclpy.qos import DurabilityPolicy, QoSProfile
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64
 
-from ucika_ros.bridge.dds import ensure_loopback_dds
+from ucika_ros.bridge.dds import configure_dds
 from ucika_ros.bridge.messages import body_velocity, stamp_to_ns
 from ucika_ros.model.parameters import PROFILE_PARAMETER, default_config_path, load_parameters
 from ucika_ros.nodes.fish_sim import FishSim
@@ -153,7 +153,7 @@ def run_graph(duration: float = 5.0, torque: float | None = None, params_file: s
     ``monitor=False`` leaves the odom monitor out (the benchmark: only fish_sim and
     motor_driver work); the result then holds the final state only.
     """
-    ensure_loopback_dds(domain_id=domain_id)
+    dds = configure_dds(domain_id=domain_id)
 
     if params_file is None:
         params_file = default_config_path()
@@ -172,6 +172,7 @@ def run_graph(duration: float = 5.0, torque: float | None = None, params_file: s
                                                           real_time_factor, monitor, profile,
                                                           initial_pose)
         nodes = [sim, driver, scenario] + ([odom_monitor] if monitor else [])
+        sim.get_logger().info(dds.summary())
         recorder = None
         if bag is not None:
             recorder = _make_recorder(context, bag, params_file, profile)

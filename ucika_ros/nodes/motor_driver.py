@@ -50,8 +50,8 @@ from trajectory_msgs.msg import JointTrajectory
 from diagnostic_msgs.msg import DiagnosticArray
 
 from ucika_ros.bridge import messages
-from ucika_ros.bridge.ros_parameters import (declare_model_parameters, make_validator, node_descriptor,
-                                             parameters_from_node, specs_named)
+from ucika_ros.bridge.ros_parameters import (declare_model_parameters, make_validator, model_declarations,
+                                             node_descriptor, parameters_from_node, specs_named)
 from ucika_ros.model.motor import MotorCurve, PhaseActuation
 from ucika_ros.nodes.runner import run_node
 
@@ -59,6 +59,33 @@ __all__ = ["MotorDriver", "main"]
 
 MOTOR_PARAMETERS = ("motor.amplitude", "motor.curve_slope", "motor.curve_intercept")
 _NS = 1_000_000_000
+
+
+#: motor_driver's own parameters (besides MOTOR_PARAMETERS): (name, default, descriptor).
+NODE_PARAMETERS = (
+    ("horizon", 0.5, node_descriptor(
+        "trajectory kept ahead of /clock [s]; a torque command takes effect at the end of "
+        "what was already sent (latency horizon/2..horizon)",
+        0.005, 10.0, read_only=True)),
+    ("refill", 0.1, node_descriptor(
+        "the trajectory is extended to clock + horizon as soon as less than horizon - refill "
+        "is left ahead of /clock [s]",
+        0.0, 10.0, read_only=True)),
+    ("start_lead", 0.1, node_descriptor(
+        "the first command (nothing sent yet) takes effect this much after the clock, or at "
+        "once when the clock is 0 [s]",
+        0.0, 10.0, read_only=True)),
+    ("restart_after", 1.0, node_descriptor(
+        "wall seconds /clock may repeat one value (fish_sim waiting) while more trajectory "
+        "was sent before it is sent again from the clock [s]",
+        0.1, 3600.0, read_only=True)),
+    ("point_period", 0.01, node_descriptor(
+        "time between trajectory points [s] (quintic Hermite between them)",
+        0.0001, 0.1, read_only=True)),
+    ("diagnostics_period", 1.0, node_descriptor(
+        "wall time between /diagnostics messages [s]",
+        0.01, 3600.0, read_only=True)),
+)
 
 
 def _ceil(t_ns: int, grid_ns: int) -> int:
@@ -74,28 +101,7 @@ class MotorDriver(Node):
         # use_sim_time says; an extra TimeSource subscription would only cost time).
         self.add_on_set_parameters_callback(make_validator(specs_named(MOTOR_PARAMETERS)))
         declare_model_parameters(self, MOTOR_PARAMETERS, read_only=MOTOR_PARAMETERS)
-        self.declare_parameter("horizon", 0.5, node_descriptor(
-            "trajectory kept ahead of /clock [s]; a torque command takes effect at the end of "
-            "what was already sent (latency horizon/2..horizon)",
-            0.005, 10.0, read_only=True))
-        self.declare_parameter("refill", 0.1, node_descriptor(
-            "the trajectory is extended to clock + horizon as soon as less than horizon - refill "
-            "is left ahead of /clock [s]",
-            0.0, 10.0, read_only=True))
-        self.declare_parameter("start_lead", 0.1, node_descriptor(
-            "the first command (nothing sent yet) takes effect this much after the clock, or at "
-            "once when the clock is 0 [s]",
-            0.0, 10.0, read_only=True))
-        self.declare_parameter("restart_after", 1.0, node_descriptor(
-            "wall seconds /clock may repeat one value (fish_sim waiting) while more trajectory "
-            "was sent before it is sent again from the clock [s]",
-            0.1, 3600.0, read_only=True))
-        self.declare_parameter("point_period", 0.01, node_descriptor(
-            "time between trajectory points [s] (quintic Hermite between them)",
-            0.0001, 0.1, read_only=True))
-        self.declare_parameter("diagnostics_period", 1.0, node_descriptor(
-            "wall time between /diagnostics messages [s]",
-            0.01, 3600.0, read_only=True))
+        self.declare_parameters("", NODE_PARAMETERS)
         params = parameters_from_node(self, MOTOR_PARAMETERS)
         self.curve = MotorCurve.from_parameters(params)
         # the phase-continuous actuation, in seconds of sim time (sim ns * 1e-9)
@@ -141,6 +147,11 @@ class MotorDriver(Node):
                           clock=rclpy.clock.Clock())  # wall time: works while the sim waits
 
     # -------------------------------------------------------------------- helpers
+    def startup_info(self) -> str:
+        """The node's part of the startup line."""
+        return (f"horizon {self.horizon_ns * 1e-9:g} s, point_period {self.grid_ns * 1e-9:g} s, "
+                f"motor curve f = {self.curve.slope:g} T + {self.curve.intercept:g}")
+
     def _warn(self, key: str, text: str, period: float = 2.0) -> None:
         now = time.monotonic()
         if now - self._warned.get(key, -math.inf) >= period:
@@ -371,8 +382,14 @@ class MotorDriver(Node):
             self.clock_ns, name=f"{self.get_name()}: motor", level=level, message=text, values=values))
 
 
+def parameter_declarations() -> list:
+    """Every parameter motor_driver declares, as ``--help`` lists them."""
+    return model_declarations(MOTOR_PARAMETERS, read_only=MOTOR_PARAMETERS) + list(NODE_PARAMETERS)
+
+
 def main(args=None) -> int:
-    return run_node("motor_driver", MotorDriver, args)
+    return run_node("motor_driver", MotorDriver, args, declarations=parameter_declarations,
+                    summary=__doc__.split("\n\n")[0])
 
 
 

@@ -17,13 +17,13 @@ from __future__ import annotations
 import time
 from typing import Any
 
-import rclpy
 from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
 from std_srvs.srv import SetBool
 
 from ucika_ros.bag.errors import BagError
 from ucika_ros.bag.reader import open_bag
+from ucika_ros.bridge.ros_parameters import node_descriptor
 from ucika_ros.nodes.recorder import message_class
 from ucika_ros.nodes.runner import run_node
 
@@ -45,15 +45,25 @@ def qos_from_bag(profiles: Any) -> QoSProfile:
     return qos
 
 
+#: The player's parameters: (name, default, descriptor).
+NODE_PARAMETERS = (
+    ("bag", "", node_descriptor("the bag directory or .mcap file to play", read_only=True)),
+    ("rate", 1.0, node_descriptor("playback speed factor (2: twice as fast)", read_only=True,
+                                  constraints="a number > 0")),
+    ("loop", False, node_descriptor("start again at the end", read_only=True)),
+    ("topics", [""], node_descriptor("topics to play; empty: all", read_only=True)),
+    ("start_paused", False, node_descriptor("start paused (resume with ~/pause false)",
+                                            read_only=True)),
+    ("clock_rate", 0.0, node_descriptor(
+        "publish /clock from the log times at this rate [Hz of wall time] when the bag has "
+        "no /clock; 0: do not", 0.0, 10000.0, read_only=True)),
+)
+
+
 class Player(Node):
     def __init__(self, node_name: str = "player", **kwargs):
         super().__init__(node_name, **kwargs)
-        self.declare_parameter("bag", "")
-        self.declare_parameter("rate", 1.0)
-        self.declare_parameter("loop", False)
-        self.declare_parameter("topics", [""])
-        self.declare_parameter("start_paused", False)
-        self.declare_parameter("clock_rate", 0.0)
+        self.declare_parameters("", NODE_PARAMETERS)
         path = str(self.get_parameter("bag").value)
         if not path:
             raise BagError("parameter 'bag' is empty: give a bag directory or .mcap file")
@@ -155,13 +165,9 @@ class Player(Node):
         return response
 
 
-def _spin_until_finished(node) -> None:
-    while rclpy.ok() and not node.finished:
-        rclpy.spin_once(node, timeout_sec=0.05)
-
-
 def main(args=None) -> int:
-    return run_node("player", Player, args, spin=_spin_until_finished)
+    return run_node("player", Player, args, until=lambda node: node.finished,
+                    declarations=lambda: list(NODE_PARAMETERS), summary=__doc__.split("\n\n")[0])
 
 
 

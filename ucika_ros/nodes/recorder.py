@@ -30,7 +30,8 @@ from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
 
 from ucika_ros.bag.errors import BagError
 from ucika_ros.bag.writer import DEFAULT_CHUNK_SIZE, BagWriter, QosProfile
-from ucika_ros.bridge.ros_parameters import declare_model_parameters, make_validator, parameters_from_node
+from ucika_ros.bridge.ros_parameters import (declare_model_parameters, make_validator, model_declarations,
+                                             node_descriptor, parameters_from_node)
 from ucika_ros.model.parameters import PARAMETER_SPECS, ParameterError
 from ucika_ros.nodes.runner import run_node
 
@@ -38,6 +39,28 @@ __all__ = ["Recorder", "make_recorder", "DEFAULT_TOPICS", "main"]
 
 DEFAULT_TOPICS = ("odom", "pose", "twist", "joint_states", "fin_angle", "markers",
                   "tail_actuation", "/motor_torque", "/diagnostics", "/clock")
+
+
+#: The recorder's own parameters (the model's follow): (name, default, descriptor).
+NODE_PARAMETERS = (
+    ("output", "", node_descriptor(
+        "the bag directory, which must not exist; empty: ucika_<UTC date-time>", read_only=True)),
+    ("topics", list(DEFAULT_TOPICS), node_descriptor(
+        "topics to record; relative names resolve in the node's namespace", read_only=True)),
+    ("all_topics", False, node_descriptor("record every topic seen", read_only=True)),
+    ("discovery_period", 0.2, node_descriptor(
+        "wall time between looks for new topics [s]", 0.01, 60.0, read_only=True)),
+    ("flush_period", 2.0, node_descriptor(
+        "wall time between chunk flushes, the most a killed recorder loses [s]; 0: only when "
+        "a chunk is full", 0.0, 3600.0, read_only=True)),
+    ("chunk_size", DEFAULT_CHUNK_SIZE, node_descriptor(
+        "MCAP chunk size [bytes]", read_only=True, constraints="an integer > 0")),
+    ("compression", "zstd", node_descriptor(
+        "MCAP chunk compression", read_only=True, constraints="zstd, lz4 or none")),
+    ("parameters_from", "fish_sim", node_descriptor(
+        "node whose model parameters are stored in the bag; empty: the recorder's own",
+        read_only=True)),
+)
 
 
 def message_class(type_name: str):
@@ -49,14 +72,7 @@ def message_class(type_name: str):
 class Recorder(Node):
     def __init__(self, node_name: str = "recorder", **kwargs):
         super().__init__(node_name, **kwargs)
-        self.declare_parameter("output", "")
-        self.declare_parameter("topics", list(DEFAULT_TOPICS))
-        self.declare_parameter("all_topics", False)
-        self.declare_parameter("discovery_period", 0.2)
-        self.declare_parameter("flush_period", 2.0)
-        self.declare_parameter("chunk_size", DEFAULT_CHUNK_SIZE)
-        self.declare_parameter("compression", "zstd")
-        self.declare_parameter("parameters_from", "fish_sim")
+        self.declare_parameters("", NODE_PARAMETERS)
         declare_model_parameters(self)
         # The model parameters it stores when fish_sim's cannot be fetched: validated as
         # fish_sim validates them (a bad value stops the recorder with one line).
@@ -86,7 +102,12 @@ class Recorder(Node):
         period = float(self.get_parameter("discovery_period").value)
         self.create_timer(max(period, 0.01), self._discover)
         self._discover()
-        self.get_logger().info(f"recording to '{self.writer.path}'")
+
+    def startup_info(self) -> str:
+        """The node's part of the startup line."""
+        return (f"recording to '{self.writer.path}', "
+                + ("all topics" if self.all_topics else f"{len(self.wanted)} topics")
+                + ", log times " + ("from /clock (use_sim_time)" if self._sim_time else "wall clock"))
 
     def _resolve(self, topic: str) -> str:
         from rclpy.exceptions import InvalidTopicNameException
@@ -258,8 +279,14 @@ def make_recorder(context=None, output: str = "", **kwargs) -> Recorder:
     return Recorder(context=context, parameter_overrides=overrides, **kwargs)
 
 
+def parameter_declarations() -> list:
+    """Every parameter the recorder declares, as ``--help`` lists them."""
+    return list(NODE_PARAMETERS) + model_declarations()
+
+
 def main(args=None) -> int:
-    return run_node("recorder", Recorder, args)
+    return run_node("recorder", Recorder, args, declarations=parameter_declarations,
+                    summary=__doc__.split("\n\n")[0])
 
 
 
