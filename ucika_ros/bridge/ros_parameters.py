@@ -162,63 +162,6 @@ def model_declarations(names: Iterable[str] | None = None, read_only: Iterable[s
         (s.name, base[s.name], descriptor(s, s.name in ro)) for s in specs_named(names)]
 
 
-def model_declarations(names: Iterable[str] | None = None,
-                       read_only: Iterable[str] = ()) -> list[tuple[str, object, ParameterDescriptor]]:
-    """``(name, default, descriptor)`` of the model parameters ``names`` (all by default)."""
-    ro = set(read_only)
-    return [(s.name, s.default, descriptor(s, s.name in ro)) for s in specs_named(names)]
-
-
-_TYPE_NAMES = {ParameterType.PARAMETER_BOOL: "bool", ParameterType.PARAMETER_INTEGER: "int",
-               ParameterType.PARAMETER_DOUBLE: "double", ParameterType.PARAMETER_STRING: "string",
-               ParameterType.PARAMETER_STRING_ARRAY: "string[]",
-               ParameterType.PARAMETER_DOUBLE_ARRAY: "double[]",
-               ParameterType.PARAMETER_INTEGER_ARRAY: "int[]", ParameterType.PARAMETER_BOOL_ARRAY: "bool[]"}
-
-
-def _type_name(default, desc: ParameterDescriptor) -> str:
-    if desc.type in _TYPE_NAMES:
-        return _TYPE_NAMES[desc.type]
-    if isinstance(default, bool):
-        return "bool"
-    if isinstance(default, (list, tuple)):
-        return (_type_name(default[0], ParameterDescriptor()) if default else "string") + "[]"
-    return {int: "int", float: "double", str: "string"}.get(type(default), type(default).__name__)
-
-
-def format_parameter_help(declarations: Iterable[tuple[str, object, ParameterDescriptor]]) -> str:
-    """One block per parameter: name, type, default, range or allowed values, description,
-    read-only (what ``ros2 param describe`` shows, without a running node)."""
-    lines = []
-    for name, default, desc in declarations:
-        shown = yaml_text(default)
-        head = f"  {name} ({_type_name(default, desc)}, default {shown}"
-        if desc.floating_point_range:
-            r = desc.floating_point_range[0]
-            head += f", range [{r.from_value:g}, {r.to_value:g}]"
-        if desc.integer_range:
-            r = desc.integer_range[0]
-            head += f", range [{r.from_value}, {r.to_value}]"
-        head += ", read-only)" if desc.read_only else ")"
-        lines.append(head)
-        if desc.description:
-            lines.append(f"      {desc.description}")
-        if desc.additional_constraints:
-            lines.append(f"      allowed: {desc.additional_constraints}")
-    return "\n".join(lines)
-
-
-def yaml_text(value) -> str:
-    """A parameter value as it is written after ``-p name:=``."""
-    if isinstance(value, bool):
-        return "true" if value else "false"
-    if isinstance(value, str):
-        return repr(value) if value == "" or value != value.strip() else value
-    if isinstance(value, (list, tuple)):
-        return "[" + ", ".join(yaml_text(v) for v in value) + "]"
-    return repr(value) if isinstance(value, float) else str(value)
-
-
 _TYPE_NAMES = {ParameterType.PARAMETER_BOOL: "bool", ParameterType.PARAMETER_INTEGER: "int",
                ParameterType.PARAMETER_DOUBLE: "double", ParameterType.PARAMETER_STRING: "string",
                ParameterType.PARAMETER_STRING_ARRAY: "string[]",
