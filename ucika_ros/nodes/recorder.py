@@ -25,6 +25,7 @@ import importlib
 import time
 from typing import Any
 
+from rclpy.clock import Clock, ClockType
 from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
 
@@ -100,8 +101,10 @@ class Recorder(Node):
         self._last_flush = time.monotonic()
         self._flush_period = float(self.get_parameter("flush_period").value)
         period = float(self.get_parameter("discovery_period").value)
-        self.create_timer(max(period, 0.01), self._discover)
-        self._discover()
+        # The first look is the timer's (right after the startup line, not before it). Wall
+        # time: under use_sim_time the ROS clock stands still until /clock comes.
+        self.create_timer(max(period, 0.01), self._discover,
+                          clock=Clock(clock_type=ClockType.STEADY_TIME))
 
     def startup_info(self) -> str:
         """The node's part of the startup line."""
