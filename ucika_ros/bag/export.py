@@ -43,6 +43,7 @@ def _stamp(msg: Any) -> float | None:
 
 def export_csv(bag: Bag, topic: str, out_path: str | Path) -> int:
     """Write the messages of ``topic``; returns the number of rows."""
+    bag.refuse_as_output(out_path)
     bag.require_messages()
     info = bag.topic(topic)
     if info.message_count == 0:

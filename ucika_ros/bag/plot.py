@@ -73,6 +73,7 @@ def plot_bag(bag: Bag, out: str | Path, odom_topic: str | None = None,
     import matplotlib.pyplot as plt
     import numpy as np
 
+    bag.refuse_as_output(out)
     odom, fin, odom_topic, fin_topic = read_series(bag, odom_topic, fin_topic)
     if len(odom) == 0:
         raise BagError(f"topic '{odom_topic}' of bag '{bag.path}' holds no messages")

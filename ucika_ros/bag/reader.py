@@ -8,23 +8,69 @@ Every problem is a :class:`BagError` with a one-line message.
 
 from __future__ import annotations
 
+import os
 import struct
 import zlib
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from pathlib import Path
 from typing import Any, Iterable, Iterator
 
 import yaml
 from mcap.exceptions import McapError
 from mcap.reader import make_reader
-from mcap.records import Attachment, Channel, Chunk, Footer, Message, Metadata, Schema
+from mcap.records import Attachment, Channel, Chunk, DataEnd, Footer, Message, Metadata, Schema
 from mcap.stream_reader import StreamReader, breakup_chunk
 
+from ucika_ros.bag import bounded_yaml
 from ucika_ros.bag.errors import BagError
 
-__all__ = ["Bag", "BagMessage", "TopicInfo", "open_bag", "repair"]
+__all__ = ["Bag", "BagLimits", "BagMessage", "TopicInfo", "open_bag", "repair"]
 
 _MAGIC = b"\x89MCAP0\r\n"
+_MIB = 1 << 20
+
+
+def _env_int(name: str, default: int) -> int:
+    try:
+        value = int(os.environ.get(name, ""))
+    except ValueError:
+        return default
+    return value if value > 0 else default
+
+
+@dataclass(frozen=True)
+class BagLimits:
+    """What one MCAP file may make the reader hold, against decompression bombs.
+
+    A chunk may inflate to at most ``max_chunk_bytes`` and to at most ``max_inflation``
+    times its compressed size (whichever is smaller); a file may hold at most
+    ``max_messages`` messages. rosbag2 writes 768 KiB chunks (zstd: 3-20x); defaults from
+    ``UCIKA_BAG_MAX_CHUNK_MIB``, ``UCIKA_BAG_MAX_INFLATION`` and ``UCIKA_BAG_MAX_MESSAGES``,
+    else 64 MiB, 1000x and 20 million. Exceeding one is a BagError that names the option.
+    """
+
+    max_chunk_bytes: int = 64 * _MIB
+    max_inflation: int = 1000
+    max_messages: int = 20_000_000
+
+    @classmethod
+    def from_environment(cls) -> "BagLimits":
+        return cls(max_chunk_bytes=_env_int("UCIKA_BAG_MAX_CHUNK_MIB", 64) * _MIB,
+                   max_inflation=_env_int("UCIKA_BAG_MAX_INFLATION", 1000),
+                   max_messages=_env_int("UCIKA_BAG_MAX_MESSAGES", 20_000_000))
+
+    def chunk_cap(self, compressed: int) -> int:
+        return min(self.max_chunk_bytes, max(compressed, 1) * self.max_inflation)
+
+    def too_many(self, path: Path) -> BagError:
+        return BagError(f"'{path}' holds more than {self.max_messages} messages, the limit per "
+                        f"file (raise it with --max-messages N or UCIKA_BAG_MAX_MESSAGES)")
+
+
+def _short(text: str, limit: int = 200) -> str:
+    """repr of a name for a message: one line, and not a megabyte of it."""
+    shown = repr(text)
+    return shown if len(shown) <= limit else f"{shown[:limit]}... ({len(text)} characters)"
 
 
 @dataclass(frozen=True)
@@ -66,6 +112,8 @@ class _Scan:
     bad_chunks: int = 0
     bad_records: int = 0            # unreadable metadata or attachment records
     stopped_at: str = ""            # where damage ended the pass ("" for a cut file)
+    limits: BagLimits = field(default_factory=BagLimits)
+    path: Path = Path()
 
 
 _READ_ERRORS = (McapError, EOFError, struct.error, ValueError, UnicodeDecodeError, zlib.error,
@@ -79,15 +127,61 @@ def _take(out: _Scan, record) -> None:
         out.channels[record.id] = record
     elif isinstance(record, Message):
         out.messages.append(record)
+        if len(out.messages) > out.limits.max_messages:
+            raise out.limits.too_many(out.path)
     elif isinstance(record, Metadata):
         out.metadata.append(record)
     elif isinstance(record, Attachment):
         out.attachments.append(record)
 
 
+def _inflate(chunk: Chunk, limits: BagLimits, where: str) -> bytes:
+    """The chunk's records, decompressed at most to the limits (a chunk that would inflate
+    beyond them is a BagError: a decompression bomb, or a chunk far larger than rosbag2's)."""
+    cap = limits.chunk_cap(len(chunk.data))
+    mib = f"{limits.max_chunk_bytes / _MIB:g} MiB"
+
+    def bomb(size: str) -> BagError:
+        return BagError(f"{where}: a chunk inflates to {size}, more than the {mib} or "
+                        f"{limits.max_inflation}x its compressed size accepted (raise the limits "
+                        f"with --max-chunk-mib N / --max-inflation N, or UCIKA_BAG_MAX_CHUNK_MIB / "
+                        f"UCIKA_BAG_MAX_INFLATION)")
+
+    if chunk.uncompressed_size > cap:
+        raise bomb(f"{chunk.uncompressed_size / _MIB:.1f} MiB (as its header says)")
+    if chunk.compression == "zstd":
+        import zstandard
+
+        with zstandard.ZstdDecompressor().stream_reader(chunk.data) as stream:
+            data = stream.read(cap + 1)
+    elif chunk.compression == "lz4":
+        import lz4.frame
+
+        data = lz4.frame.LZ4FrameDecompressor().decompress(chunk.data, max_length=cap + 1)
+    elif chunk.compression == "":
+        data = chunk.data
+    else:
+        raise ValueError(f"unknown chunk compression {chunk.compression!r}")
+    if len(data) > cap:
+        raise bomb(f"more than {cap / _MIB:.1f} MiB (its header says "
+                   f"{chunk.uncompressed_size} bytes)")
+    if len(data) != chunk.uncompressed_size:
+        raise ValueError(f"chunk inflates to {len(data)} bytes, not {chunk.uncompressed_size}")
+    if chunk.uncompressed_crc and zlib.crc32(data) != chunk.uncompressed_crc:
+        raise ValueError("chunk CRC mismatch")
+    return data
+
+
+def _chunk_records(chunk: Chunk, limits: BagLimits, where: str) -> list:
+    data = _inflate(chunk, limits, where)
+    return breakup_chunk(replace(chunk, compression="", data=data, uncompressed_crc=0))
+
+
 def _take_chunk(out: _Scan, chunk: Chunk) -> None:
     try:
-        inner = breakup_chunk(chunk, validate_crc=True)
+        inner = _chunk_records(chunk, out.limits, f"'{out.path}'")
+    except BagError:
+        raise
     except _READ_ERRORS + (Exception,):  # corrupt compressed data or CRC mismatch
         out.bad_chunks += 1
         return
@@ -97,21 +191,24 @@ def _take_chunk(out: _Scan, chunk: Chunk) -> None:
         _take(out, item)
 
 
-def _scan(path: Path) -> _Scan:
+def _scan(path: Path, limits: BagLimits) -> _Scan:
     """Read the file record by record from the start, up to the footer or the first damage."""
-    out = _Scan()
+    out = _Scan(limits=limits, path=path)
     size = path.stat().st_size
     with open(path, "rb") as stream:
         reader = StreamReader(stream, emit_chunks=True, validate_crcs=False,
                               record_size_limit=max(size, 1))
         last_good = len(_MAGIC)
-        try:
+        in_summary = False  # after DataEnd: the summary repeats schemas and channels; a scan
+        try:                # runs when the summary is not trusted, so it takes the data's
             for record in reader.records:
                 if isinstance(record, Chunk):
                     _take_chunk(out, record)
                 elif isinstance(record, Footer):
                     out.complete = True
-                else:
+                elif isinstance(record, DataEnd):
+                    in_summary = True
+                elif not in_summary:
                     _take(out, record)
                 last_good = stream.tell()
         except _READ_ERRORS as err:
@@ -124,16 +221,20 @@ def _scan(path: Path) -> _Scan:
     return out
 
 
-def _scan_indexed(path: Path, summary) -> _Scan:
+def _scan_indexed(path: Path, summary, limits: BagLimits) -> _Scan:
     """Read every chunk, metadata and attachment record the summary points to, skipping
     the damaged ones (the summary itself is intact)."""
     from mcap.data_stream import ReadDataStream
 
-    out = _Scan(complete=True)
+    out = _Scan(complete=True, limits=limits, path=path)
     out.schemas.update(summary.schemas)
     out.channels.update(summary.channels)
     with open(path, "rb") as stream:
+        seen = set()
         for index in summary.chunk_indexes:
+            if index.chunk_start_offset in seen:
+                continue  # a duplicated index entry: the chunk once
+            seen.add(index.chunk_start_offset)
             try:
                 stream.seek(index.chunk_start_offset + 1 + 8)
                 chunk = Chunk.read(ReadDataStream(stream))
@@ -154,7 +255,11 @@ def _scan_indexed(path: Path, summary) -> _Scan:
 
 def _load_metadata_yaml(path: Path) -> dict[str, Any]:
     try:
-        tree = yaml.safe_load(path.read_text())
+        if path.stat().st_size > bounded_yaml.MAX_TEXT_BYTES:
+            raise BagError(f"'{path}' is {path.stat().st_size >> 20} MiB, more than a "
+                           f"metadata.yaml can be ({bounded_yaml.MAX_TEXT_BYTES >> 20} MiB); "
+                           f"'ucika bag repair {path.parent}' rewrites it from the .mcap")
+        tree = bounded_yaml.load(path.read_text())
     except OSError as err:
         raise BagError(f"cannot read '{path}': {err.strerror or err}") from None
     except (yaml.YAMLError, UnicodeDecodeError) as err:
@@ -170,7 +275,7 @@ def _load_metadata_yaml(path: Path) -> dict[str, Any]:
 
 def _yaml_qos(text: str) -> Any:
     try:
-        return yaml.safe_load(text) if text else []
+        return bounded_yaml.load(text) if text else []
     except yaml.YAMLError:
         return text
 
@@ -178,9 +283,11 @@ def _yaml_qos(text: str) -> Any:
 class _File:
     """One MCAP file of a bag: its contents from the summary, or from a scan."""
 
-    def __init__(self, path: Path, force_scan: bool = False):
+    def __init__(self, path: Path, force_scan: bool = False, limits: BagLimits | None = None):
         self.path = path
+        self.limits = limits or BagLimits.from_environment()
         self.notes: list[str] = []
+        self.damage: list[str] = []   # what the summary's chunk indexes and the chunks disagree on
         try:
             size = path.stat().st_size
             with open(path, "rb") as stream:
@@ -197,7 +304,8 @@ class _File:
         self.compression: set[str] = set()
         self.header_library = ""
         summary = self._read_summary()
-        if summary is not None and not force_scan:
+        if summary is not None and not force_scan and (
+                summary.chunk_indexes or not summary.statistics.message_count):
             self._use_summary(summary)
         else:
             self._do_scan(summary, forced=force_scan)
@@ -212,7 +320,72 @@ class _File:
             return None
         if summary is None or summary.statistics is None:
             return None
+        if not self._summary_crc_ok():
+            self.notes.append(f"'{self.path.name}': its summary fails its CRC check and is not "
+                              f"used; read record by record")
+            return None
         return summary
+
+    def _summary_crc_ok(self) -> bool:
+        """The footer's summary CRC (0: not written) over the summary section, as the MCAP
+        spec defines it: from the summary start to the footer's summary_offset_start."""
+        footer_size = 1 + 8 + 8 + 8 + 4
+        end = self.size - len(_MAGIC) - 4
+        with open(self.path, "rb") as stream:
+            stream.seek(self.size - len(_MAGIC) - footer_size)
+            footer = stream.read(footer_size)
+            summary_start, = struct.unpack_from("<Q", footer, 9)
+            expected, = struct.unpack_from("<I", footer, 25)
+            if expected == 0:
+                return True
+            if not 0 < summary_start <= end:
+                return False
+            stream.seek(summary_start)
+            crc, left = 0, end - summary_start
+            while left > 0:
+                block = stream.read(min(left, _MIB))
+                if not block:
+                    return False
+                crc = zlib.crc32(block, crc)
+                left -= len(block)
+        return crc == expected
+
+    def _check_chunk_indexes(self, summary) -> None:
+        """Each chunk index against the chunk header it points to, and the indexes against
+        the statistics: what a zeroed header, a lost or a repeated index entry shows."""
+        stats = summary.statistics
+        indexes = summary.chunk_indexes
+        offsets = [c.chunk_start_offset for c in indexes]
+        if len(set(offsets)) != len(offsets):
+            self.damage.append(f"{len(offsets) - len(set(offsets))} chunk index(es) repeated")
+        if stats.chunk_count != len(indexes):
+            self.damage.append(f"the statistics count {stats.chunk_count} chunks, the summary "
+                               f"indexes {len(indexes)}")
+        with open(self.path, "rb") as stream:
+            for index in indexes:
+                where = f"the chunk at byte {index.chunk_start_offset}"
+                if index.uncompressed_size > self.limits.chunk_cap(index.compressed_size):
+                    raise BagError(f"'{self.path}': {where} inflates to "
+                                   f"{index.uncompressed_size / _MIB:.1f} MiB, more than the "
+                                   f"{self.limits.max_chunk_bytes / _MIB:g} MiB or "
+                                   f"{self.limits.max_inflation}x its compressed size accepted "
+                                   f"(raise the limits with --max-chunk-mib N / --max-inflation N)")
+                stream.seek(index.chunk_start_offset)
+                head = stream.read(1 + 8 + 8 + 8 + 8 + 4 + 4)
+                if len(head) < 41:
+                    self.damage.append(f"{where} is beyond the end of the file")
+                    continue
+                opcode, length, start, end, usize, _crc, clen = struct.unpack("<BQQQQII", head)
+                compression = stream.read(clen if clen < 64 else 0)
+                if (opcode != 0x06 or length + 9 != index.chunk_length
+                        or start != index.message_start_time or end != index.message_end_time
+                        or usize != index.uncompressed_size
+                        or compression != index.compression.encode()):
+                    self.damage.append(f"{where} does not match its index (damaged header)")
+        if self.damage:
+            self.notes.append(f"'{self.path.name}' is damaged: {'; '.join(self.damage[:3])}; the "
+                              f"counts shown are the summary's, reading the messages is an error; "
+                              f"'ucika bag repair' keeps the readable chunks")
 
     def _use_summary(self, summary) -> None:
         self.summary = summary
@@ -225,6 +398,7 @@ class _File:
         self.end_ns = int(stats.message_end_time) if self.message_count else None
         self.compression = {c.compression for c in summary.chunk_indexes if c.compression}
         self.chunk_count = len(summary.chunk_indexes)
+        self._check_chunk_indexes(summary)
         self.metadata, self.attachments = [], []
         try:
             with open(self.path, "rb") as stream:
@@ -232,17 +406,21 @@ class _File:
                 self.metadata = list(reader.iter_metadata())
                 self.attachments = list(reader.iter_attachments())
         except Exception:
-            extra = _scan_indexed(self.path, summary)
+            extra = _scan_indexed(self.path, summary, self.limits)
             self.metadata, self.attachments = extra.metadata, extra.attachments
             self.notes.append(f"'{self.path.name}': {extra.bad_records} metadata or attachment "
                               f"record(s) are damaged and were skipped")
 
     def _do_scan(self, summary, forced: bool = False) -> None:
         if summary is not None and summary.chunk_indexes:
-            scan = _scan_indexed(self.path, summary)
+            scan = _scan_indexed(self.path, summary, self.limits)
         else:  # no summary, or an unchunked file (rosbag2's "fastwrite" preset)
-            scan = _scan(self.path)
+            scan = _scan(self.path, self.limits)
         self.scan = scan
+        total = len(scan.messages)
+        # A message whose channel record was lost (in a damaged chunk) cannot be read.
+        scan.messages = [m for m in scan.messages if m.channel_id in scan.channels]
+        orphans = total - len(scan.messages)
         scan.messages.sort(key=lambda m: m.log_time)
         self.schemas = scan.schemas
         self.channels = scan.channels
@@ -260,6 +438,9 @@ class _File:
         skipped = f", skipped {scan.bad_chunks} damaged chunk(s)" if scan.bad_chunks else ""
         if scan.bad_records:
             skipped += f", skipped {scan.bad_records} damaged metadata/attachment record(s)"
+        if orphans:
+            skipped += (f", dropped {orphans} message(s) whose channel was defined in a damaged "
+                        f"part (they cannot be decoded)")
         if not scan.complete and scan.stopped_at:
             self.notes.append(f"'{self.path.name}' is damaged at {scan.stopped_at}: its summary "
                               f"is missing; recovered {n} messages before the damage{skipped}")
@@ -268,7 +449,7 @@ class _File:
                               f"is missing; recovered {n} messages{skipped}")
         elif skipped:
             self.notes.append(f"'{self.path.name}' is damaged: recovered {n} messages{skipped}")
-        elif not forced:
+        elif not forced and not self.notes and summary is None:
             self.notes.append(f"'{self.path.name}' has an unreadable summary; read it record "
                               f"by record ({n} messages)")
 
@@ -281,6 +462,10 @@ class _File:
         schema = self.schemas.get(channel.schema_id) if channel is not None else None
         return schema.name if schema is not None else ""
 
+    def _damaged(self, what: str) -> BagError:
+        return BagError(f"'{self.path}' is damaged ({what}); 'ucika bag repair' keeps the "
+                        f"readable chunks")
+
     def iter_raw(self, topics: set[str] | None) -> Iterator[tuple[Channel, Message]]:
         if self.summary is None:
             assert self.scan is not None
@@ -290,19 +475,57 @@ class _File:
                     continue
                 yield channel, msg
             return
-        try:
-            with open(self.path, "rb") as stream:
-                reader = make_reader(stream, validate_crcs=True)
-                for _schema, channel, msg in reader.iter_messages(
-                        topics=sorted(topics) if topics is not None else None,
-                        log_time_order=True):
-                    yield channel, msg
-        except BagError:
-            raise
-        except Exception as err:
-            raise BagError(f"'{self.path}' is damaged ({type(err).__name__}: "
-                           f"{str(err).splitlines()[0] if str(err) else 'unreadable chunk'}); "
-                           f"'ucika bag repair' keeps the readable chunks") from None
+        if self.damage:
+            raise self._damaged(self.damage[0])
+        yield from self._iter_chunks(topics)
+
+    def _iter_chunks(self, topics: set[str] | None) -> Iterator[tuple[Channel, Message]]:
+        """Messages in log-time order, chunk by chunk through the summary's chunk indexes
+        (only the chunks that overlap in time are held at once), every chunk decompressed
+        within the limits and its CRC checked, and the count checked against the statistics."""
+        import heapq
+
+        from mcap.data_stream import ReadDataStream
+
+        wanted = {cid for cid, ch in self.channels.items() if topics is None or ch.topic in topics}
+        if self.message_count > self.limits.max_messages:
+            raise self.limits.too_many(self.path)
+        chunks = sorted(self.summary.chunk_indexes,
+                        key=lambda c: (c.message_start_time, c.chunk_start_offset))
+        heap: list = []
+        order = 0
+        seen: dict[int, int] = {}
+        i = 0
+        with open(self.path, "rb") as stream:
+            while i < len(chunks) or heap:
+                if i < len(chunks) and (not heap or chunks[i].message_start_time <= heap[0][0]):
+                    index = chunks[i]
+                    i += 1
+                    where = f"the chunk at byte {index.chunk_start_offset}"
+                    try:
+                        stream.seek(index.chunk_start_offset + 1 + 8)
+                        chunk = Chunk.read(ReadDataStream(stream))
+                        records = _chunk_records(chunk, self.limits, f"'{self.path}'")
+                    except BagError:
+                        raise
+                    except Exception as err:
+                        text = str(err).splitlines()[0] if str(err) else "unreadable"
+                        raise self._damaged(f"{where}: {type(err).__name__}: {text}") from None
+                    for record in records:
+                        if isinstance(record, Message) and record.channel_id in wanted:
+                            heapq.heappush(heap, (record.log_time, order, record))
+                            order += 1
+                            if order > self.limits.max_messages:
+                                raise self.limits.too_many(self.path)
+                    continue
+                _, _, msg = heapq.heappop(heap)
+                seen[msg.channel_id] = seen.get(msg.channel_id, 0) + 1
+                yield self.channels[msg.channel_id], msg
+        for cid in wanted:
+            if seen.get(cid, 0) != self.counts.get(cid, 0):
+                raise self._damaged(
+                    f"topic {_short(self.channels[cid].topic)}: the summary counts "
+                    f"{self.counts.get(cid, 0)} messages, the chunks hold {seen.get(cid, 0)}")
 
 
 class Bag:
@@ -421,7 +644,7 @@ class Bag:
             try:
                 from ucika_ros.model.parameters import parameters_from_params_tree
 
-                return parameters_from_params_tree(yaml.safe_load(text)).to_flat()
+                return parameters_from_params_tree(bounded_yaml.load(text)).to_flat()
             except Exception:
                 pass
         for f in self.files:
@@ -444,8 +667,23 @@ class Bag:
         if info is None:
             known = ", ".join(sorted(self.topics)) or "none"
             # repr: a name with a newline or control characters stays on one line
-            raise BagError(f"bag '{self.path}' has no topic {name!r} (topics: {known})")
+            raise BagError(f"bag '{self.path}' has no topic {_short(name)} (topics: {known})")
         return info
+
+    def refuse_as_output(self, out: str | Path) -> None:
+        """A BagError when ``out`` is one of the bag's own files (its .mcap, metadata.yaml)."""
+        target = Path(out)
+        inputs = [f.path for f in self.files]
+        if self.path.is_dir():
+            inputs.append(self.path / "metadata.yaml")
+        for existing in inputs:
+            try:
+                same = target.exists() and existing.exists() and os.path.samefile(target, existing)
+            except OSError:
+                same = False
+            if same or target.resolve() == existing.resolve():
+                raise BagError(f"'{target}' is an input of bag '{self.path}'; writing there "
+                               f"would destroy it: choose another output file")
 
     # -- messages -------------------------------------------------------------------------
     def messages(self, topics: Iterable[str] | str | None = None) -> Iterator[BagMessage]:
@@ -517,31 +755,64 @@ def _parse_scalar(text: str) -> Any:
         return text
 
 
-def open_bag(path: str | Path, *, force_scan: bool = False) -> Bag:
-    """Open a bag directory (with or without metadata.yaml) or one ``.mcap`` file."""
+def _file_in_bag(bag: Path, name: Any) -> Path:
+    """The bag's file that relative_file_paths names: inside the bag's directory only."""
+    text = str(name)
+    relative = Path(text)
+    if not text or relative.is_absolute() or ".." in relative.parts:
+        raise BagError(f"bag '{bag}': metadata.yaml lists {_short(text)}, a path outside the bag's "
+                       f"directory (relative_file_paths must name files in it)")
+    # rosbag2 before Humble wrote '<bag dir>/<file>': the file is the bag's own '<file>'.
+    candidates = [bag / relative] + ([bag / relative.name] if len(relative.parts) > 1 else [])
+    for candidate in candidates:
+        try:
+            if candidate.is_file():
+                if candidate.resolve().parent != bag.resolve():
+                    raise BagError(f"bag '{bag}': metadata.yaml lists {_short(text)}, a path "
+                                   f"outside the bag's directory (a link or a subdirectory)")
+                return candidate
+        except OSError as err:
+            raise BagError(f"bag '{bag}': metadata.yaml lists {_short(text)}, which cannot be "
+                           f"opened ({err.strerror or err})") from None
+    raise BagError(f"bag '{bag}': metadata.yaml lists {_short(text)}, which is missing")
+
+
+def open_bag(path: str | Path, *, force_scan: bool = False, limits: BagLimits | None = None,
+             salvage_metadata: bool = False) -> Bag:
+    """Open a bag directory (with or without metadata.yaml) or one ``.mcap`` file.
+
+    ``limits`` bound what a file may inflate to (default: ``BagLimits.from_environment()``).
+    With ``salvage_metadata`` (what repair uses), an unreadable metadata.yaml is a note and
+    the directory's only ``.mcap`` file is read, as without metadata.yaml.
+    """
     p = Path(path)
-    if not p.exists():
+    limits = limits or BagLimits.from_environment()
+    try:
+        exists, is_dir = p.exists(), p.is_dir()
+    except OSError as err:
+        raise BagError(f"cannot open {_short(str(p))}: {err.strerror or err}") from None
+    if not exists:
         raise BagError(f"no bag at '{p}': no such file or directory")
     notes: list[str] = []
     metadata = None
-    if p.is_dir():
+    if is_dir:
         meta_path = p / "metadata.yaml"
         if meta_path.is_file():
-            metadata = _load_metadata_yaml(meta_path)
+            try:
+                metadata = _load_metadata_yaml(meta_path)
+            except BagError as err:
+                if not salvage_metadata:
+                    raise
+                notes.append(f"{err}".split("; 'ucika bag repair")[0] + "; rebuilt from the .mcap")
+        if metadata is not None:
             storage = metadata.get("storage_identifier")
             if storage not in ("mcap", None):
-                raise BagError(f"bag '{p}' uses storage '{storage}'; only 'mcap' bags can be read")
+                raise BagError(f"bag '{p}' uses storage {_short(str(storage))}; only 'mcap' bags "
+                               f"can be read")
             names = metadata.get("relative_file_paths") or []
             if not isinstance(names, list) or not names:
                 raise BagError(f"'{meta_path}' lists no files (relative_file_paths)")
-            paths = []
-            for name in names:
-                candidate = p / str(name)
-                if not candidate.is_file() and (p / Path(str(name)).name).is_file():
-                    candidate = p / Path(str(name)).name
-                if not candidate.is_file():
-                    raise BagError(f"bag '{p}': metadata.yaml lists '{name}', which is missing")
-                paths.append(candidate)
+            paths = [_file_in_bag(p, name) for name in names]
         else:
             mcaps = sorted(q for q in p.glob("*.mcap") if q.is_file())
             if not mcaps:
@@ -549,18 +820,19 @@ def open_bag(path: str | Path, *, force_scan: bool = False) -> Bag:
             if len(mcaps) > 1:
                 raise BagError(f"'{p}' has no metadata.yaml and {len(mcaps)} .mcap files; "
                                f"name one of them")
-            notes.append(f"'{p}' has no metadata.yaml; reading its only MCAP file "
-                         f"'{mcaps[0].name}'")
+            if not notes:  # (else: metadata.yaml unreadable, salvaged: noted above)
+                notes.append(f"'{p}' has no metadata.yaml; reading its only MCAP file "
+                             f"'{mcaps[0].name}'")
             paths = [mcaps[0]]
     else:
         paths = [p]
-    files = [_File(q, force_scan=force_scan) for q in paths]
+    files = [_File(q, force_scan=force_scan, limits=limits) for q in paths]
     if metadata is None:
         # A single file: rosbag2 keeps a copy of metadata.yaml in the 'rosbag2' record.
         for record in files[0].metadata:
             if record.name == "rosbag2" and "serialized_metadata" in record.metadata:
                 try:
-                    loaded = yaml.safe_load(record.metadata["serialized_metadata"])
+                    loaded = bounded_yaml.load(record.metadata["serialized_metadata"])
                     if isinstance(loaded, dict):
                         metadata = loaded
                 except yaml.YAMLError:
@@ -580,14 +852,17 @@ class RepairReport:
     backup: list[Path]
 
 
-def repair(path: str | Path, output: str | Path | None = None) -> RepairReport:
+def repair(path: str | Path, output: str | Path | None = None,
+           limits: BagLimits | None = None) -> RepairReport:
     """Rebuild a bag from what can be read of its MCAP data.
 
     The readable messages (every complete chunk, damaged chunks skipped), schemas, channels,
     attachments and metadata records are copied into a new, complete MCAP file (summary,
-    indexes) and metadata.yaml is written anew. With ``output`` the result is a new bag
-    directory; without, a bag directory is repaired in place (the old files are kept as
-    ``*.bak``) and a lone ``.mcap`` file becomes the bag directory ``<stem>_repaired``.
+    indexes) and metadata.yaml is written anew, from the MCAP file alone when the old one is
+    unreadable. With ``output`` the result is a new bag directory; without, a bag directory
+    is repaired in place and a lone ``.mcap`` file becomes the bag directory
+    ``<stem>_repaired``. Nothing is ever lost: in place, every file replaced is kept as
+    ``*.bak`` first; a failed repair leaves the bag as it was.
     """
     import os
     import shutil
@@ -595,7 +870,7 @@ def repair(path: str | Path, output: str | Path | None = None) -> RepairReport:
     from ucika_ros.bag.writer import BagWriter, CUSTOM_DATA_PREFIX, PARAMETERS_METADATA
 
     src = Path(path)
-    bag = open_bag(src, force_scan=True)
+    bag = open_bag(src, force_scan=True, limits=limits, salvage_metadata=True)
     if len(bag.files) != 1:
         raise BagError(f"bag '{src}' has {len(bag.files)} files; repair handles one")
     f = bag.files[0]
@@ -638,20 +913,30 @@ def repair(path: str | Path, output: str | Path | None = None) -> RepairReport:
                 out.write(channel.topic, out.topics[channel.topic], msg.data, msg.log_time,
                           msg.publish_time)
             count, ntopics = out.message_count, len(out.topics)
-    except BagError:
+    except BagError as err:
         shutil.rmtree(target, ignore_errors=True)
-        raise
+        if target.exists():  # created by someone else meanwhile: not ours to explain
+            raise
+        reason = getattr(err, "reason", None) or str(err).replace(str(target), "the copy")
+        where = "nothing was written" if output is not None else "the bag was left as it was"
+        raise BagError(f"repair of '{src}' failed ({reason}); {where}") from None
     backups: list[Path] = []
     if in_place:
-        for old in (f.path, src / "metadata.yaml"):
-            if old.exists():
-                bak = old.with_name(old.name + ".bak")
-                n = 1
-                while bak.exists():
-                    bak = old.with_name(f"{old.name}.bak{n}")
-                    n += 1
-                old.rename(bak)
-                backups.append(bak)
+        def keep(old: Path) -> None:
+            bak = old.with_name(old.name + ".bak")
+            n = 1
+            while bak.exists():
+                bak = old.with_name(f"{old.name}.bak{n}")
+                n += 1
+            old.rename(bak)
+            backups.append(bak)
+
+        # Every file of the bag that the repaired one replaces is kept first.
+        replaced = [f.path.name, "metadata.yaml"]
+        replaced += sorted({new.name for new in target.iterdir()} - set(replaced))
+        for name in replaced:
+            if (src / name).exists() or (src / name).is_symlink():
+                keep(src / name)
         for new in target.iterdir():
             new.rename(src / new.name)
         target.rmdir()

@@ -237,8 +237,10 @@ class BagWriter:
         self._writer = Writer(self._file, chunk_size=int(chunk_size), compression=compression_type,
                               index_types=IndexType.ALL, use_chunking=True, use_statistics=True,
                               use_summary_offsets=True, enable_crcs=True)
+        self._header_end = None  # file offset after the header: nothing readable before
         self._guard(self._writer.start, profile="ros2",
                     library=f"ucika_ros {ucika_ros.__version__}; {LIBRARY_IDENTIFIER}")
+        self._header_end = self._file.tell()
         self.parameters: dict[str, Any] = {}
         if parameters is not None:
             self._store_parameters(parameters)
@@ -254,10 +256,18 @@ class BagWriter:
         self.closed = True
         self._file.close()
         what = "the disk is full" if err.errno == errno.ENOSPC else (err.strerror or str(err))
-        raise BagError(
-            f"writing bag '{self.path}' failed ({what}) after {self.message_count} messages; "
-            f"'{self.mcap_name}' is cut at the last complete chunk and can be read; "
-            f"run 'ucika bag repair {self.path}' once there is space") from None
+        written = self._file.tell()
+        if self._header_end is None or written <= self._header_end:
+            failure = BagError(
+                f"writing bag '{self.path}' failed ({what}) before anything was stored: "
+                f"'{self.mcap_name}' holds {written} bytes and no message; nothing to repair")
+        else:
+            failure = BagError(
+                f"writing bag '{self.path}' failed ({what}) after {self.message_count} "
+                f"messages; '{self.mcap_name}' is cut at the last complete chunk and can be "
+                f"read; run 'ucika bag repair {self.path}' once there is space")
+        failure.reason = what  # for repair, whose output is a temporary directory
+        raise failure from None
 
     # -- parameters -----------------------------------------------------------------------
     def set_parameters(self, parameters: Any) -> None:
@@ -321,7 +331,12 @@ class BagWriter:
         if topic in self._topics:
             return
         if isinstance(qos_profiles, str):
-            loaded = yaml.safe_load(qos_profiles) if qos_profiles else []
+            from ucika_ros.bag import bounded_yaml
+
+            try:
+                loaded = bounded_yaml.load(qos_profiles) if qos_profiles else []
+            except yaml.YAMLError:
+                loaded = []  # not rosbag2's text: the topic is copied without its QoS
             qos_profiles = loaded if isinstance(loaded, list) else []
         key = f"{type_name}\0{encoding}\0{definition!r}"
         schema_id = self._schemas.get(key)

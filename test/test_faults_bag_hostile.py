@@ -1,0 +1,445 @@
+"""Faults: what an outside attack on the bag tools broke (issue 12, docs/faults.md F13-F24).
+
+Each test builds the hostile input itself (a crafted metadata.yaml, a crafted or damaged
+MCAP file) and runs the public API (``open_bag``, ``repair``, ``export_csv``) or the
+``ucika`` command. Every refusal must be one ``BagError`` line, quickly, in bounded memory.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import errno
+import io
+import os
+import resource
+import shutil
+import struct
+import subprocess
+import sys
+import time
+import zlib
+from pathlib import Path
+
+import pytest
+import yaml
+
+from ucika_ros.bag import BagError, BagWriter, open_bag, repair
+from ucika_ros.bag.export import export_csv
+from ucika_ros.cli.main import main as ucika
+from test_bag_writer import JOINT, ODOM, joint_cdr, odom_cdr, write_sample
+
+REPO = Path(__file__).resolve().parents[1]
+
+
+def run_cli(argv: list[str]) -> tuple[int, str, str]:
+    out, err = io.StringIO(), io.StringIO()
+    with contextlib.redirect_stdout(out), contextlib.redirect_stderr(err):
+        status = ucika(argv)
+    return status, out.getvalue(), err.getvalue()
+
+
+def one_error_line(stderr: str) -> str:
+    errors = [line for line in stderr.splitlines() if "error:" in line]
+    assert len(errors) == 1, stderr
+    assert "Traceback" not in stderr
+    return errors[0]
+
+
+@pytest.fixture
+def bag(tmp_path) -> Path:
+    return write_sample(tmp_path / "run", n=40, chunk_size=600)
+
+
+# ------------------------------------------------------------ MCAP bytes, record by record
+_MAGIC = b"\x89MCAP0\r\n"
+
+
+def records_of(path: Path) -> list:
+    from mcap.stream_reader import StreamReader
+
+    with open(path, "rb") as stream:
+        return list(StreamReader(stream, emit_chunks=True).records)
+
+
+def write_records(path: Path, records: list) -> None:
+    """Serialize records as an MCAP file: magic, data section, summary, footer (with a
+    correct summary CRC, so that only what the test changed is wrong)."""
+    from mcap.data_stream import RecordBuilder
+    from mcap.records import DataEnd, Footer, SummaryOffset
+
+    body = bytearray(_MAGIC)
+    summary_start = 0
+    previous = None
+    for record in records:
+        if isinstance(record, (Footer, SummaryOffset)):
+            continue
+        if summary_start == 0 and isinstance(previous, DataEnd):
+            summary_start = len(body)
+        builder = RecordBuilder()
+        record.write(builder)
+        body += builder.end()
+        previous = record
+    footer = struct.pack("<BQQQ", 0x02, 20, summary_start, 0)
+    crc = zlib.crc32(bytes(body[summary_start:]) + footer) if summary_start else 0
+    path.write_bytes(bytes(body) + footer + struct.pack("<I", crc) + _MAGIC)
+
+
+def mcap_of(bag: Path) -> Path:
+    return next(bag.glob("*.mcap"))
+
+
+# ====================================================================== F13: paths
+def test_relative_file_paths_outside_the_bag_are_refused(tmp_path, bag):
+    """Defect 3: an absolute path or one with '..' in relative_file_paths is followed."""
+    other = write_sample(tmp_path / "other", n=5)
+    other_mcap = mcap_of(other)
+    before = other_mcap.read_bytes()
+    meta = yaml.safe_load((bag / "metadata.yaml").read_text())
+    for name in (str(other_mcap), f"../other/{other_mcap.name}"):
+        meta["rosbag2_bagfile_information"]["relative_file_paths"] = [name]
+        (bag / "metadata.yaml").write_text(yaml.safe_dump(meta))
+        with pytest.raises(BagError, match="outside the bag"):
+            open_bag(bag)
+        with pytest.raises(BagError, match="outside the bag"):
+            repair(bag)
+        status, _, err = run_cli(["bag", "info", str(bag)])
+        assert status == 2 and "outside the bag" in one_error_line(err)
+    assert other_mcap.read_bytes() == before
+    assert sorted(p.name for p in other.iterdir()) == ["metadata.yaml", other_mcap.name]
+
+
+def test_in_place_repair_backs_up_every_file_it_replaces(bag):
+    """Defect 3: a same-named file in the bag directory was replaced without a backup.
+    A foxy-style entry 'dir/name' is read as the bag's own 'name'; every file the repair
+    puts in place of an existing one is kept as .bak first."""
+    meta_path = bag / "metadata.yaml"
+    meta = yaml.safe_load(meta_path.read_text())
+    name = mcap_of(bag).name
+    meta["rosbag2_bagfile_information"]["relative_file_paths"] = [f"somewhere/{name}"]
+    meta_path.write_text(yaml.safe_dump(meta))
+    originals = {p.name: p.read_bytes() for p in bag.iterdir()}
+    report = repair(bag)
+    kept = {p.name[:-4]: p.read_bytes() for p in bag.iterdir() if p.name.endswith(".bak")}
+    assert kept == originals
+    assert open_bag(bag).message_count == report.messages == 80
+
+
+def test_a_name_too_long_for_the_file_system_is_one_line(bag):
+    """Defect 10: a relative_file_paths entry over 255 characters: OSError 36 escaped."""
+    meta = yaml.safe_load((bag / "metadata.yaml").read_text())
+    meta["rosbag2_bagfile_information"]["relative_file_paths"] = ["x" * 300 + ".mcap"]
+    (bag / "metadata.yaml").write_text(yaml.safe_dump(meta))
+    with pytest.raises(BagError) as err:
+        open_bag(bag)
+    assert "\n" not in str(err.value) and len(str(err.value)) < 400
+    status, _, stderr = run_cli(["bag", "repair", str(bag)])
+    assert status == 2
+    one_error_line(stderr)
+
+
+# ====================================================================== F14: YAML bombs
+BOMB = "\n".join(["a: &a [x, x, x, x, x, x, x, x, x]"] + [
+    f"{chr(98 + i)}: &{chr(98 + i)} [*{chr(97 + i)}, *{chr(97 + i)}, *{chr(97 + i)}, *{chr(97 + i)}, "
+    f"*{chr(97 + i)}, *{chr(97 + i)}, *{chr(97 + i)}, *{chr(97 + i)}, *{chr(97 + i)}]"
+    for i in range(8)])
+
+
+@pytest.mark.parametrize("field", ["ros_distro", "compression_format", "storage_identifier",
+                                   "custom_data"])
+def test_yaml_alias_bomb_in_metadata_is_refused_fast(bag, field):
+    """Defect 4: a 1 KB alias bomb referenced from a metadata field took >15 s and >1 GB."""
+    text = (bag / "metadata.yaml").read_text()
+    bomb = BOMB.replace("\n", "\n  ")
+    lines = [line for line in text.splitlines() if not line.strip().startswith(f"{field}:")]
+    text = "\n".join(lines).replace("rosbag2_bagfile_information:",
+                                    f"rosbag2_bagfile_information:\n  {bomb}\n  {field}: *i", 1)
+    (bag / "metadata.yaml").write_text(text)
+    assert len(text.encode()) < 10_000
+    start = time.perf_counter()
+    with pytest.raises(BagError, match="alias"):
+        open_bag(bag)
+    assert time.perf_counter() - start < 1.0
+    start = time.perf_counter()   # repair rebuilds metadata.yaml from the .mcap
+    report = repair(bag)
+    assert time.perf_counter() - start < 3.0
+    assert report.messages == 80 and not open_bag(bag).notes
+    assert "*i" not in (bag / "metadata.yaml").read_text()
+
+
+def test_yaml_alias_bomb_inside_the_mcap_is_refused(tmp_path):
+    """Defect 4, the copies inside the file: channel QoS text and the rosbag2 record."""
+    from mcap.records import Channel, Metadata
+
+    src = write_sample(tmp_path / "s", n=5)
+    records = records_of(mcap_of(src))
+    for r in records:
+        if isinstance(r, Channel):
+            r.metadata["offered_qos_profiles"] = BOMB + "\nz: *i\n"
+        if isinstance(r, Metadata) and r.name == "rosbag2":
+            r.metadata["serialized_metadata"] = BOMB + "\nros_distro: *i\n"
+    path = tmp_path / "bomb.mcap"
+    write_records(path, records)
+    start = time.perf_counter()
+    bag = open_bag(path)
+    _ = (bag.topics, bag.ros_distro, bag.custom_data)
+    assert time.perf_counter() - start < 1.0
+    assert bag.ros_distro in ("", "jazzy")
+    assert all(isinstance(t.offered_qos_profiles, (list, str)) for t in bag.topics.values())
+
+
+def test_deeply_nested_metadata_is_one_line(bag):
+    """Defect 10: metadata.yaml nested 1000 deep: RecursionError escaped."""
+    (bag / "metadata.yaml").write_text("rosbag2_bagfile_information: " + "[" * 1000 + "]" * 1000)
+    with pytest.raises(BagError, match="nested"):
+        open_bag(bag)
+    status, _, err = run_cli(["bag", "info", str(bag)])
+    assert status == 2
+    one_error_line(err)
+
+
+# ====================================================================== F15: decompression bombs
+def bomb_mcap(path: Path, compression: str, inflated: int, declared: int | None = None,
+              summary: bool = False) -> Path:
+    """An MCAP file whose one chunk inflates to ``inflated`` bytes of tiny messages."""
+    from mcap.data_stream import RecordBuilder
+    from mcap.records import Channel, Chunk, DataEnd, Header, Message, Schema
+
+    builder = RecordBuilder()
+    Message(channel_id=1, sequence=0, log_time=1, publish_time=1, data=b"").write(builder)
+    one = builder.end()
+    block = one * (1 << 20 // len(one))
+    count = inflated // len(block)
+    if compression == "zstd":
+        import zstandard
+
+        co = zstandard.ZstdCompressor(level=3).compressobj()
+        data = b"".join(co.compress(block) for _ in range(count)) + co.flush()
+    else:
+        import lz4.frame
+
+        co = lz4.frame.LZ4FrameCompressor()
+        data = co.begin() + b"".join(co.compress(block) for _ in range(count)) + co.flush()
+    size = len(block) * count
+    records = [Header(profile="ros2", library="bomb"),
+               Schema(id=1, name="std_msgs/msg/Empty", encoding="ros2msg", data=b""),
+               Channel(id=1, schema_id=1, topic="/x", message_encoding="cdr", metadata={}),
+               Chunk(compression=compression, data=data, message_start_time=1,
+                     message_end_time=1, uncompressed_crc=0,
+                     uncompressed_size=size if declared is None else declared),
+               DataEnd(data_section_crc=0)]
+    body = bytearray(_MAGIC)
+    for record in records:
+        b = RecordBuilder()
+        record.write(b)
+        body += b.end()
+    if not summary:  # a recording cut short: no footer
+        path.write_bytes(bytes(body))
+    else:
+        write_records(path, records)
+    return path
+
+
+@pytest.mark.parametrize("compression", ["zstd", "lz4"])
+@pytest.mark.parametrize("declared", ["true", "small"])
+def test_decompression_bomb_is_refused_fast_and_small(tmp_path, compression, declared):
+    """Defect 5: a 23 KB file whose chunk inflates to 256 MiB of tiny messages: 26 s, 1.4 GB.
+    Refused whether the chunk declares its real size or lies (says 1 KiB)."""
+    path = bomb_mcap(tmp_path / "b.mcap", compression, 256 << 20,
+                     declared=None if declared == "true" else 1024)
+    assert path.stat().st_size < 2_000_000
+    code = ("import sys, resource; from ucika_ros.cli.main import main; status = main(sys.argv[1:]);"
+            "print(resource.getrusage(resource.RUSAGE_SELF).ru_maxrss); sys.exit(status)")
+    base = subprocess.run([sys.executable, "-c", "import resource, ucika_ros.cli.main, ucika_ros.bag.reader;"
+                           "print(resource.getrusage(resource.RUSAGE_SELF).ru_maxrss)"],
+                          capture_output=True, text=True, cwd=REPO, timeout=60)
+    for action in (["info", str(path)], ["export", str(path), "--topic", "/x", "--csv",
+                                         str(tmp_path / "x.csv")]):
+        start = time.perf_counter()
+        proc = subprocess.run([sys.executable, "-c", code, "bag", *action], capture_output=True,
+                              text=True, cwd=REPO, timeout=120)
+        wall = time.perf_counter() - start
+        line = one_error_line(proc.stderr)
+        assert proc.returncode == 2 and "max-chunk-mib" in line, proc.stderr
+        grown_mb = (int(proc.stdout.split()[-1]) - int(base.stdout.split()[-1])) / 1024
+        assert grown_mb < 100, grown_mb
+        assert wall < 15, wall   # the subprocess's imports are most of it
+
+
+def test_message_count_per_file_is_bounded(tmp_path, bag):
+    """Defect 5: the message count per file is bounded too (configurable), with or without
+    a summary."""
+    from ucika_ros.bag.reader import BagLimits
+
+    limits = BagLimits(max_messages=50)
+    with pytest.raises(BagError, match="more than 50 messages.*max-messages"):
+        list(open_bag(bag, limits=limits).messages())
+    cut = tmp_path / "cut.mcap"
+    data = mcap_of(bag).read_bytes()
+    cut.write_bytes(data[:len(data) - 600])
+    with pytest.raises(BagError, match="more than 50 messages"):
+        open_bag(cut, limits=limits)
+    assert sum(1 for _ in open_bag(bag, limits=BagLimits(max_messages=80)).messages()) == 80
+    status, _, err = run_cli(["bag", "export", str(bag), "--topic", "/odom", "--csv",
+                              str(tmp_path / "o.csv"), "--max-messages", "50"])
+    assert status == 2 and "max-messages" in one_error_line(err)
+
+
+def test_a_bigger_chunk_limit_reads_the_bag(tmp_path):
+    """The limit is a limit, not a ban: raised, the same (small) bomb reads."""
+    from ucika_ros.bag.reader import BagLimits
+
+    path = bomb_mcap(tmp_path / "b.mcap", "zstd", 2 << 20)
+    with pytest.raises(BagError, match="max-chunk-mib"):
+        open_bag(path, limits=BagLimits(max_chunk_bytes=1 << 20))
+    bag = open_bag(path, limits=BagLimits(max_chunk_bytes=4 << 20, max_inflation=10 ** 6))
+    assert bag.message_count > 50_000
+
+
+# ====================================================================== F16: damaged chunks
+def _chunk_offsets(path: Path) -> list[int]:
+    from mcap.reader import make_reader
+
+    with open(path, "rb") as stream:
+        return [c.chunk_start_offset for c in make_reader(stream).get_summary().chunk_indexes]
+
+
+def _damage_chunk_index(bag: Path, how: str) -> None:
+    from mcap.records import ChunkIndex
+
+    path = mcap_of(bag)
+    records = records_of(path)
+    indexes = [i for i, r in enumerate(records) if isinstance(r, ChunkIndex)]
+    if how == "removed":
+        del records[indexes[1]]
+    else:
+        records.insert(indexes[1], records[indexes[1]])
+    write_records(path, records)
+
+
+@pytest.mark.parametrize("how", ["zeroed header", "index removed", "index duplicated"])
+def test_damaged_chunks_are_reported_not_skipped(bag, tmp_path, how):
+    """Defect 6: with an intact summary, a damaged chunk or index was skipped without a
+    word: info showed the summary's counts, export wrote part of the rows with exit 0."""
+    path = mcap_of(bag)
+    if how == "zeroed header":
+        data = bytearray(path.read_bytes())
+        start = _chunk_offsets(path)[1]
+        data[start:start + 25] = bytes(25)
+        path.write_bytes(bytes(data))
+    else:
+        _damage_chunk_index(bag, how.split()[1])
+    status, _, err = run_cli(["bag", "info", str(bag)])
+    assert status == 0 and "ucika bag repair" in err and "damaged" in err, err
+    csv = tmp_path / "o.csv"
+    status, _, err = run_cli(["bag", "export", str(bag), "--topic", "/odom", "--csv", str(csv)])
+    assert status == 2 and "ucika bag repair" in one_error_line(err)
+    assert not csv.exists()
+    report = repair(bag, tmp_path / "fixed")
+    fixed = open_bag(report.output)
+    assert not fixed.notes
+    assert fixed.message_count == report.messages == sum(1 for _ in fixed.messages())
+    assert 0 < report.messages <= 80
+
+
+def test_summary_crc_is_checked(bag):
+    """Defect 6: one flipped bit in the summary renamed /clock's type; the CRC is there."""
+    path = mcap_of(bag)
+    data = bytearray(path.read_bytes())
+    footer = data[-8 - 29:-8]
+    summary_start = struct.unpack_from("<Q", footer, 9)[0]
+    at = data.index(b"nav_msgs/msg/Odometry", summary_start)
+    data[at] ^= 0x01   # 'n' -> 'o'
+    path.write_bytes(bytes(data))
+    bag_ = open_bag(bag)
+    assert any("CRC" in n for n in bag_.notes), bag_.notes
+    assert bag_.topics["/odom"].type == "nav_msgs/msg/Odometry"
+    assert bag_.message_count == 80
+
+
+# ====================================================================== F17: repair from .mcap
+def test_repair_rebuilds_a_zero_byte_metadata_yaml(bag):
+    """Defect 7: a full disk at close left a complete .mcap and a 0-byte metadata.yaml;
+    repair failed with the error that asked for it."""
+    (bag / "metadata.yaml").write_bytes(b"")
+    with pytest.raises(BagError, match="ucika bag repair"):
+        open_bag(bag)
+    report = repair(bag)
+    assert report.messages == 80
+    fixed = open_bag(bag)
+    assert not fixed.notes and fixed.message_count == 80
+    assert fixed.metadata["message_count"] == 80
+
+
+def test_a_failed_repair_names_no_deleted_directory(bag):
+    """Defect 7: after a failed repair the message named its deleted temporary directory.
+    The repair runs with a file-size limit smaller than the bag (as a full disk would stop it)."""
+    size = mcap_of(bag).stat().st_size
+    before = {p.name: p.read_bytes() for p in bag.iterdir()}
+    code = ("import resource, signal, sys; signal.signal(signal.SIGXFSZ, signal.SIG_IGN);"
+            f"resource.setrlimit(resource.RLIMIT_FSIZE, ({size // 2}, {size // 2}));"
+            "from ucika_ros.cli.main import main; sys.exit(main(sys.argv[1:]))")
+    proc = subprocess.run([sys.executable, "-c", code, "bag", "repair", str(bag)],
+                          capture_output=True, text=True, cwd=REPO, timeout=60)
+    line = one_error_line(proc.stderr)
+    assert proc.returncode == 2
+    assert ".repair-" not in line and "left as it was" in line, line
+    assert {p.name: p.read_bytes() for p in bag.iterdir()} == before
+    assert not [p for p in bag.parent.iterdir() if ".repair-" in p.name]
+
+
+# ====================================================================== F18: own input
+@pytest.mark.parametrize("target", ["mcap", "metadata.yaml"])
+def test_export_refuses_to_overwrite_its_input(bag, target):
+    """Defect 8: `ucika bag export BAG --csv BAG/<name>_0.mcap` overwrote the input, exit 0."""
+    victim = mcap_of(bag) if target == "mcap" else bag / "metadata.yaml"
+    before = victim.read_bytes()
+    for argv in (["export", str(bag), "--topic", "/odom", "--csv", str(victim)],
+                 ["export", str(bag / ".." / bag.name), "--topic", "/odom", "--csv",
+                  str(Path(os.path.relpath(victim)))]):
+        status, _, err = run_cli(["bag", *argv])
+        assert status == 2 and "input" in one_error_line(err)
+    assert victim.read_bytes() == before
+    assert open_bag(bag).message_count == 80
+
+
+# ====================================================================== F23: truthful messages
+def test_a_full_disk_before_any_message_does_not_say_can_be_read(tmp_path, monkeypatch):
+    """Defect 11: a 0-byte bag was described as 'can be read'."""
+    from ucika_ros.bag.writer import _SafeFile
+
+    def full(self, fd, data):
+        raise OSError(errno.ENOSPC, "No space left on device")
+
+    monkeypatch.setattr(_SafeFile, "_os_write", full)
+    with pytest.raises(BagError) as err:
+        with BagWriter(tmp_path / "empty") as bag:
+            bag.write("/odom", ODOM, odom_cdr(0), 0)
+    text = str(err.value)
+    assert "can be read" not in text and "nothing" in text, text
+
+
+def test_cut_bag_whose_first_chunk_is_damaged_says_what_it_lost(tmp_path):
+    """Defect 11: 'recovered 2534 messages' but no topics: the channels were in the
+    damaged first chunk, so none of those messages can be read."""
+    src = write_sample(tmp_path / "s", n=40, chunk_size=600)
+    path = mcap_of(src)
+    data = bytearray(path.read_bytes())
+    offsets = _chunk_offsets(path)
+    at = offsets[0] + 9 + 8 * 3 + 4 + 4 + 4 + 8 + 5   # inside the first chunk's compressed bytes
+    data[at:at + 8] = b"\xffDAMAGE!"
+    cut = tmp_path / "cut.mcap"
+    cut.write_bytes(bytes(data[:offsets[-1]]))
+    bag = open_bag(cut)
+    assert bag.message_count == sum(1 for _ in bag.messages())
+    text = " ".join(bag.notes)
+    assert "channel" in text, bag.notes
+    if not bag.topics:
+        assert bag.message_count == 0
+
+
+def test_an_export_line_echoes_no_huge_name(bag, tmp_path):
+    """Defect 11 (the bag side of it): a 5 MB argument is not echoed in full."""
+    status, _, err = run_cli(["bag", "export", str(bag), "--topic", "/x" * 2_500_000,
+                              "--csv", str(tmp_path / "o.csv")])
+    assert status == 2
+    assert len(one_error_line(err)) < 2000
