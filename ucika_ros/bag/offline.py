@@ -74,7 +74,9 @@ def write_sim_result(result, bag_dir: str | Path, *, namespace: str = "",
     from std_msgs.msg import Float64
 
     from ucika_ros.bridge import messages as rosmsg
+    from ucika_ros.bridge.power_window import PowerWindow
     from ucika_ros.model import FishModel
+    from ucika_ros.model.power import POWER_FIELDS, PowerSample
 
     params = result.params
     model = FishModel(params)
@@ -96,6 +98,9 @@ def write_sim_result(result, bag_dir: str | Path, *, namespace: str = "",
 
     last_torque = None
     next_diag = 0.0
+    # /diagnostics carries the power budget over the last 10 s, as fish_sim's (its default window)
+    power = result.power if diagnostics_rate > 0 else None
+    window = PowerWindow(10.0, params["body.mass"])
     try:
         for i in range(n):
             t = float(result.t[i])
@@ -107,6 +112,9 @@ def write_sim_result(result, bag_dir: str | Path, *, namespace: str = "",
                 put("/motor_torque", Float64(data=torque), t_ns)
                 last_torque = torque
             kin = model.kinematics(state, sample)
+            if power is not None:
+                window.add(t, state[0], state[1], state[2],
+                           PowerSample(*(float(getattr(power, name)[i]) for name in POWER_FIELDS)))
             for topic, msg in rosmsg.sim_messages(t_ns, state, kin, sample,
                                                   publish_clock=publish_clock):
                 if topic == "markers" and not markers:
@@ -118,7 +126,8 @@ def write_sim_result(result, bag_dir: str | Path, *, namespace: str = "",
                     message="offline run (ucika simulate)",
                     values={"sim_time": f"{t:.3f}", "mode": "offline",
                             "tail_beat_frequency": float(result.frequency[i]),
-                            "torque": torque, "integrator_steps": int(result.steps)})
+                            "torque": torque, "integrator_steps": int(result.steps),
+                            "profile": params.profile or "none", **window.values()})
                 put("/diagnostics", diag, t_ns)
                 next_diag += 1.0 / diagnostics_rate
             if progress is not None:

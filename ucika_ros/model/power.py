@@ -29,7 +29,8 @@ from dataclasses import asdict, dataclass
 
 import numpy as np
 
-__all__ = ["PowerSeries", "PowerSummary", "power_series", "summarize_power", "GRAVITY"]
+__all__ = ["PowerSeries", "PowerSummary", "PowerSample", "POWER_FIELDS", "power_sample", "power_series",
+           "summarize_power", "GRAVITY"]
 
 GRAVITY = 9.80665  # m/s^2, standard gravity (cost of transport)
 
@@ -77,60 +78,82 @@ class PowerSummary:
         return d
 
 
+#: The fields of one sample of the budget, in PowerSeries order (after ``t``).
+POWER_FIELDS = ("mechanical_power", "wake_power", "drag_power", "damper_power", "energy", "energy_rate",
+                "energy_residual", "thrust", "lateral_force", "angle_of_attack")
+
+
+@dataclass(frozen=True)
+class PowerSample:
+    """The power budget of one state (the fields of PowerSeries, as floats; SI units)."""
+
+    mechanical_power: float
+    wake_power: float
+    drag_power: float
+    damper_power: float
+    energy: float
+    energy_rate: float
+    energy_residual: float
+    thrust: float
+    lateral_force: float
+    angle_of_attack: float
+
+
+def power_sample(model, state, sample) -> PowerSample:
+    """The power budget of ``state`` (world frame, see STATE_NAMES) under the tail actuation
+    ``sample`` = (theta1, theta1_rate, theta1_accel), for ``model`` (a FishModel). What
+    power_series computes at each sample; cheap enough for every publish tick of fish_sim."""
+    k = model.coefficients
+    m_surge, m_sway, j_yaw, i_c = k[4], k[5], k[6], k[7]
+    oc, cf = k[1], k[2]
+    stiffness, damping = k[8], k[9]
+    x, y, yaw, fin, vx, vy, wyaw, wfin = state
+    (ax, ay, yaw_acc, fin_acc, rgx, rgy, vgx, vgy, normal, nx, ny, v_n, v_t, tau,
+     d_surge, d_sway, d_yaw, a_surge, a_sway, theta3, w3) = model.forces(state, sample)
+    theta1, w1 = float(sample[0]), float(sample[1])
+    fx, fy = normal * nx, normal * ny
+    # velocity of F relative to the body, in the world frame
+    s1, c1 = math.sin(yaw + theta1), math.cos(yaw + theta1)
+    s3, c3 = math.sin(yaw + theta3), math.cos(yaw + theta3)
+    vrx = oc * w1 * s1 + cf * w3 * s3
+    vry = -(oc * w1 * c1 + cf * w3 * c3)
+    p_m = -(fx * vrx + fy * vry) - tau * w3
+    p_wake = -(fx * vgx + fy * vgy)
+    cb, sb = math.cos(yaw), math.sin(yaw)
+    surge, sway = vx * cb + vy * sb, -vx * sb + vy * cb
+    p_drag = d_surge * surge + d_sway * sway + d_yaw * wyaw
+    twist_rate = wfin - w3
+    p_damper = damping * twist_rate * twist_rate
+    w4 = wyaw + wfin  # theta4'
+    twist = fin - theta3
+    energy = 0.5 * (m_surge * surge * surge + m_sway * sway * sway + j_yaw * wyaw * wyaw
+                    + i_c * w4 * w4 + stiffness * twist * twist)
+    # d/dt in base_link: u' = a_surge + r v, v' = a_sway - r u
+    rate = (m_surge * surge * (a_surge + wyaw * sway) + m_sway * sway * (a_sway - wyaw * surge)
+            + j_yaw * wyaw * yaw_acc + i_c * w4 * (yaw_acc + fin_acc) + stiffness * twist * twist_rate)
+    alpha = math.atan2(-v_n, v_t) if (v_n or v_t) else 0.0
+    if alpha > math.pi / 2:
+        alpha -= math.pi
+    elif alpha <= -math.pi / 2:
+        alpha += math.pi
+    return PowerSample(mechanical_power=p_m, wake_power=p_wake, drag_power=p_drag, damper_power=p_damper,
+                       energy=energy, energy_rate=rate,
+                       energy_residual=p_m - rate - p_wake - p_drag - p_damper,
+                       thrust=fx * cb + fy * sb, lateral_force=-fx * sb + fy * cb, angle_of_attack=alpha)
+
+
 def power_series(result) -> PowerSeries:
-    """The power budget at every sample of ``result`` (a SimResult)."""
+    """The power budget at every sample of ``result`` (a SimResult): power_sample per sample."""
     from .dynamics import FishModel
 
     model = FishModel(result.params, result.readings)
-    k = model.coefficients
-    m_surge, m_sway, j_yaw, i_c = k[4], k[5], k[6], k[7]
-    mo, oc, cf = k[0], k[1], k[2]
-    stiffness, damping = k[8], k[9]
     n = result.t.size
-    out = {name: np.empty(n) for name in ("mechanical_power", "wake_power", "drag_power", "damper_power",
-                                            "energy", "energy_rate", "energy_residual", "thrust",
-                                            "lateral_force", "angle_of_attack")}
+    out = {name: np.empty(n) for name in POWER_FIELDS}
     states = result.states
     for i in range(n):
-        x, y, yaw, fin, vx, vy, wyaw, wfin = states[i]
-        (ax, ay, yaw_acc, fin_acc, rgx, rgy, vgx, vgy, normal, nx, ny, v_n, v_t, tau,
-         d_surge, d_sway, d_yaw, a_surge, a_sway, theta3, w3) = model.forces(states[i], result.actuation(i))
-        theta1, w1 = float(result.theta1[i]), float(result.theta1_rate[i])
-        fx, fy = normal * nx, normal * ny
-        # velocity of F relative to the body, in the world frame
-        s1, c1 = math.sin(yaw + theta1), math.cos(yaw + theta1)
-        s3, c3 = math.sin(yaw + theta3), math.cos(yaw + theta3)
-        vrx = oc * w1 * s1 + cf * w3 * s3
-        vry = -(oc * w1 * c1 + cf * w3 * c3)
-        p_m = -(fx * vrx + fy * vry) - tau * w3
-        p_wake = -(fx * vgx + fy * vgy)
-        cb, sb = math.cos(yaw), math.sin(yaw)
-        surge, sway = vx * cb + vy * sb, -vx * sb + vy * cb
-        p_drag = d_surge * surge + d_sway * sway + d_yaw * wyaw
-        twist_rate = wfin - w3
-        p_damper = damping * twist_rate * twist_rate
-        w4 = wyaw + wfin  # theta4'
-        twist = fin - theta3
-        energy = 0.5 * (m_surge * surge * surge + m_sway * sway * sway + j_yaw * wyaw * wyaw
-                        + i_c * w4 * w4 + stiffness * twist * twist)
-        # d/dt in base_link: u' = a_surge + r v, v' = a_sway - r u
-        rate = (m_surge * surge * (a_surge + wyaw * sway) + m_sway * sway * (a_sway - wyaw * surge)
-                + j_yaw * wyaw * yaw_acc + i_c * w4 * (yaw_acc + fin_acc) + stiffness * twist * twist_rate)
-        alpha = math.atan2(-v_n, v_t) if (v_n or v_t) else 0.0
-        if alpha > math.pi / 2:
-            alpha -= math.pi
-        elif alpha <= -math.pi / 2:
-            alpha += math.pi
-        out["mechanical_power"][i] = p_m
-        out["wake_power"][i] = p_wake
-        out["drag_power"][i] = p_drag
-        out["damper_power"][i] = p_damper
-        out["energy"][i] = energy
-        out["energy_rate"][i] = rate
-        out["energy_residual"][i] = p_m - rate - p_wake - p_drag - p_damper
-        out["thrust"][i] = fx * cb + fy * sb
-        out["lateral_force"][i] = -fx * sb + fy * cb
-        out["angle_of_attack"][i] = alpha
+        one = power_sample(model, states[i], result.actuation(i))
+        for name in POWER_FIELDS:
+            out[name][i] = getattr(one, name)
     return PowerSeries(t=result.t, **out)
 
 

@@ -11,7 +11,9 @@
   jitter. ``real_time_factor`` paces it against the wall clock (0: as fast as possible).
 * Publishes (``publish_rate`` Hz of sim time) odom, pose, twist, joint_states, fin_angle,
   markers and /clock; /diagnostics once per ``diagnostics_period`` wall seconds and at once
-  when its level changes. Every stamp is sim time.
+  when its level changes, with the power budget (P_m, P_wake, P_drag, thrust, Froude
+  efficiency, energy residual; ``ucika_ros.bridge.power_window``) over the last
+  ``power_window`` seconds of sim time, one sample per publish tick. Every stamp is sim time.
 * Actuation: ``tail_actuation`` (JointTrajectory of ``tail_link1_joint``, see motor_driver).
   Until a trajectory has been received the tail is at rest (theta1 = 0), unless
   ``wait_for_actuation`` is true. Once one has been received the simulation never
@@ -40,10 +42,12 @@ from trajectory_msgs.msg import JointTrajectory
 from visualization_msgs.msg import MarkerArray
 
 from ucika_ros.bridge import messages
+from ucika_ros.bridge.power_window import PowerWindow
 from ucika_ros.bridge.ros_parameters import (declare_model_parameters, make_validator, model_declarations,
                                              node_descriptor, parameters_from_node)
 from ucika_ros.model.dynamics import FishModel
 from ucika_ros.model.parameters import PARAMETER_SPECS, ParameterError
+from ucika_ros.model.power import power_sample
 from ucika_ros.nodes.runner import run_node
 
 __all__ = ["FishSim", "TrajectoryBuffer", "main"]
@@ -79,6 +83,8 @@ NODE_PARAMETERS = (
         "stop integrating when the sim time reaches this [s]; 0: never", 0.0, 1.0e9)),
     ("diagnostics_period", 1.0, node_descriptor(
         "wall time between /diagnostics messages [s]", 0.01, 3600.0, read_only=True)),
+    ("power_window", 10.0, node_descriptor(
+        "sim time over which /diagnostics averages the power budget [s]", 0.1, 3600.0, read_only=True)),
 ) + tuple(
     (f"initial_pose.{axis}", 0.0, node_descriptor(
         f"{what} of the centre of mass in odom at the start and after ~/reset [{unit}]", -bound, bound))
@@ -211,6 +217,7 @@ class FishSim(Node):
         self.model = FishModel(self.params)
         self._dirty = False
         self._declaring = False
+        self.power = PowerWindow(float(self.get_parameter("power_window").value), self.params["body.mass"])
         self.publish_clock = self.get_parameter("publish_clock").value
         self._cache = self._message_cache()
         self.paused = bool(self.get_parameter("start_paused").value)
@@ -265,6 +272,7 @@ class FishSim(Node):
     def _reset_time(self) -> None:
         self.t_ns = 0
         self.state = self.model.initial_state(*self.initial_pose)
+        self.power.clear()
         self.next_pub_ns = 0
         self._anchor = None  # (wall, sim_ns) for real-time pacing
 
@@ -321,6 +329,7 @@ class FishSim(Node):
         self.params = parameters_from_node(self)
         self.model = FishModel(self.params)
         self._cache = self._message_cache()
+        self.power = PowerWindow(self.power.window, self.params["body.mass"])  # new physics, new window
         self.get_logger().info("model parameters changed: model rebuilt at t = %.6f s" % self.sim_time)
 
     # ------------------------------------------------------------------ actuation
@@ -482,6 +491,8 @@ class FishSim(Node):
         try:
             kin = self.model.kinematics(self.state, sample)
             out = self._cache.fill(self.t_ns, self.state, kin, sample)
+            state = self.state
+            self.power.add(self.sim_time, state[0], state[1], state[2], power_sample(self.model, state, sample))
         except (ArithmeticError, ValueError) as err:
             self.get_logger().error(f"not publishing at t = {self.sim_time:.6f} s: {err}")
             out = [("/clock", messages.clock(self.t_ns))] if self.publish_clock else []
@@ -529,6 +540,8 @@ class FishSim(Node):
             "actuation": "tail_actuation" if self.driver_seen else "at rest",
             "actuation_held_until": (self.buffer.end_ns * 1e-9 if self.buffer.end_ns is not None
                                      else "none"),
+            "profile": self.params.profile or "none",
+            **self.power.values(),
         }
         self.diag_pub.publish(messages.diagnostics(
             self.t_ns, name=f"{self.get_name()}: simulation", level=level, message=text, values=values))

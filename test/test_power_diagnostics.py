@@ -1,0 +1,106 @@
+"""The power budget in /diagnostics: fish_sim's running window, the offline bag's, and
+``ucika simulate``'s summary, all against ``ucika_ros.model.power.summarize_power``."""
+
+from __future__ import annotations
+
+import math
+
+import pytest
+
+from ucika_ros.bridge.power_window import POWER_KEYS, PowerWindow
+from ucika_ros.model import load_parameters, load_profile, simulate
+from ucika_ros.model.power import POWER_FIELDS, PowerSample
+
+
+def _feed(result, window: float) -> PowerWindow:
+    power = result.power
+    w = PowerWindow(window, result.params["body.mass"])
+    for i, t in enumerate(result.t):
+        w.add(float(t), float(result.x[i]), float(result.y[i]), float(result.yaw[i]),
+              PowerSample(*(float(getattr(power, name)[i]) for name in POWER_FIELDS)))
+    return w
+
+
+@pytest.mark.parametrize("profile", ["paper", "calibrated"])
+def test_the_running_window_is_summarize_power_of_its_span(profile):
+    result = simulate(load_profile(profile), duration=16.0, output_rate=50.0)
+    values = _feed(result, 6.0).values()
+    summary = result.power_summary((10.0, 16.0))
+    assert values["power_window [s]"] == pytest.approx(6.0)
+    for key, field in (("mechanical_power [W]", "mechanical_power"), ("wake_power [W]", "wake_power"),
+                       ("drag_power [W]", "drag_power"), ("thrust [N]", "thrust"),
+                       ("mean_speed [m/s]", "mean_speed"), ("froude_efficiency", "froude_efficiency"),
+                       ("cost_of_transport", "cost_of_transport"), ("energy_residual [W]", "energy_residual"),
+                       ("energy_residual_max [W]", "energy_residual_max")):
+        assert values[key] == pytest.approx(getattr(summary, field), rel=1e-9, abs=1e-12), key
+    assert 0 < values["froude_efficiency"] < 1
+
+
+def test_the_window_is_bounded_and_restarts_when_time_goes_back():
+    result = simulate(load_profile("paper"), duration=4.0, output_rate=50.0)
+    w = _feed(result, 1.0)
+    assert len(w) == 51                          # 1 s at 50 Hz, ends included
+    sample = PowerSample(*([1.0] * len(POWER_FIELDS)))
+    w.add(0.0, 0.0, 0.0, 0.0, sample)            # a reset
+    assert len(w) == 1 and set(w.values().values()) == {"n/a"}
+    w.add(0.0, 0.0, 0.0, 0.0, sample)            # the same tick twice counts once
+    assert len(w) == 1
+    capped = PowerWindow(100.0, max_samples=10)
+    for i in range(50):
+        capped.add(i * 0.01, 0.0, 0.0, 0.0, sample)
+    assert len(capped) == 10
+    with pytest.raises(ValueError, match="power window"):
+        PowerWindow(math.nan)
+
+
+@pytest.mark.ros
+def test_fish_sim_diagnostics_carry_the_power_budget(ros_domain_id):
+    pytest.importorskip("rclpy")
+    from diagnostic_msgs.msg import DiagnosticArray
+    from rclpy.node import Node
+
+    from ucika_ros.nodes.graph import run_graph
+
+    got = []
+
+    def on_start(nodes, executor):
+        listener = Node("diag_listener", context=nodes[0].context)
+        listener.create_subscription(DiagnosticArray, "/diagnostics", got.append, 100)
+        executor.add_node(listener)
+        nodes.append(listener)
+        nodes[0].publish_diagnostics()           # before any tick: no budget yet
+
+    result = run_graph(duration=12.0, timeout=120, domain_id=ros_domain_id, on_start=on_start)
+    statuses = [s for a in got for s in a.status if s.name == "fish_sim: simulation"]
+    assert statuses
+    last = {kv.key: kv.value for kv in statuses[-1].values}
+    assert set(POWER_KEYS) <= set(last) and last["profile"] == "calibrated"
+    for key in POWER_KEYS:
+        assert math.isfinite(float(last[key])), (key, last[key])
+    assert float(last["mechanical_power [W]"]) > 0 and 0 < float(last["froude_efficiency"]) < 1
+    assert float(last["power_window [s]"]) <= 10.0 + 1e-9
+    # what the offline model gives over the same window of sim time
+    t_end, span = float(last["sim_time"]), float(last["power_window [s]"])
+    assert span > 1.0
+    offline = simulate(load_parameters(), duration=result.duration, method="rkf45_fixed", output_rate=50.0)
+    summary = offline.power_summary((t_end - span, t_end))
+    assert float(last["mechanical_power [W]"]) == pytest.approx(summary.mechanical_power, rel=1e-4)
+    assert float(last["froude_efficiency"]) == pytest.approx(summary.froude_efficiency, rel=1e-4)
+    for status in statuses:                      # never a non-number but 'n/a'
+        for kv in status.values:
+            if kv.key in POWER_KEYS and kv.value != "n/a":
+                assert math.isfinite(float(kv.value)), (kv.key, kv.value)
+
+
+@pytest.mark.ros
+def test_offline_bag_diagnostics_carry_the_power_budget(tmp_path):
+    pytest.importorskip("rclpy")
+    from ucika_ros.bag import open_bag
+    from ucika_ros.bag.offline import simulate_to_bag
+
+    bag = simulate_to_bag(load_profile("paper"), tmp_path / "b", duration=12.0, rate=20.0, show_progress=False)
+    statuses = [s for _, msg in open_bag(bag.path).decoded("/diagnostics") for s in msg.status]
+    last = {kv.key: kv.value for kv in statuses[-1].values}
+    assert set(POWER_KEYS) <= set(last) and last["profile"] == "paper"
+    # the printed reading's residual is in the bag, not hidden
+    assert float(last["energy_residual [W]"]) > 0.1 * float(last["mechanical_power [W]"]) > 0

@@ -1,0 +1,93 @@
+"""The power budget over a running window of sim time, for /diagnostics.
+
+fish_sim adds one sample per publish tick (``ucika_ros.model.power.power_sample`` of the
+state it publishes); the offline writer adds the samples of a run's power series. The
+window's means follow ``ucika_ros.model.power.summarize_power``: U is the displacement of M
+over the window divided by its length, T the mean fin force along that course, the
+Froude efficiency T U / P_m and the cost of transport P_m / (m g U). No ROS import.
+"""
+
+from __future__ import annotations
+
+import math
+from collections import deque
+
+from ucika_ros.model.power import GRAVITY
+
+__all__ = ["PowerWindow", "POWER_KEYS", "POWER_UNITS"]
+
+#: quantity -> unit of the /diagnostics values; the key is "quantity [unit]" (or the bare
+#: quantity when dimensionless).
+POWER_UNITS = {"power_window": "s", "mechanical_power": "W", "wake_power": "W", "drag_power": "W",
+               "damper_power": "W", "thrust": "N", "mean_speed": "m/s", "froude_efficiency": "",
+               "cost_of_transport": "", "energy_residual": "W", "energy_residual_max": "W",
+               "mechanical_power_now": "W"}
+POWER_KEYS = tuple(f"{name} [{unit}]" if unit else name for name, unit in POWER_UNITS.items())
+
+
+class PowerWindow:
+    """Samples of the last ``window`` seconds of sim time (at most ``max_samples``)."""
+
+    def __init__(self, window: float = 10.0, mass: float = 1.0, max_samples: int = 100_000):
+        if not (math.isfinite(window) and window > 0):
+            raise ValueError(f"power window = {window!r} s: allowed: a finite number > 0")
+        self.window = float(window)
+        self.mass = float(mass)
+        self._samples: deque = deque(maxlen=max_samples)
+
+    def clear(self) -> None:
+        self._samples.clear()
+
+    def __len__(self) -> int:
+        return len(self._samples)
+
+    def add(self, t: float, x: float, y: float, yaw: float, sample) -> None:
+        """One state's budget (a PowerSample) at sim time ``t`` [s], pose (x, y, yaw) of M."""
+        if self._samples:
+            last = self._samples[-1][0]
+            if t == last:
+                return  # the same tick again
+            if t < last:
+                self._samples.clear()  # time went back (a reset): a new run
+        c, s = math.cos(yaw), math.sin(yaw)
+        fx = sample.thrust * c - sample.lateral_force * s
+        fy = sample.thrust * s + sample.lateral_force * c
+        self._samples.append((t, x, y, fx, fy, sample.mechanical_power, sample.wake_power,
+                              sample.drag_power, sample.damper_power, abs(sample.energy_residual)))
+        start = t - self.window
+        while self._samples and self._samples[0][0] < start - 1e-9:
+            self._samples.popleft()
+
+    def values(self) -> dict[str, float | str]:
+        """The window's means for /diagnostics, by POWER_KEYS ('n/a' where undefined)."""
+        samples = self._samples
+        if len(samples) < 2:
+            return dict.fromkeys(POWER_KEYS, "n/a")
+        n = len(samples)
+        t0, x0, y0 = samples[0][:3]
+        t1, x1, y1 = samples[-1][:3]
+        span = t1 - t0
+        mean = [sum(s[i] for s in samples) / n for i in range(3, 10)]
+        fx, fy, p_m, p_wake, p_drag, p_damper, residual = mean
+        dist = math.hypot(x1 - x0, y1 - y0)
+        speed = dist / span if span > 0 else 0.0
+        if dist > 0:
+            thrust = (fx * (x1 - x0) + fy * (y1 - y0)) / dist
+        else:
+            thrust = math.hypot(fx, fy)
+        na = "n/a"
+        values = {
+            "power_window": span,
+            "mechanical_power": p_m,
+            "wake_power": p_wake,
+            "drag_power": p_drag,
+            "damper_power": p_damper,
+            "thrust": thrust,
+            "mean_speed": speed,
+            "froude_efficiency": thrust * speed / p_m if p_m > 0 else na,
+            "cost_of_transport": p_m / (self.mass * GRAVITY * speed) if speed > 0 else na,
+            "energy_residual": residual,
+            "energy_residual_max": max(s[9] for s in samples),
+            "mechanical_power_now": samples[-1][5],
+        }
+        return dict(zip(POWER_KEYS, values.values()))
