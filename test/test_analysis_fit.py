@@ -62,7 +62,8 @@ def test_bounds_parsing_and_defaults():
     params = load_parameters()
     assert parse_bounds("drag.cx=0.1:2, fin.spring_stiffness=1:50") == {"drag.cx": (0.1, 2.0),
                                                                         "fin.spring_stiffness": (1.0, 50.0)}
-    assert default_bounds(params, "drag.cx") == pytest.approx((0.04, 4.0))
+    cx = params["drag.cx"]
+    assert default_bounds(params, "drag.cx") == pytest.approx((cx / 10, cx * 10))
     with pytest.raises(AnalysisError, match="LO"):
         parse_bounds("drag.cx=2:1")
     with pytest.raises(AnalysisError, match="NAME=LO:HI"):
@@ -100,9 +101,10 @@ def test_cli_fit(noisy_trial, tmp_path, capsys):
 
 def test_a_trial_of_the_model_itself_is_fitted_exactly():
     """Series and metric residuals vanish at the true values (same spans, same estimates)."""
-    tr = from_sim_result(simulate(load_parameters(), duration=6.0, output_rate=50.0))
+    params = load_parameters()
+    tr = from_sim_result(simulate(params, duration=6.0, output_rate=50.0))
     fit = fit_parameters(tr, ["drag.cx"], x0={"drag.cx": 0.5})
-    assert fit.values[0] == pytest.approx(0.4, rel=1e-4)
+    assert fit.values[0] == pytest.approx(params["drag.cx"], rel=1e-4)
     assert abs(fit.values[1]) < 1e-4                        # time_offset
     for key in ("cruise_speed", "yaw_amplitude", "lateral_amplitude", "strouhal"):
         assert fit.metrics_after[key] == pytest.approx(fit.metrics_target[key], rel=1e-3), key

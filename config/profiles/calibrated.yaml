@@ -1,7 +1,15 @@
 # UC-Ika 1 model parameters, profile 'calibrated' (ROS 2 params file): the default profile.
-# PENDING CALIBRATION: for now a copy of 'physical'; the coefficients the paper does not pin
-# (drag.cx, fin.spring_stiffness, ...) are to be fitted with `ucika fit` to the tank
-# measurements of config/tank/ucika1_paper.yaml.
+# 'physical' (energy-consistent, every physics option on) with the body drag coefficient
+# C_Dx identified from the tank's cruising speed (config/tank/ucika1_paper.yaml):
+#   ucika fit config/tank/ucika1_paper.yaml --profile physical --params drag.cx \
+#       --metrics cruise_speed --out cx.yaml
+#   drag.cx 0.4 -> 0.187208 (12 model runs); cruise speed 0.2017 -> 0.2900 m/s (tank 0.29).
+# The yaw swing (tank 5.56 deg) cannot identify a coefficient under this physics: it is
+# 2.66 deg here, and fin.spring_stiffness from 0.3 to 200 N m/rad with the stall angle up to
+# 45 deg keeps it between 2.4 and 4.0 deg. Fitting drag.cx and fin.spring_stiffness to both
+# figures (--params drag.cx,fin.spring_stiffness, 30 runs) ends at cx 0.151, k 5.64: 0.323 m/s
+# (+11 %) and 2.81 deg (-50 %), worse on speed and no use on yaw, so k keeps Table 2's value.
+# docs/model.md ("Profiles") has the figures of every profile.
 # One file per profile; every value is set, so the file is complete on its own.
 # Sources: Int. J. Adv. Robotic Systems 2015, DOI 10.5772/60059, Tables 1-2, eq. 22.
 # Units are SI; docs/model.md explains every value and each reading.
@@ -24,10 +32,10 @@
       yaw_inertia: 0.299          # kg m^2, I0
       semi_axis_vertical: 0.075   # m, a
       semi_axis_horizontal: 0.06  # m, b
+      semi_axis_length: 0.213     # m, body ellipsoid along x (= L0; physics.body_added_mass)
       nose_length: 0.213          # m, L0
       area_x: 0.014               # m^2, Sx
       area_y: 0.078               # m^2, Sy
-      semi_axis_length: 0.213      # m, body ellipsoid semi-axis along x (physics.body_added_mass)
     fin:                # Table 2
       mass: 0.05                  # kg, Mc
       inertia: 0.0007             # kg m^2, Ic
@@ -35,28 +43,28 @@
       half_chord: 0.028           # m, Cc (chord = 2 Cc)
       spring_stiffness: 9.62      # N m/rad, k
       damping: 0.0                # N m s/rad (Section 2 names a damper, no value given)
-      stall_angle: 0.2617993877991494 # rad (15 deg), where the lift saturates (physics.lift_stall)
+      stall_angle: 0.2617993877991494  # rad, 15 deg (physics.lift_stall; not in the paper)
     motor:              # Table 2, eq. 22: f [Hz] = slope * T [N m] + intercept
       amplitude: 0.1308996938995747   # rad, A = pi/24
       curve_slope: -0.366             # Hz/(N m)
       curve_intercept: 2.667          # Hz
-      efficiency: 0.0              # motor efficiency for the electrical estimate; 0: not given
+      efficiency: 0.0                 # motor efficiency for an electrical estimate; 0: not given
     fluid:
       density: 998.0              # kg/m^3
     drag:               # Table 2
-      cx: 0.4
+      cx: 0.18720756618740242   # fitted (header); Table 2: 0.4
       cy: 0.85
       cyaw: 0.85
     interpretation:     # readings of ambiguous equations (docs/model.md)
       drag_frame: body              # eqs. 14-15 on surge and sway (base_link)
       fin_moment_arm: fin_joint     # eq. 26: the fin force's moment about its joint F
       fin_inertia: absolute         # eq. 26 theta4'' absolute (or: relative to the body)
-      fin_added_mass: implicit     # eq. 18's added mass in the mass matrix (or: kinematic)
-      body_yaw_moment: printed     # eq. 25's fin moment as printed (or: transmitted)
-    physics:        # physics the paper leaves out (docs/model.md), each switchable
-      body_added_mass: false       # body ellipsoid added mass, Munk moment (Lamb)
-      fin_aspect_ratio: false      # finite-span lift slope and added mass (Helmbold)
-      lift_stall: false            # lift saturates past fin.stall_angle
+      fin_added_mass: implicit      # eq. 18's added mass solved with the accelerations (or: kinematic)
+      body_yaw_moment: transmitted  # eq. 25: the moment the tail transmits, printed - I_c theta4''
+    physics:            # beyond the paper (docs/model.md, "Physics options")
+      body_added_mass: true         # Lamb's ellipsoid in surge, sway, yaw + Kirchhoff (Munk moment)
+      fin_aspect_ratio: true        # finite span: Helmbold lift slope, elliptic-plate added mass
+      lift_stall: true              # lift saturates past fin.stall_angle
     integrator:         # Section 6: Runge-Kutta-Fehlberg 4(5)
       method: rkf45     # rkf45 (adaptive) or rkf45_fixed
       rtol: 1.0e-3

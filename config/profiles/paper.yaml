@@ -23,10 +23,10 @@
       yaw_inertia: 0.299          # kg m^2, I0
       semi_axis_vertical: 0.075   # m, a
       semi_axis_horizontal: 0.06  # m, b
+      semi_axis_length: 0.213     # m, body ellipsoid along x (= L0; physics.body_added_mass)
       nose_length: 0.213          # m, L0
       area_x: 0.014               # m^2, Sx
       area_y: 0.078               # m^2, Sy
-      semi_axis_length: 0.213      # m, body ellipsoid semi-axis along x (physics.body_added_mass)
     fin:                # Table 2
       mass: 0.05                  # kg, Mc
       inertia: 0.0007             # kg m^2, Ic
@@ -34,12 +34,12 @@
       half_chord: 0.028           # m, Cc (chord = 2 Cc)
       spring_stiffness: 9.62      # N m/rad, k
       damping: 0.0                # N m s/rad (Section 2 names a damper, no value given)
-      stall_angle: 0.2617993877991494 # rad (15 deg), where the lift saturates (physics.lift_stall)
+      stall_angle: 0.2617993877991494  # rad, 15 deg (physics.lift_stall; not in the paper)
     motor:              # Table 2, eq. 22: f [Hz] = slope * T [N m] + intercept
       amplitude: 0.1308996938995747   # rad, A = pi/24
       curve_slope: -0.366             # Hz/(N m)
       curve_intercept: 2.667          # Hz
-      efficiency: 0.0              # motor efficiency for the electrical estimate; 0: not given
+      efficiency: 0.0                 # motor efficiency for an electrical estimate; 0: not given
     fluid:
       density: 998.0              # kg/m^3
     drag:               # Table 2
@@ -50,12 +50,12 @@
       drag_frame: world             # eqs. 14-15 on world-frame X', Y' as printed (or: body)
       fin_moment_arm: centre_of_mass  # eq. 26 lever arm from M as printed (or: fin_joint)
       fin_inertia: absolute         # eq. 26 theta4'' absolute (or: relative to the body)
-      fin_added_mass: implicit     # eq. 18's added mass in the mass matrix (or: kinematic)
-      body_yaw_moment: printed     # eq. 25's fin moment as printed (or: transmitted)
-    physics:        # physics the paper leaves out (docs/model.md), each switchable
-      body_added_mass: false       # body ellipsoid added mass, Munk moment (Lamb)
-      fin_aspect_ratio: false      # finite-span lift slope and added mass (Helmbold)
-      lift_stall: false            # lift saturates past fin.stall_angle
+      fin_added_mass: implicit      # eq. 18's added mass solved with the accelerations (or: kinematic)
+      body_yaw_moment: printed      # eq. 25 as printed: the fin force's moment about M (or: transmitted)
+    physics:            # beyond the paper: all off (docs/model.md, "Physics options")
+      body_added_mass: false
+      fin_aspect_ratio: false
+      lift_stall: false
     integrator:         # Section 6: Runge-Kutta-Fehlberg 4(5)
       method: rkf45     # rkf45 (adaptive) or rkf45_fixed
       rtol: 1.0e-3

@@ -1,6 +1,9 @@
-# UC-Ika 1 model parameters, profile 'physical': energy-consistent readings (ROS 2 params file).
-# Body-frame drag (eqs. 14-15 on surge and sway) and eq. 26's fin moment about the fin
-# joint F (docs/model.md, points 4 and 7); Table 2's coefficients as printed.
+# UC-Ika 1 model parameters, profile 'physical': energy-consistent (ROS 2 params file).
+# Body-frame drag (eqs. 14-15 on surge and sway), eq. 26's fin moment about the fin joint F,
+# eq. 25 with the moment the tail transmits, eq. 18's added mass implicit (docs/model.md,
+# points 4, 6, 7), and every physics option on: body added mass (Lamb's ellipsoid, Kirchhoff's
+# equations), finite-span fin, lift stall. The power budget closes to rounding (test).
+# Table 2's coefficients as printed.
 # One file per profile; every value is set, so the file is complete on its own.
 # Sources: Int. J. Adv. Robotic Systems 2015, DOI 10.5772/60059, Tables 1-2, eq. 22.
 # Units are SI; docs/model.md explains every value and each reading.
@@ -23,10 +26,10 @@
       yaw_inertia: 0.299          # kg m^2, I0
       semi_axis_vertical: 0.075   # m, a
       semi_axis_horizontal: 0.06  # m, b
+      semi_axis_length: 0.213     # m, body ellipsoid along x (= L0; physics.body_added_mass)
       nose_length: 0.213          # m, L0
       area_x: 0.014               # m^2, Sx
       area_y: 0.078               # m^2, Sy
-      semi_axis_length: 0.213      # m, body ellipsoid semi-axis along x (physics.body_added_mass)
     fin:                # Table 2
       mass: 0.05                  # kg, Mc
       inertia: 0.0007             # kg m^2, Ic
@@ -34,12 +37,12 @@
       half_chord: 0.028           # m, Cc (chord = 2 Cc)
       spring_stiffness: 9.62      # N m/rad, k
       damping: 0.0                # N m s/rad (Section 2 names a damper, no value given)
-      stall_angle: 0.2617993877991494 # rad (15 deg), where the lift saturates (physics.lift_stall)
+      stall_angle: 0.2617993877991494  # rad, 15 deg (physics.lift_stall; not in the paper)
     motor:              # Table 2, eq. 22: f [Hz] = slope * T [N m] + intercept
       amplitude: 0.1308996938995747   # rad, A = pi/24
       curve_slope: -0.366             # Hz/(N m)
       curve_intercept: 2.667          # Hz
-      efficiency: 0.0              # motor efficiency for the electrical estimate; 0: not given
+      efficiency: 0.0                 # motor efficiency for an electrical estimate; 0: not given
     fluid:
       density: 998.0              # kg/m^3
     drag:               # Table 2
@@ -50,12 +53,12 @@
       drag_frame: body              # eqs. 14-15 on surge and sway (base_link)
       fin_moment_arm: fin_joint     # eq. 26: the fin force's moment about its joint F
       fin_inertia: absolute         # eq. 26 theta4'' absolute (or: relative to the body)
-      fin_added_mass: implicit     # eq. 18's added mass in the mass matrix (or: kinematic)
-      body_yaw_moment: printed     # eq. 25's fin moment as printed (or: transmitted)
-    physics:        # physics the paper leaves out (docs/model.md), each switchable
-      body_added_mass: false       # body ellipsoid added mass, Munk moment (Lamb)
-      fin_aspect_ratio: false      # finite-span lift slope and added mass (Helmbold)
-      lift_stall: false            # lift saturates past fin.stall_angle
+      fin_added_mass: implicit      # eq. 18's added mass solved with the accelerations (or: kinematic)
+      body_yaw_moment: transmitted  # eq. 25: the moment the tail transmits, printed - I_c theta4''
+    physics:            # beyond the paper (docs/model.md, "Physics options")
+      body_added_mass: true         # Lamb's ellipsoid in surge, sway, yaw + Kirchhoff (Munk moment)
+      fin_aspect_ratio: true        # finite span: Helmbold lift slope, elliptic-plate added mass
+      lift_stall: true              # lift saturates past fin.stall_angle
     integrator:         # Section 6: Runge-Kutta-Fehlberg 4(5)
       method: rkf45     # rkf45 (adaptive) or rkf45_fixed
       rtol: 1.0e-3

@@ -193,8 +193,10 @@ def fish_accelerations(k, yaw, fin, vx, vy, wyaw, wfin, theta1, w1, a1, theta3, 
     #   J yaw_acc                  = N lever_b - d_yaw - mu u v + yaw0     (eq. 25)
     #   I_c (yaw_acc + fin_acc)    = N lever_f - spring                    (eq. 26)
     # i.e. (A + m_a w c^T) acc = f0 with w = (nbx, nby, lever_b, lever_f) and A lower
-    # triangular; Sherman-Morrison. (w = c, a symmetric added mass, for the lever from F with
-    # the transmitted moment; the printed levers make it unsymmetric.)
+    # triangular; Sherman-Morrison. w equals c (the plate's added mass is symmetric) only for
+    # the lever from F with eq. 25 in its unreduced form, I_M Phi'' + I_c theta4'' = N lever_m
+    # - ...: the transmitted row above is that minus eq. 26, and the printed levers from M make
+    # the system unsymmetric.
     f1 = normal0 * nbx - d_surge + mu * sway * wyaw
     f2 = normal0 * nby - d_sway + mu * surge * wyaw
     f3 = normal0 * lever_b - d_yaw - mu * surge * sway + yaw0

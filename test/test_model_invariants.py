@@ -1,0 +1,125 @@
+"""Invariants of the equations of motion, per profile: rotation and translation, mirror
+symmetry, rest, convergence order of the fixed step, energy budget."""
+
+import math
+
+import numpy as np
+import pytest
+
+from ucika_ros.model import FishModel, MotorCurve, PhaseActuation, load_profile, simulate
+
+CONSISTENT = ("physical", "calibrated")
+
+
+def _rotated_copy(run, pose):
+    x0, y0, yaw0 = pose
+    c, s = math.cos(yaw0), math.sin(yaw0)
+    return x0 + c * run.x - s * run.y, y0 + s * run.x + c * run.y
+
+
+@pytest.mark.parametrize("profile", CONSISTENT)
+def test_a_run_started_at_yaw_pi_2_is_the_rotated_copy(profile):
+    params = load_profile(profile)
+    pose = (1.5, -2.0, math.pi / 2)
+    base = simulate(params, duration=5.0, method="rkf45_fixed", output_rate=20.0)
+    turned = simulate(params, duration=5.0, method="rkf45_fixed", output_rate=20.0, initial_pose=pose)
+    x, y = _rotated_copy(base, pose)
+    assert base.x[-1] > 0.2                                   # it swims (0.30 m in 5 s)
+    assert np.max(np.hypot(turned.x - x, turned.y - y)) < 1e-9   # m (measured 9e-15)
+    assert np.max(np.abs(turned.yaw - base.yaw - pose[2])) < 1e-9
+    assert np.max(np.abs(turned.fin_angle - base.fin_angle)) < 1e-9
+    assert np.max(np.abs(turned.surge - base.surge)) < 1e-9
+
+
+def test_the_printed_world_frame_drag_is_not_rotation_invariant():
+    """Eqs. 14-15 on world-frame X', Y' (the paper profile): heading 90 deg, the robot meets the
+    lateral drag coefficient head-on. Measured: 0.20 m apart after 5 s."""
+    params = load_profile("paper")
+    pose = (0.0, 0.0, math.pi / 2)
+    base = simulate(params, duration=5.0, method="rkf45_fixed", output_rate=20.0)
+    turned = simulate(params, duration=5.0, method="rkf45_fixed", output_rate=20.0, initial_pose=pose)
+    x, y = _rotated_copy(base, pose)
+    assert np.max(np.hypot(turned.x - x, turned.y - y)) > 0.1   # m
+    # the same run with body-frame drag is invariant again
+    body = params.replace({"interpretation.drag_frame": "body"})
+    base = simulate(body, duration=5.0, method="rkf45_fixed", output_rate=20.0)
+    turned = simulate(body, duration=5.0, method="rkf45_fixed", output_rate=20.0, initial_pose=pose)
+    x, y = _rotated_copy(base, pose)
+    assert np.max(np.hypot(turned.x - x, turned.y - y)) < 1e-9
+
+
+@pytest.mark.parametrize("profile", ("paper",) + CONSISTENT)
+def test_mirrored_actuation_mirrors_the_path(profile):
+    """theta1 -> -theta1 must give y -> -y, yaw -> -yaw, fin -> -fin to rounding."""
+    params = load_profile(profile)
+    model = FishModel(params)
+    plus = PhaseActuation.from_parameters(params, params["scenario.torque"])
+
+    def minus(t):
+        a, w, al = plus.sample(t)
+        return -a, -w, -al
+
+    y_plus, y_minus = model.initial_state(), model.initial_state()
+    dt = 0.004
+    for k in range(750):
+        y_plus = model.step(y_plus, k * dt, dt, plus.sample)
+        y_minus = model.step(y_minus, k * dt, dt, minus)
+    assert y_plus[0] > 0.05 and abs(y_plus[2]) > 1e-3   # it swims and turns (x 0.11-0.17 m at 3 s)
+    signs = [1, -1, -1, -1, 1, -1, -1, -1]
+    for a, b, s in zip(y_plus, y_minus, signs):
+        assert a == pytest.approx(s * b, abs=1e-12)
+
+
+@pytest.mark.parametrize("profile", ("paper",) + CONSISTENT)
+def test_no_actuation_stays_at_rest(profile):
+    params = load_profile(profile)
+    stall = MotorCurve.from_parameters(params).stall_torque   # eq. 22: f = 0, theta1 = 0
+    pose = (0.3, -0.2, 1.0)
+    run = simulate(params, duration=3.0, torque=stall, initial_pose=pose)
+    assert np.all(run.theta1 == 0.0)
+    # positions to rounding (the dense output interpolates), rates exactly zero
+    assert np.max(np.abs(run.states[:, :4] - [*pose, 0.0])) < 1e-14
+    assert np.all(run.states[:, 4:] == 0.0)
+    assert np.all(run.mechanical_power == 0.0) and np.all(run.energy_residual == 0.0)
+
+
+@pytest.mark.parametrize("profile", ("paper", "physical"))
+def test_fixed_step_converges_at_fifth_order(profile):
+    """Order from three step sizes h, h/2, h/4: log2(|y_h - y_h/2| / |y_h/2 - y_h/4|) at t = 2 s.
+    Measured (h = 4 ms): 4.9-5.1 on the positions and rates."""
+    params = load_profile(profile)
+    ends = []
+    for h in (0.004, 0.002, 0.001):
+        run = simulate(params.replace({"integrator.fixed_step": h}), duration=2.0, method="rkf45_fixed",
+                       output_rate=1.0)
+        ends.append(run.states[-1])
+    # scale each state by its size in the run so that no component dominates the norm
+    scale = np.maximum(np.abs(ends[2]), 1e-3)
+    e1 = np.linalg.norm((ends[0] - ends[1]) / scale)
+    e2 = np.linalg.norm((ends[1] - ends[2]) / scale)
+    order = math.log2(e1 / e2)
+    assert 4.5 < order < 5.6, order
+
+
+@pytest.mark.parametrize("profile", CONSISTENT)
+def test_energy_budget_closes_for_the_profile(profile):
+    params = load_profile(profile)
+    for frequency in (1.0, 2.0):
+        torque = MotorCurve.from_parameters(params).torque_for_frequency(frequency)
+        run = simulate(params, duration=6.0, torque=torque)
+        assert np.max(np.abs(run.energy_residual)) < 1e-4
+        assert np.mean(run.mechanical_power) > 0.05
+
+
+def test_calibrated_profile_swims_at_the_tanks_speed(repo_root):
+    """config/profiles/calibrated.yaml: C_Dx fitted to the tank's 0.29 m/s at 1 Hz (its header)."""
+    import yaml
+
+    from ucika_ros.analysis.reproduce import reproduce
+
+    tank = yaml.safe_load((repo_root / "config" / "tank" / "ucika1_paper.yaml").read_text())
+    params = load_profile("calibrated")
+    run = simulate(params)
+    table = {q.name: q.model for q in reproduce(params, run)}
+    assert table["cruise_speed"] == pytest.approx(tank["quantities"]["cruise_speed"]["value"], rel=0.02)
+    assert run.power_summary().energy_residual < 1e-4
