@@ -101,9 +101,11 @@ def test_cli_fit(noisy_trial, tmp_path, capsys):
 
 def test_a_trial_of_the_model_itself_is_fitted_exactly():
     """Series and metric residuals vanish at the true values (same spans, same estimates)."""
-    params = load_parameters()
+    # the paper profile (12.8 s transient): the calibrated one still accelerates at 6 s, where the
+    # cruise-speed estimate depends on the sampling (0.5 % between 50 Hz and the fit's rate)
+    params = load_parameters(profile="paper")
     tr = from_sim_result(simulate(params, duration=6.0, output_rate=50.0))
-    fit = fit_parameters(tr, ["drag.cx"], x0={"drag.cx": 0.5})
+    fit = fit_parameters(tr, ["drag.cx"], base_params=params, x0={"drag.cx": 0.5})
     assert fit.values[0] == pytest.approx(params["drag.cx"], rel=1e-4)
     assert abs(fit.values[1]) < 1e-4                        # time_offset
     for key in ("cruise_speed", "yaw_amplitude", "lateral_amplitude", "strouhal"):

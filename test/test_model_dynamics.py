@@ -171,9 +171,10 @@ def test_fast_right_hand_side_matches_the_direct_numpy_transcription():
         assert np.allclose(fast, slow, rtol=1e-9, atol=1e-12)
 
 
-def test_rigid_body_config_loads_and_differs_only_in_the_readings(repo_root):
+def test_physical_profile_differs_from_the_paper_only_in_readings_and_physics_options(repo_root):
     from ucika_ros.model import load_parameters
 
-    rigid = load_parameters(repo_root / "config" / "profiles" / "physical.yaml")
-    diff = {k for k, v in rigid.to_flat().items() if PARAMS[k] != v}
-    assert diff == {"interpretation.fin_moment_arm", "interpretation.drag_frame"}
+    physical = load_parameters(repo_root / "config" / "profiles" / "physical.yaml")
+    diff = {k for k, v in physical.to_flat().items() if PARAMS[k] != v}
+    assert diff == {"interpretation.fin_moment_arm", "interpretation.drag_frame", "interpretation.body_yaw_moment",
+                    "physics.body_added_mass", "physics.fin_aspect_ratio", "physics.lift_stall"}
