@@ -26,7 +26,7 @@ def test_the_running_window_is_summarize_power_of_its_span(profile):
     result = simulate(load_profile(profile), duration=16.0, output_rate=50.0)
     values = _feed(result, 6.0).values()
     summary = result.power_summary((10.0, 16.0))
-    assert values["power_window [s]"] == pytest.approx(6.0)
+    assert values["power_window [s]"] == pytest.approx(6.0) and values["power_window_end [s]"] == 16.0
     for key, field in (("mechanical_power [W]", "mechanical_power"), ("wake_power [W]", "wake_power"),
                        ("drag_power [W]", "drag_power"), ("thrust [N]", "thrust"),
                        ("mean_speed [m/s]", "mean_speed"), ("froude_efficiency", "froude_efficiency"),
@@ -80,7 +80,7 @@ def test_fish_sim_diagnostics_carry_the_power_budget(ros_domain_id):
     assert float(last["mechanical_power [W]"]) > 0 and 0 < float(last["froude_efficiency"]) < 1
     assert float(last["power_window [s]"]) <= 10.0 + 1e-9
     # what the offline model gives over the same window of sim time
-    t_end, span = float(last["sim_time"]), float(last["power_window [s]"])
+    t_end, span = float(last["power_window_end [s]"]), float(last["power_window [s]"])
     assert span > 1.0
     offline = simulate(load_parameters(), duration=result.duration, method="rkf45_fixed", output_rate=50.0)
     summary = offline.power_summary((t_end - span, t_end))

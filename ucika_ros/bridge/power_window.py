@@ -18,7 +18,7 @@ __all__ = ["PowerWindow", "POWER_KEYS", "POWER_UNITS"]
 
 #: quantity -> unit of the /diagnostics values; the key is "quantity [unit]" (or the bare
 #: quantity when dimensionless).
-POWER_UNITS = {"power_window": "s", "mechanical_power": "W", "wake_power": "W", "drag_power": "W",
+POWER_UNITS = {"power_window": "s", "power_window_end": "s", "mechanical_power": "W", "wake_power": "W", "drag_power": "W",
                "damper_power": "W", "thrust": "N", "mean_speed": "m/s", "froude_efficiency": "",
                "cost_of_transport": "", "energy_residual": "W", "energy_residual_max": "W",
                "mechanical_power_now": "W"}
@@ -78,6 +78,7 @@ class PowerWindow:
         na = "n/a"
         values = {
             "power_window": span,
+            "power_window_end": t1,
             "mechanical_power": p_m,
             "wake_power": p_wake,
             "drag_power": p_drag,
