@@ -35,6 +35,8 @@
   <exec_depend>python3-yaml</exec_depend>
   <exec_depend>python3-matplotlib</exec_depend>
   <exec_depend>python3-tqdm</exec_depend>
+  <!-- compiles the model's hot path (ucika_ros/model/jit.py); without it the same code runs as plain Python -->
+  <exec_depend>python3-numba</exec_depend>
   <!-- rosdep has no python3-mcap key; the `mcap-ros2-support` key (pip) pulls in `mcap`. -->
   <exec_depend>mcap-ros2-support</exec_depend>
 

@@ -42,6 +42,8 @@ INSTALL_REQUIRES = [
     "mcap>=1.6",
     "mcap-ros2-support>=0.6",
     "tqdm>=4.60",
+    # compiles the model's hot path (ucika_ros/model/jit.py); UCIKA_JIT=0 runs it as plain Python
+    "numba>=0.59",
 ]
 
 EXTRAS_REQUIRE = {

@@ -10,7 +10,7 @@ from .motor import MotorCurve, PhaseActuation, TorqueSchedule, load_torque_sched
 from .parameters import (DEFAULT_PROFILE, PARAMETER_SPECS, PROFILE_NAMES, ParameterError, Parameters,
                          ParameterSpec, default_config_path, dump_parameters, load_parameters,
                          load_profile, parameters_from_params_tree, profile_path)
-from .simulate import SimResult, simulate
+from .simulate import SimResult, simulate, simulate_batch
 
 __all__ = [
     "FishModel", "Kinematics", "STATE_NAMES", "IntegrationError", "integrate_adaptive", "rkf45_step",
@@ -18,5 +18,5 @@ __all__ = [
     "load_torque_schedule", "PARAMETER_SPECS", "ParameterError", "Parameters", "ParameterSpec",
     "default_config_path", "dump_parameters", "load_parameters", "parameters_from_params_tree",
     "DEFAULT_PROFILE", "PROFILE_NAMES", "load_profile", "profile_path",
-    "SimResult", "simulate",
+    "SimResult", "simulate", "simulate_batch",
 ]

@@ -23,7 +23,8 @@ from dataclasses import dataclass
 from typing import Callable, Sequence
 
 from .hydro import ellipsoid_added_mass, elliptic_plate_added_mass_ratio, helmbold_lift_factor
-from .integrator import rkf45_step
+from .integrator import NODES, rkf45_step
+from .jit import ENABLED, jit, uncompiled, zeros2
 from .linkage import LinkageState, TailLinkage
 from .parameters import ParameterError, Parameters
 from .polynomial import OddPolynomialLinkage
@@ -76,6 +77,26 @@ class Kinematics:
     lateral_force: float  # fin force along the body y axis [N]
 
 
+
+
+def _np_zeros(shape):
+    import numpy as np
+
+    return np.zeros(shape)
+
+
+_NO_SEGMENTS = _np_zeros(1) if ENABLED else [0.0]
+
+
+def _as_buffer(state):
+    """A float buffer holding the state: an array for compiled code, a list in Python."""
+    if ENABLED:
+        import numpy as np
+
+        return np.array(state, dtype=float)
+    return [float(v) for v in state]
+
+
 #: Names of the entries of the coefficient tuple that ``fish_accelerations`` takes.
 COEFFICIENT_NAMES = (
     "mo", "oc", "cf", "fg",                  # 0-3   Table 1 lengths [m]
@@ -89,6 +110,7 @@ COEFFICIENT_NAMES = (
 )
 
 
+@jit
 def fish_accelerations(k, yaw, fin, vx, vy, wyaw, wfin, theta1, w1, a1, theta3, w3, a3):
     """Accelerations and fin force for one state (eqs. 9-26), plain floats only.
 
@@ -218,6 +240,10 @@ def fish_accelerations(k, yaw, fin, vx, vy, wyaw, wfin, theta1, w1, a1, theta3, 
             d_surge, d_sway, d_yaw, a_surge, a_sway)
 
 
+# For calls from Python on one state (tuples of floats); compiled code calls fish_accelerations.
+_fish_accelerations = uncompiled(fish_accelerations)
+
+
 class FishModel:
     """The equations of motion of UC-Ika 1 for one parameter set."""
 
@@ -261,6 +287,8 @@ class FishModel:
                 p["body.semi_axis_length"], p["body.semi_axis_horizontal"], p["body.semi_axis_vertical"], rho)
         else:
             self.body_added_mass = (0.0, 0.0, 0.0)
+        self._arrays = None
+        self._samples = zeros2(6, 3) if not ENABLED else _np_zeros((6, 3))
         r = self.readings
         stall_angle = p["fin.stall_angle"]
         flag = float
@@ -299,7 +327,7 @@ class FishModel:
         x, y, yaw, fin, vx, vy, wyaw, wfin = state
         theta1, w1, a1 = sample
         theta3, w3, a3 = self._tail.evaluate(theta1, w1, a1)
-        out = fish_accelerations(self.coefficients, yaw, fin, vx, vy, wyaw, wfin, theta1, w1, a1, theta3, w3, a3)
+        out = _fish_accelerations(self.coefficients, yaw, fin, vx, vy, wyaw, wfin, theta1, w1, a1, theta3, w3, a3)
         return [vx, vy, wyaw, wfin, out[0], out[1], out[2], out[3]]
 
     def forces(self, state: Sequence[float], sample: Sequence[float]):
@@ -308,14 +336,57 @@ class FishModel:
         x, y, yaw, fin, vx, vy, wyaw, wfin = (float(v) for v in state)
         theta1, w1, a1 = (float(v) for v in sample)
         theta3, w3, a3 = self._tail.evaluate(theta1, w1, a1)
-        out = fish_accelerations(self.coefficients, yaw, fin, vx, vy, wyaw, wfin, theta1, w1, a1, theta3, w3, a3)
+        out = _fish_accelerations(self.coefficients, yaw, fin, vx, vy, wyaw, wfin, theta1, w1, a1, theta3, w3, a3)
         return out + (theta3, w3)
 
     # ------------------------------------------------------------------------------------------
+    def system(self, actuation=None, samples=None) -> tuple:
+        """The system data of core.fish_rhs: this model driven by a PhaseActuation, or by one
+        (theta1, rate, accel) sample per RKF45 stage (``samples``, 6 rows)."""
+        import numpy as np
+
+        from .core import NO_SAMPLES
+
+        if actuation is None:
+            starts = phases = omegas = _NO_SEGMENTS
+            amplitude = 0.0
+        elif ENABLED:
+            starts, phases, omegas = actuation.arrays()
+            amplitude = actuation.amplitude
+        else:  # plain Python is fastest on lists and tuples of floats
+            starts, phases, omegas = actuation.starts, actuation.phases, actuation.omegas
+            amplitude = actuation.amplitude
+        if self._arrays is None:
+            if ENABLED:
+                self._arrays = (np.array(self.coefficients, dtype=float),
+                                np.array(self._tail.coefficients, dtype=float), float(self._tail.limit))
+            else:
+                self._arrays = (self.coefficients, self._tail.coefficients, float(self._tail.limit))
+        k, tail, limit = self._arrays
+        if samples is None:
+            samples = NO_SAMPLES if ENABLED else ()
+        return (k, tail, limit, float(amplitude), starts, phases, omegas, samples)
+
     def step(self, state: Sequence[float], t: float, dt: float, actuation: Actuation) -> list[float]:
-        """Advance the state by one fixed step dt from time t (RKF45, 5th-order solution)."""
-        new, _ = rkf45_step(lambda tt, yy: self.derivatives(yy, actuation(tt)), t, list(state), dt)
-        return new
+        """Advance the state by one fixed step dt from time t (RKF45, 5th-order solution).
+
+        ``actuation(t)`` is asked for the six stage times of the step, then the step runs
+        compiled (core.py); past the tail polynomial's range (a theta1 beyond the fitted
+        amplitude) it runs in Python on the exact linkage."""
+        from . import core
+
+        samples = self._samples
+        limit = self._tail.limit
+        for stage, node in enumerate(NODES):  # the stage times of integrator._step
+            theta1, rate, accel = actuation(t + node * dt)
+            if not abs(theta1) <= limit:
+                new, _ = rkf45_step(lambda tt, yy: self.derivatives(yy, actuation(tt)), t, list(state), dt)
+                return new
+            samples[stage][0], samples[stage][1], samples[stage][2] = theta1, rate, accel
+        y = _as_buffer(state)
+        y5, err = _as_buffer(state), _as_buffer(state)
+        core.fish._one_step(self.system(samples=samples), t, y, dt, y5, err)
+        return list(y5) if not ENABLED else y5.tolist()
 
     def kinematics(self, state: Sequence[float], sample: Sequence[float]) -> Kinematics:
         """Positions of M, O, C, F, G and the fin's forces for a state and actuation sample."""
@@ -323,7 +394,7 @@ class FishModel:
         theta1, w1, a1 = (float(v) for v in sample)
         link = self.linkage.solve(theta1, w1, a1)
         theta3, w3, a3 = self._tail.evaluate(theta1, w1, a1)
-        out = fish_accelerations(self.coefficients, yaw, fin, vx, vy, wyaw, wfin, theta1, w1, a1, theta3, w3, a3)
+        out = _fish_accelerations(self.coefficients, yaw, fin, vx, vy, wyaw, wfin, theta1, w1, a1, theta3, w3, a3)
         rgx, rgy, vgx, vgy, normal, nx, ny, v_n, v_t = out[4:13]
         cb, sb = math.cos(yaw), math.sin(yaw)
         o = (x - self.mo * cb, y - self.mo * sb)

@@ -20,6 +20,7 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Sequence
 
+from .jit import jit, uncompiled
 from .parameters import ParameterError, Parameters
 
 __all__ = [
@@ -124,6 +125,7 @@ def load_torque_schedule(path: str | Path) -> TorqueSchedule:
         raise ParameterError(f"{path}: {err}") from None
 
 
+@jit
 def phase_segment(starts, t: float, left: bool = False) -> int:
     """Index of the phase segment in force at t: the last one starting at or before t
     (``left``: strictly before t, the limit from the left at a change); 0 before the first.
@@ -138,6 +140,7 @@ def phase_segment(starts, t: float, left: bool = False) -> int:
     return lo - 1 if lo > 0 else 0
 
 
+@jit
 def phase_sample(amplitude: float, starts, phases, omegas, t: float, left: bool = False) -> ActuationSample:
     """Eq. 11 on a phase that is piecewise linear in time: (theta1, rate, accel) at t.
 
@@ -200,7 +203,7 @@ class PhaseActuation:
     def change(self, t: float, omega: float) -> None:
         """New angular frequency from t on (segments from t on are dropped), phase continuous."""
         phase = self.phase(t)
-        keep = phase_segment(self.starts, t, left=True) + 1 if self.starts and self.starts[0] < t else 0
+        keep = _phase_segment(self.starts, t, left=True) + 1 if self.starts and self.starts[0] < t else 0
         del self.starts[keep:], self.phases[keep:], self.omegas[keep:]
         self.starts.append(float(t))
         self.phases.append(phase)
@@ -236,12 +239,12 @@ class PhaseActuation:
         return self.omegas[-1]
 
     def phase(self, t: float, left: bool = False) -> float:
-        i = phase_segment(self.starts, t, left)
+        i = _phase_segment(self.starts, t, left)
         return self.phases[i] + self.omegas[i] * (t - self.starts[i])
 
     def frequency(self, t: float) -> float:
         """Tail-beat frequency [Hz] in force at t."""
-        return self.omegas[phase_segment(self.starts, t)] / (2.0 * math.pi)
+        return self.omegas[_phase_segment(self.starts, t)] / (2.0 * math.pi)
 
     def sample(self, t: float, left: bool = False) -> ActuationSample:
         """(theta1, theta1_rate, theta1_accel) at time t [rad, rad/s, rad/s^2]; ``left``: the
@@ -275,5 +278,6 @@ class PhaseActuation:
         return self.arrays()[2][self._segment_array(np.asarray(t, dtype=float))] / (2.0 * math.pi)
 
 
-# The Python function on the lists (a compiled phase_sample would be called from compiled code).
-_phase_sample = getattr(phase_sample, "py_func", phase_sample)
+# The Python functions, on the lists (the compiled ones are for compiled code, on arrays).
+_phase_sample = uncompiled(phase_sample)
+_phase_segment = uncompiled(phase_segment)

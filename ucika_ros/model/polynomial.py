@@ -16,9 +16,46 @@ import math
 
 import numpy as np
 
+from .jit import jit, uncompiled
 from .linkage import LinkageError, TailLinkage
 
-__all__ = ["OddPolynomialLinkage"]
+__all__ = ["OddPolynomialLinkage", "odd_polynomial", "tail_angles"]
+
+
+@jit
+def odd_polynomial(coefficients, limit, theta1, rate, accel):
+    """theta3 = p(theta1) = x q(x^2), x = theta1 / limit, and its rate and acceleration by
+    the chain rule (eqs. 7-8): theta3' = p' theta1', theta3'' = p'' theta1'^2 + p' theta1''.
+
+    Horner in x^2 over ``coefficients`` (lowest power first; trailing zeros change nothing):
+    p' = q + 2 x^2 q', p'' = 6 x q' + 4 x^3 q''. Works on floats and on numpy arrays."""
+    inv = 1.0 / limit
+    x = theta1 * inv
+    x2 = x * x
+    q = 0.0 * x2
+    dq = 0.0 * x2
+    d2q = 0.0 * x2
+    for i in range(len(coefficients) - 1, -1, -1):
+        d2q = d2q * x2 + 2.0 * dq
+        dq = dq * x2 + q
+        q = q * x2 + coefficients[i]
+    p = x * q
+    dp = (q + 2.0 * x2 * dq) * inv
+    d2p = (6.0 * x * dq + 4.0 * x * x2 * d2q) * inv * inv
+    return p, dp * rate, d2p * rate * rate + dp * accel
+
+
+@jit
+def tail_angles(coefficients, limit, theta1, rate, accel):
+    """(theta3, rate, accel) inside the fitted range: the polynomial, or eq. 12's
+    theta3 = lambda theta1 when ``limit`` is infinite (``coefficients[0]`` = lambda)."""
+    if limit == math.inf:
+        lam = coefficients[0]
+        return lam * theta1, lam * rate, lam * accel
+    return odd_polynomial(coefficients, limit, theta1, rate, accel)
+
+
+_odd_polynomial = uncompiled(odd_polynomial)
 
 
 class OddPolynomialLinkage:
@@ -77,21 +114,8 @@ class OddPolynomialLinkage:
                 f"accel {worst_accel:.2e}); this parameter set is too close to the closing limit")
         self.max_error = worst
 
-    def _polynomial(self, theta1: float, rate: float, accel: float) -> tuple[float, float, float]:
-        inv = 1.0 / self.limit
-        x = theta1 * inv
-        x2 = x * x
-        p = dp = d2p = 0.0
-        # Horner in x^2 for p(x) = x q(x^2): p' = q + 2 x^2 q', p'' = 6 x q' + 4 x^3 q''
-        q = dq = d2q = 0.0
-        for c in reversed(self.coefficients):
-            d2q = d2q * x2 + 2.0 * dq
-            dq = dq * x2 + q
-            q = q * x2 + c
-        p = x * q
-        dp = (q + 2.0 * x2 * dq) * inv
-        d2p = (6.0 * x * dq + 4.0 * x * x2 * d2q) * inv * inv
-        return p, dp * rate, d2p * rate * rate + dp * accel
+    def _polynomial(self, theta1, rate, accel):
+        return _odd_polynomial(self.coefficients, self.limit, theta1, rate, accel)
 
     def evaluate_array(self, theta1, rate, accel):
         """evaluate() over numpy arrays."""

@@ -4,12 +4,12 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass, field
-from typing import Callable
+from typing import Callable, Sequence
 
 import numpy as np
 
 from .dynamics import FishModel, Readings
-from .integrator import IntegrationError, integrate_adaptive, rkf45_step
+from .integrator import IntegrationError, raise_status
 from .motor import PhaseActuation, TorqueSchedule
 from .parameters import ParameterError, Parameters
 
@@ -113,72 +113,171 @@ def simulate(params: Parameters, duration: float | None = None,
     method: 'rkf45' (adaptive, rtol/atol/max_step from params) or 'rkf45_fixed'
     (integrator.fixed_step); default integrator.method. Output every 1/output_rate s.
     """
-    duration = params["scenario.duration"] if duration is None else float(duration)
-    if not (math.isfinite(duration) and duration > 0.0):
-        raise ParameterError(f"duration = {duration!r} s: allowed: a finite number > 0")
-    if not (math.isfinite(output_rate) and output_rate > 0.0):
-        raise ParameterError(f"output_rate = {output_rate!r} Hz: allowed: a finite number > 0")
-    method = params["integrator.method"] if method is None else method
-    if method not in ("rkf45", "rkf45_fixed"):
-        raise ParameterError(f"method = {method!r}: allowed: 'rkf45', 'rkf45_fixed'")
-    if torque is None:
-        torque = params["scenario.torque"]
-    schedule = torque if isinstance(torque, TorqueSchedule) else TorqueSchedule.constant(float(torque))
-    actuation = PhaseActuation.from_parameters(params, schedule)
-    model = FishModel(params, readings)
+    run = _Run(params, duration, torque, output_rate, method, readings, initial_pose)
+    states, steps = _integrate(run.model.system(run.actuation), run.y0, run.t_out, params, run.method)
+    if on_progress is not None:
+        on_progress(run.t_out[-1])  # the compiled run takes milliseconds: one report at the end
+    return run.result(states, steps)
 
-    n_out = int(math.floor(duration * output_rate + 1e-9)) + 1
-    t_out = [i / output_rate for i in range(n_out)]
-    try:
-        x0, y0_, yaw0 = initial_pose
-    except (TypeError, ValueError):
-        raise ParameterError(f"initial_pose = {initial_pose!r}: allowed: (x, y, yaw)") from None
-    y0 = model.initial_state(x0, y0_, yaw0)
 
-    def rhs(t, y):
-        return model.derivatives(y, actuation.sample(t))
+def simulate_batch(param_sets: Sequence[Parameters], duration: float | None = None,
+                   torques: Sequence[float | TorqueSchedule | None] | None = None,
+                   output_rate: float = 100.0, method: str | None = None,
+                   errors: str = "raise") -> list:
+    """Many runs of :func:`simulate` in one compiled call, in parallel over the cores.
 
-    if method == "rkf45":
-        states, steps = integrate_adaptive(rhs, 0.0, y0, t_out, params["integrator.rtol"],
-                                           params["integrator.atol"], params["integrator.max_step"],
-                                           on_progress=on_progress)
+    Each run has its own parameter set (and torque, default its scenario.torque); all share
+    the duration, the output times and the method (default: the first set's
+    integrator.method), each with its own tolerances or step. The results equal
+    ``simulate``'s run by run. ``errors="return"`` puts the IntegrationError (or
+    ParameterError) of a run in its place in the list instead of raising it.
+    """
+    from . import core
+    from .jit import ENABLED
+
+    param_sets = list(param_sets)
+    if not param_sets:
+        return []
+    if torques is None:
+        torques = [None] * len(param_sets)
+    if len(torques) != len(param_sets):
+        raise ParameterError(f"{len(torques)} torques for {len(param_sets)} parameter sets")
+    if errors not in ("raise", "return"):
+        raise ParameterError(f"errors = {errors!r}: allowed: 'raise', 'return'")
+    method = param_sets[0]["integrator.method"] if method is None else method
+    runs: list = []
+    for params, torque in zip(param_sets, torques):
+        try:
+            runs.append(_Run(params, duration, torque, output_rate, method, None, (0.0, 0.0, 0.0)))
+        except ParameterError as err:
+            if errors == "raise":
+                raise
+            runs.append(err)
+    good = [r for r in runs if isinstance(r, _Run)]
+    out: list = list(runs)
+    if good:
+        systems = [r.model.system(r.actuation) for r in good]
+        batch = _stack_systems(systems)
+        n_out, n = len(good[0].t_out), len(good[0].y0)
+        if any(len(r.t_out) != n_out for r in good):
+            raise ParameterError("simulate_batch: every run needs the same duration")
+        y0s = np.array([r.y0 for r in good], dtype=float)
+        states = np.zeros((len(good), n_out, n))
+        steps = np.zeros(len(good), dtype=np.int64)
+        status = np.zeros(len(good), dtype=np.int64)
+        column = lambda key: np.array([r.params[key] for r in good], dtype=float)  # noqa: E731
+        t_out = np.array(good[0].t_out, dtype=float)
+        if not ENABLED:
+            batch, y0s, t_out, states = _as_lists(batch), y0s.tolist(), t_out.tolist(), states.tolist()
+        core.fish._batch(batch, y0s, t_out, method == "rkf45", column("integrator.rtol"),
+                         column("integrator.atol"), column("integrator.max_step"),
+                         column("integrator.fixed_step"), states, steps, status)
+        i = 0
+        for j, run in enumerate(runs):
+            if not isinstance(run, _Run):
+                continue
+            try:
+                raise_status(int(status[i]), float("nan"))
+                out[j] = run.result(states[i], int(steps[i]))
+            except IntegrationError as err:
+                if errors == "raise":
+                    raise
+                out[j] = err
+            i += 1
+    return out
+
+
+def _stack_systems(systems):
+    """core.batch_select's batch: the systems' arrays stacked by run, the tail polynomials
+    and phase segments padded (zero coefficients change nothing; a segment starting at
+    +inf is never in force)."""
+    k = np.array([s[0] for s in systems], dtype=float)
+    width = max(len(s[1]) for s in systems)
+    tail = np.zeros((len(systems), width))
+    segments = max(len(s[4]) for s in systems)
+    starts = np.full((len(systems), segments), np.inf)
+    phases = np.zeros((len(systems), segments))
+    omegas = np.zeros((len(systems), segments))
+    for r, s in enumerate(systems):
+        tail[r, :len(s[1])] = s[1]
+        starts[r, :len(s[4])] = s[4]
+        phases[r, :len(s[5])] = s[5]
+        omegas[r, :len(s[6])] = s[6]
+    limits = np.array([s[2] for s in systems], dtype=float)
+    amplitudes = np.array([s[3] for s in systems], dtype=float)
+    return (k, tail, limits, amplitudes, starts, phases, omegas)
+
+
+def _as_lists(batch):
+    return tuple(a.tolist() for a in batch)
+
+
+class _Run:
+    """One run's inputs, checked: model, actuation, output times, initial state."""
+
+    def __init__(self, params, duration, torque, output_rate, method, readings, initial_pose):
+        duration = params["scenario.duration"] if duration is None else float(duration)
+        if not (math.isfinite(duration) and duration > 0.0):
+            raise ParameterError(f"duration = {duration!r} s: allowed: a finite number > 0")
+        if not (math.isfinite(output_rate) and output_rate > 0.0):
+            raise ParameterError(f"output_rate = {output_rate!r} Hz: allowed: a finite number > 0")
+        method = params["integrator.method"] if method is None else method
+        if method not in ("rkf45", "rkf45_fixed"):
+            raise ParameterError(f"method = {method!r}: allowed: 'rkf45', 'rkf45_fixed'")
+        if torque is None:
+            torque = params["scenario.torque"]
+        schedule = torque if isinstance(torque, TorqueSchedule) else TorqueSchedule.constant(float(torque))
+        self.params, self.method, self.schedule, self.readings = params, method, schedule, readings
+        self.actuation = PhaseActuation.from_parameters(params, schedule)
+        self.model = FishModel(params, readings)
+        n_out = int(math.floor(duration * output_rate + 1e-9)) + 1
+        self.t_out = [i / output_rate for i in range(n_out)]
+        try:
+            x0, y0_, yaw0 = initial_pose
+        except (TypeError, ValueError):
+            raise ParameterError(f"initial_pose = {initial_pose!r}: allowed: (x, y, yaw)") from None
+        self.y0 = self.model.initial_state(x0, y0_, yaw0)
+
+    def result(self, states, steps) -> SimResult:
+        params, actuation, schedule, model, readings = (self.params, self.actuation, self.schedule, self.model,
+                                                        self.readings)
+        n_out, t_out = len(self.t_out), self.t_out
+        arr = np.asarray(states, dtype=float)
+        if arr.shape != (n_out, 8):
+            raise IntegrationError(f"integrator returned {arr.shape} states for {n_out} output times")
+        if not np.all(np.isfinite(arr)):
+            raise IntegrationError("the state became non-finite; the parameter set is not physical")
+        t_arr = np.asarray(t_out)
+        theta1, theta1_rate, theta1_accel = actuation.sample_array(t_arr)
+        theta3, theta3_rate, _ = model.tail_angles_array(theta1, theta1_rate, theta1_accel)
+        segment = np.clip(np.searchsorted(schedule.times, t_arr, side="right") - 1, 0, None)
+        return SimResult(
+            t=t_arr, x=arr[:, 0], y=arr[:, 1], yaw=arr[:, 2], fin_angle=arr[:, 3],
+            x_rate=arr[:, 4], y_rate=arr[:, 5], yaw_rate=arr[:, 6], fin_rate=arr[:, 7],
+            theta1=theta1, theta1_rate=theta1_rate, theta1_accel=theta1_accel,
+            theta3=theta3, theta3_rate=theta3_rate,
+            torque=np.asarray(schedule.torques)[segment],
+            frequency=actuation.frequency_array(t_arr),
+            params=params, steps=steps, readings=readings)
+
+
+def _integrate(system, y0, t_out, params, method):
+    """The run on the drivers of core.py (compiled when numba is enabled): states, steps."""
+    from . import core
+    from .jit import ENABLED, zeros2
+
+    if ENABLED:
+        y = np.array(y0, dtype=float)
+        times = np.array(t_out, dtype=float)
+        states = np.zeros((len(t_out), len(y0)))
     else:
-        states, steps = _integrate_fixed(rhs, y0, t_out, params["integrator.fixed_step"], on_progress)
-
-    arr = np.asarray(states, dtype=float)
-    if arr.shape != (n_out, 8):
-        raise IntegrationError(f"integrator returned {arr.shape} states for {n_out} output times")
-    if not np.all(np.isfinite(arr)):
-        raise IntegrationError("the state became non-finite; the parameter set is not physical")
-    t_arr = np.asarray(t_out)
-    theta1, theta1_rate, theta1_accel = actuation.sample_array(t_arr)
-    theta3, theta3_rate, _ = model.tail_angles_array(theta1, theta1_rate, theta1_accel)
-    segment = np.clip(np.searchsorted(schedule.times, t_arr, side="right") - 1, 0, None)
-    return SimResult(
-        t=t_arr, x=arr[:, 0], y=arr[:, 1], yaw=arr[:, 2], fin_angle=arr[:, 3],
-        x_rate=arr[:, 4], y_rate=arr[:, 5], yaw_rate=arr[:, 6], fin_rate=arr[:, 7],
-        theta1=theta1, theta1_rate=theta1_rate, theta1_accel=theta1_accel,
-        theta3=theta3, theta3_rate=theta3_rate,
-        torque=np.asarray(schedule.torques)[segment],
-        frequency=actuation.frequency_array(t_arr),
-        params=params, steps=steps, readings=readings)
-
-
-def _integrate_fixed(rhs, y0, t_out, dt, on_progress):
-    """Fixed steps of dt on the grid t_k = k dt (times from integers: no drift)."""
-    y = list(y0)
-    out = [list(y)]
-    k = 0
-    for target in t_out[1:]:
-        while (k + 1) * dt <= target + 1e-9 * dt:
-            y, _ = rkf45_step(rhs, k * dt, y, dt)
-            k += 1
-        if abs(k * dt - target) > 1e-9 * dt:
-            # Land on the output time with a partial step.
-            y_out, _ = rkf45_step(rhs, k * dt, y, target - k * dt)
-            out.append(y_out)
-        else:
-            out.append(list(y))
-        if on_progress is not None:
-            on_progress(target)
-    return out, k
+        y, times, states = list(y0), list(t_out), zeros2(len(t_out), len(y0))
+    if method == "rkf45":
+        steps, status, t = core.fish._adaptive(system, 0.0, y, times, params["integrator.rtol"],
+                                               params["integrator.atol"], params["integrator.max_step"],
+                                               0.0, states)
+    else:
+        steps, status = core.fish._fixed(system, y, times, params["integrator.fixed_step"], states)
+        t = steps * params["integrator.fixed_step"]
+    raise_status(status, t)
+    return states, steps

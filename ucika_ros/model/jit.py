@@ -1,0 +1,196 @@
+"""Optional compilation of the model's hot path with numba, from the same Python source.
+
+The right-hand side (dynamics.fish_accelerations), the tail polynomial, the phase of the
+actuation and the RKF45 drivers are plain Python on floats and indexable sequences. When
+numba is installed and ``UCIKA_JIT`` is not ``0``, :func:`jit` compiles them (nopython,
+no fastmath: the compiled path evaluates the same IEEE operations in the same order, so
+both paths agree to rounding, test_model_jit.py); otherwise it returns the function itself
+and everything runs as plain Python. The Python function stays reachable as ``.py_func``.
+
+Compiled code is cached on disk (numba's ``cache=True``). numba checks only the source
+file of the function it loads, not the files of the functions it calls, so the cache
+here is keyed on all of ``ucika_ros/model/*.py`` at once: editing any of them recompiles
+everything (:class:`ModelCacheLocator`). The cache lives in, the first writable of:
+``$NUMBA_CACHE_DIR/ucika_ros``, ``$UCIKA_CACHE_DIR``, ``$XDG_CACHE_HOME/ucika_ros/numba``
+(default ``~/.cache/ucika_ros/numba``), the system's temporary directory.
+"""
+
+from __future__ import annotations
+
+import functools
+import hashlib
+import os
+import tempfile
+import types
+from pathlib import Path
+
+__all__ = ["ENABLED", "jit", "prange", "zeros", "zeros2", "specialize", "uncompiled", "cache_dir"]
+
+_MODEL_DIR = Path(__file__).resolve().parent
+
+
+def _numba():
+    if os.environ.get("UCIKA_JIT", "1").strip() == "0":
+        return None
+    try:
+        import numba
+    except ImportError:
+        return None
+    return numba
+
+
+_nb = _numba()
+#: True when the hot path is compiled (numba importable and UCIKA_JIT != 0).
+ENABLED = _nb is not None
+#: numba.prange when compiled (parallel loops), else range.
+prange = _nb.prange if ENABLED else range
+
+
+@functools.lru_cache(maxsize=1)
+def source_fingerprint() -> str:
+    """SHA-256 of every model source file: the freshness stamp of the compiled cache."""
+    digest = hashlib.sha256()
+    for path in sorted(_MODEL_DIR.glob("*.py")):
+        digest.update(path.name.encode())
+        digest.update(path.read_bytes())
+    return digest.hexdigest()
+
+
+def _writable(path: Path) -> bool:
+    try:
+        path.mkdir(parents=True, exist_ok=True)
+        tempfile.TemporaryFile(dir=path).close()
+    except OSError:
+        return False
+    return True
+
+
+@functools.lru_cache(maxsize=1)
+def cache_dir() -> Path | None:
+    """Where compiled code is cached (the first writable candidate), or None."""
+    candidates = []
+    if os.environ.get("NUMBA_CACHE_DIR"):
+        candidates.append(Path(os.environ["NUMBA_CACHE_DIR"]) / "ucika_ros")
+    if os.environ.get("UCIKA_CACHE_DIR"):
+        candidates.append(Path(os.environ["UCIKA_CACHE_DIR"]))
+    xdg = os.environ.get("XDG_CACHE_HOME") or os.path.join(os.path.expanduser("~"), ".cache")
+    candidates.append(Path(xdg) / "ucika_ros" / "numba")
+    candidates.append(Path(tempfile.gettempdir()) / f"ucika_ros-numba-{os.getuid() if hasattr(os, 'getuid') else 0}")
+    for path in candidates:
+        if _writable(path):
+            return path
+    return None
+
+
+if ENABLED:
+    from numba.core import caching as _caching
+    from numba.extending import overload as _overload
+
+    class ModelCacheLocator(_caching._SourceFileBackedLocatorMixin, _caching._CacheLocator):
+        """numba cache locator for ucika_ros/model: one freshness stamp for all its files."""
+
+        def __init__(self, py_func, py_file):
+            self._py_file = py_file
+            self._lineno = py_func.__code__.co_firstlineno
+            self._cache_path = str(cache_dir())
+
+        def get_cache_path(self):
+            return self._cache_path
+
+        def get_source_stamp(self):
+            return source_fingerprint()
+
+        @classmethod
+        def from_function(cls, py_func, py_file):
+            try:
+                inside = Path(py_file).resolve().parent == _MODEL_DIR
+            except OSError:
+                return None
+            if not inside or cache_dir() is None:
+                return None
+            return super().from_function(py_func, py_file)
+
+    # numba's list of locators (CacheImpl; _CacheImpl in older releases): ours first, for
+    # this package's files only (from_function returns None for any other).
+    _impl = getattr(_caching, "CacheImpl", None) or getattr(_caching, "_CacheImpl")
+    if ModelCacheLocator not in _impl._locator_classes:
+        _impl._locator_classes.insert(0, ModelCacheLocator)
+
+
+def jit(fn=None, *, parallel: bool = False):
+    """Compile ``fn`` with numba (nopython, cached) when enabled; else return it unchanged."""
+    if fn is None:
+        return functools.partial(jit, parallel=parallel)
+    if not ENABLED:
+        return fn
+    return _nb.njit(cache=cache_dir() is not None, parallel=parallel)(fn)
+
+
+def zeros(n: int):
+    """A float buffer of n zeros: a list in Python (faster than an array for a few floats),
+    an array in compiled code."""
+    return [0.0] * n
+
+
+def zeros2(rows: int, columns: int):
+    """rows x columns zeros, indexed ``buf[i][j]``: lists in Python, an array when compiled."""
+    return [[0.0] * columns for _ in range(rows)]
+
+
+if ENABLED:
+    import numpy as _np
+
+    @_overload(zeros)
+    def _zeros_compiled(n):
+        return lambda n: _np.zeros(n)
+
+    @_overload(zeros2)
+    def _zeros2_compiled(rows, columns):
+        return lambda rows, columns: _np.zeros((rows, columns))
+
+
+def specialize(functions, name: str, compiled: bool = True, parallel=(), **bound) -> types.SimpleNamespace:
+    """Copies of ``functions`` (module-level functions of one module) whose global names in
+    ``bound`` (e.g. ``rhs=...``) are fixed, calling each other's copies; compiled with
+    :func:`jit` when ``compiled`` (those named in ``parallel`` with parallel loops).
+
+    This is how one integrator source serves every right-hand side: numba compiles a
+    function called through a global name into the caller and caches it, which it cannot
+    do for a function passed as an argument or held in a closure.
+    """
+    functions = list(functions)
+    namespace = dict(functions[0].__globals__)
+    namespace.update(bound)
+    out = {}
+    for fn in functions:
+        fn = getattr(fn, "py_func", fn)
+        copy = types.FunctionType(fn.__code__, namespace, fn.__name__, fn.__defaults__, fn.__closure__)
+        copy.__qualname__ = f"{name}__{fn.__name__}"  # distinct cache entries per specialisation
+        copy.__doc__ = fn.__doc__
+        copy.__module__ = fn.__module__
+        out[fn.__name__] = jit(copy, parallel=fn.__name__ in parallel) if compiled else copy
+    namespace.update(out)
+    return types.SimpleNamespace(**out)
+
+
+def _is_compiled(obj) -> bool:
+    return ENABLED and isinstance(obj, _nb.core.registry.CPUDispatcher)
+
+
+def uncompiled(fn, _memo=None):
+    """The plain Python version of ``fn`` and of every compiled function it calls through a
+    global name (recursively): the uncompiled path, next to the compiled one, in one process."""
+    fn = getattr(fn, "py_func", fn)
+    if not ENABLED:
+        return fn
+    memo = {} if _memo is None else _memo
+    if fn in memo:
+        return memo[fn]
+    namespace = dict(fn.__globals__)
+    copy = types.FunctionType(fn.__code__, namespace, fn.__name__, fn.__defaults__, fn.__closure__)
+    copy.__qualname__, copy.__doc__, copy.__module__ = fn.__qualname__, fn.__doc__, fn.__module__
+    memo[fn] = copy
+    for name in fn.__code__.co_names:
+        if _is_compiled(namespace.get(name)):
+            namespace[name] = uncompiled(namespace[name], memo)
+    return copy
