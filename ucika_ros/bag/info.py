@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import datetime as _dt
 
+from ucika_ros.bag.gaps import GAPS_PREFIX, bag_gaps
 from ucika_ros.bag.reader import Bag
 
 __all__ = ["format_info", "format_size", "format_time"]
@@ -40,7 +41,9 @@ def _duration(ns: int) -> str:
     return f"{sec}.{nsec:09d}s"
 
 
-def format_info(bag: Bag, show_parameters: bool = True) -> str:
+def format_info(bag: Bag, show_parameters: bool = True, count_gaps: bool = False) -> str:
+    """The summary; ``count_gaps`` reads the stamped topics' messages and counts the ticks
+    missing from their publish grid (else the recorder's counts, when the bag has them)."""
     width = 19
     lines: list[str] = []
 
@@ -84,6 +87,16 @@ def format_info(bag: Bag, show_parameters: bool = True) -> str:
             lines.append(" " * (width + 2) + text)
     if not services:
         lines.append("Service information: ")
+    if count_gaps:
+        gap_lines = [f"{name}: {g.summary()} (counted)" for name, g in bag_gaps(bag).items()]
+    else:
+        gap_lines = [f"{key[len(GAPS_PREFIX):]}: {value} (recorder)"
+                     for key, value in sorted(bag.custom_data.items()) if key.startswith(GAPS_PREFIX)]
+    for i, text in enumerate(gap_lines):
+        if i == 0:
+            row("Grid gaps", text)
+        else:
+            lines.append(" " * width + text)
     params = bag.parameters
     if params:
         row("Parameters", f"{len(params)} stored (MCAP metadata 'ucika_ros/parameters', "

@@ -29,6 +29,9 @@ def add_parser(subparsers) -> argparse.ArgumentParser:
     p = sub.add_parser("info", parents=[limits], help="what 'ros2 bag info' prints, plus compression and parameters")
     p.add_argument("bag", metavar="BAG", help="bag directory or .mcap file")
     p.add_argument("--no-parameters", action="store_true", help="do not list the parameters")
+    p.add_argument("--gaps", action="store_true",
+                   help="count the ticks missing from the publish grid of every stamped topic by "
+                        "reading its messages (without it: what the recorder counted, if any)")
     p.set_defaults(func=_info)
 
     p = sub.add_parser("export", parents=[limits], help="one topic to CSV (one row per message)")
@@ -95,7 +98,8 @@ def _info(args) -> int:
     from ucika_ros.bag.info import format_info
 
     def go():
-        print(format_info(_open(args.bag, args), show_parameters=not args.no_parameters))
+        print(format_info(_open(args.bag, args), show_parameters=not args.no_parameters,
+                          count_gaps=args.gaps))
         return 0
     return _run(go)
 

@@ -61,6 +61,10 @@ INITIAL_POSE = (("x", "x position", "m", 1.0e6), ("y", "y position", "m", 1.0e6)
 # Volatile subscribers (robot_state_publisher, rviz) are compatible with it.
 JOINT_STATES_QOS = QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE,
                               durability=DurabilityPolicy.TRANSIENT_LOCAL)
+# Reliable, keep_last 1000 ticks (20 s at 50 Hz): a subscriber (the recorder) that falls
+# behind for a while under load still gets every tick; with rclpy's usual 10 a flood on
+# /motor_torque cost it 4-5 % of them.
+STATE_QOS_DEPTH = 1000
 _TYPES = {"odom": Odometry, "pose": PoseStamped, "twist": TwistStamped, "joint_states": JointState,
           "fin_angle": JointState, "markers": MarkerArray, "/clock": ClockMsg}
 
@@ -237,7 +241,7 @@ class FishSim(Node):
         self.end_ns = round(self.get_parameter("end_time").value * _NS)
         self._reset_time()
 
-        qos = QoSProfile(depth=10)
+        qos = QoSProfile(depth=STATE_QOS_DEPTH)
         self.pubs = {topic: self.create_publisher(kind, topic, JOINT_STATES_QOS if topic == "joint_states" else qos)
                      for topic, kind in _TYPES.items() if topic != "/clock" or self.publish_clock}
         self.diag_pub = self.create_publisher(DiagnosticArray, "/diagnostics", 10)

@@ -290,9 +290,12 @@ def _make_recorder(context, bag, params_file, profile=None):
     module = importlib.import_module("ucika_ros.nodes.recorder")
     factory = getattr(module, "make_recorder", None)
     cli = ["--ros-args", "--params-file", str(params_file)] if params_file else None
+    # Log times from fish_sim's /clock (as `ros2 bag record --use-sim-time`): the bag lasts
+    # the run's sim time and plays back at real speed.
+    sim_time = [Parameter("use_sim_time", value=True)]
     if factory is not None:
         return factory(context=context, output=str(bag), cli_args=cli,
-                       parameter_overrides=_profile_override(profile))
+                       parameter_overrides=_profile_override(profile) + sim_time)
     cls = getattr(module, "Recorder")
     return cls(context=context, parameter_overrides=[Parameter("output", value=str(bag))]
                + _profile_override(profile))

@@ -4,12 +4,23 @@
 * ``topics`` (string array): what to record; relative names resolve in the node's namespace.
   Default: fish_sim's and motor_driver's topics (docs/CONTRACTS.md). ``all_topics`` records
   every topic seen.
-* Topics are subscribed as they appear (checked every ``discovery_period`` s), with the type
-  the graph reports, raw (the CDR bytes as DDS delivers them) and a QoS compatible with every
+* Topics are subscribed as they appear (checked every ``discovery_period`` s), raw (the CDR bytes as DDS delivers them) and a QoS compatible with every
   publisher (reliable/transient_local only when all offer it, as rosbag2 adapts); the
-  publishers' offered profiles are stored in the bag.
-* Log time is the receive time on the node's clock (sim time with ``use_sim_time``), publish
-  time the source timestamp DDS reports, as rosbag2 does.
+  publishers' offered profiles are stored in the bag. Depth 1000 per topic: a recorder that
+  keeps up loses nothing.
+* Types: a topic of the graph's contract (``CONTRACT_TYPES``: odom is nav_msgs/Odometry, ...)
+  is recorded with its contract type only; publishers of another type on it are warned
+  about and not recorded (a stray std_msgs/Float32 on /motor_torque cannot replace the
+  commands). Any other topic with several types is recorded with the first, with a warning
+  naming the others.
+* Gaps: on the stamped topics (``ucika_ros.bag.gaps``), ticks missing from the fixed publish
+  grid are counted and published on /diagnostics (``recorder: recording``, every
+  ``diagnostics_period`` s, WARN while any are missing) and stored in the bag's
+  ``custom_data`` (``ucika_ros.gaps.<topic>``), which ``ucika bag info`` shows.
+* Log time is the receive time on the node's clock: sim time from /clock with
+  ``use_sim_time`` (as ``ros2 bag record --use-sim-time``; ``ucika run`` records so, and its
+  bag lasts as long as the run's sim time), else wall time. Publish time is the source
+  timestamp DDS reports, as rosbag2 does.
 * The model parameter set goes into the bag: fetched from ``parameters_from`` (default
   ``fish_sim``) over its parameter services, else the recorder's own model parameters (from
   the same ``--params-file``).
@@ -26,10 +37,12 @@ import time
 from typing import Any
 
 from rclpy.clock import Clock, ClockType
+from diagnostic_msgs.msg import DiagnosticArray
 from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
 
 from ucika_ros.bag.errors import BagError
+from ucika_ros.bag.gaps import GAPS_PREFIX, STAMPED_TYPES, GridGaps, cdr_stamp_ns
 from ucika_ros.bag.writer import DEFAULT_CHUNK_SIZE, BagWriter, QosProfile
 from ucika_ros.bridge.ros_parameters import (declare_model_parameters, make_validator, model_declarations,
                                              node_descriptor, parameters_from_node)
@@ -38,8 +51,16 @@ from ucika_ros.nodes.runner import run_node
 
 __all__ = ["Recorder", "make_recorder", "DEFAULT_TOPICS", "main"]
 
-DEFAULT_TOPICS = ("odom", "pose", "twist", "joint_states", "fin_angle", "markers",
-                  "tail_actuation", "/motor_torque", "/diagnostics", "/clock")
+#: The graph's topics (docs/CONTRACTS.md) and their one type each; relative names resolve
+#: in the recorder's namespace.
+CONTRACT_TYPES = {
+    "odom": "nav_msgs/msg/Odometry", "pose": "geometry_msgs/msg/PoseStamped",
+    "twist": "geometry_msgs/msg/TwistStamped", "joint_states": "sensor_msgs/msg/JointState",
+    "fin_angle": "sensor_msgs/msg/JointState", "markers": "visualization_msgs/msg/MarkerArray",
+    "tail_actuation": "trajectory_msgs/msg/JointTrajectory", "/motor_torque": "std_msgs/msg/Float64",
+    "/diagnostics": "diagnostic_msgs/msg/DiagnosticArray", "/clock": "rosgraph_msgs/msg/Clock",
+}
+DEFAULT_TOPICS = tuple(CONTRACT_TYPES)
 
 
 #: The recorder's own parameters (the model's follow): (name, default, descriptor).
@@ -61,7 +82,12 @@ NODE_PARAMETERS = (
     ("parameters_from", "fish_sim", node_descriptor(
         "node whose model parameters are stored in the bag; empty: the recorder's own",
         read_only=True)),
+    ("diagnostics_period", 1.0, node_descriptor(
+        "wall time between /diagnostics messages (messages, gaps) [s]; 0: none", 0.0, 3600.0,
+        read_only=True)),
 )
+#: Subscription depth: the queue between DDS and the recorder's callback.
+QUEUE_DEPTH = 1000
 
 
 def message_class(type_name: str):
@@ -103,8 +129,16 @@ class Recorder(Node):
         period = float(self.get_parameter("discovery_period").value)
         # The first look is the timer's (right after the startup line, not before it). Wall
         # time: under use_sim_time the ROS clock stands still until /clock comes.
-        self.create_timer(max(period, 0.01), self._discover,
-                          clock=Clock(clock_type=ClockType.STEADY_TIME))
+        steady = Clock(clock_type=ClockType.STEADY_TIME)
+        self.create_timer(max(period, 0.01), self._discover, clock=steady)
+        self.contract = {self._resolve(t): kind for t, kind in CONTRACT_TYPES.items()}
+        self.gaps: dict[str, GridGaps] = {}
+        self._type_notes: dict[str, tuple] = {}
+        self._diag_pub = None
+        diag_period = float(self.get_parameter("diagnostics_period").value)
+        if diag_period > 0:
+            self._diag_pub = self.create_publisher(DiagnosticArray, "/diagnostics", 10)
+            self.create_timer(diag_period, self.publish_diagnostics, clock=steady)
 
     def startup_info(self) -> str:
         """The node's part of the startup line."""
@@ -178,15 +212,43 @@ class Recorder(Node):
                 continue
             if not self.all_topics and name not in self.wanted:
                 continue
-            if not types:
-                continue
-            self._subscribe(name, types[0])
+            chosen = self._choose_type(name, list(types))
+            if chosen is not None:
+                self._subscribe(name, chosen)
+        for name, types in self.get_topic_names_and_types():
+            if name in self.subs and len(types) > 1:
+                self._choose_type(name, list(types))  # warn about a late stray publisher
         if self._flush_period > 0 and time.monotonic() - self._last_flush >= self._flush_period:
             self._last_flush = time.monotonic()
             self._guard(self.writer.flush)
 
+    def _choose_type(self, topic: str, types: list[str]) -> str | None:
+        """The type to record ``topic`` with: its contract type, else the only (or first) one;
+        None when the contract type has no publisher yet. A conflict is warned about once
+        per set of types."""
+        if not types:
+            return None
+        expected = self.contract.get(topic)
+        if expected is not None:
+            chosen = expected if expected in types else None
+        else:
+            chosen = types[0]
+        others = [t for t in types if t != chosen]
+        if others and self._type_notes.get(topic) != tuple(types):
+            self._type_notes[topic] = tuple(types)
+            if chosen is None:
+                self.get_logger().warn(
+                    f"not recording '{topic}' yet: it has publishers of {', '.join(others)}, "
+                    f"not of its contract type {expected}")
+            else:
+                self.get_logger().warn(
+                    f"'{topic}' has publishers of several types ({', '.join(types)}): recording "
+                    f"{chosen}" + (" (its contract type)" if expected else " (the first)")
+                    + f"; not recorded: {', '.join(others)}")
+        return chosen
+
     def _offered_qos(self, topic: str) -> list[QosProfile]:
-        return [QosProfile.from_rclpy(info.qos_profile)
+        return [(QosProfile.from_rclpy(info.qos_profile), info.topic_type)
                 for info in self.get_publishers_info_by_topic(topic)]
 
     def _subscribe(self, topic: str, type_name: str) -> None:
@@ -196,14 +258,15 @@ class Recorder(Node):
             self.failed[topic] = f"type {type_name} not importable: {err}"
             self.get_logger().warn(f"not recording '{topic}': {self.failed[topic]}")
             return
-        offered = self._offered_qos(topic)
+        publishers = self._offered_qos(topic)
+        offered = [p for p, kind in publishers if kind == type_name] or [p for p, _ in publishers]
         try:
             self.writer.add_topic(topic, type_name, offered or None)
         except BagError as err:
             self.failed[topic] = str(err)
             self.get_logger().warn(f"not recording '{topic}': {err}")
             return
-        qos = QoSProfile(depth=1000)
+        qos = QoSProfile(depth=QUEUE_DEPTH)
         if offered and all(p.reliability == "reliable" for p in offered):
             qos.reliability = ReliabilityPolicy.RELIABLE
         else:
@@ -212,15 +275,20 @@ class Recorder(Node):
             qos.durability = DurabilityPolicy.TRANSIENT_LOCAL
 
         # Two free arguments: rclpy then passes the message info (source timestamp).
-        callback = functools.partial(self._on_message, topic, type_name)
+        if type_name in STAMPED_TYPES:
+            self.gaps[topic] = GridGaps()
+        callback = functools.partial(self._on_message, topic, type_name, self.gaps.get(topic))
         self.subs[topic] = self.create_subscription(cls, topic, callback, qos, raw=True)
         self.get_logger().info(f"recording '{topic}' ({type_name})")
 
-    def _on_message(self, topic: str, type_name: str, data: bytes, info: Any) -> None:
+    def _on_message(self, topic: str, type_name: str, gaps: GridGaps | None, data: bytes,
+                    info: Any) -> None:
         # The hot path of a recording: kept to the bare steps (benchmarks/bench_bag_write.py).
         writer = self.writer
         if writer.closed:
             return
+        if gaps is not None:
+            gaps.add(cdr_stamp_ns(data))
         # Not Clock.now(): it builds a validated Time object, ~2.4 us of a ~4 us callback.
         # Under use_sim_time the clock's handle (it follows /clock as Clock.now() does);
         # otherwise the ROS clock is the system clock, time.time_ns().
@@ -244,6 +312,27 @@ class Recorder(Node):
                 self._sim_time = bool(param.value)
         return SetParametersResult(successful=True)
 
+    def missing_ticks(self) -> dict[str, int]:
+        """Ticks missing from the publish grid so far, per stamped topic that has a grid."""
+        return {topic: g.missing for topic, g in self.gaps.items() if g.missing is not None}
+
+    def publish_diagnostics(self) -> None:
+        from ucika_ros.bridge.messages import diagnostics
+
+        missing = self.missing_ticks()
+        lost = sum(missing.values())
+        values = {"messages": self.writer.message_count, "topics": len(self.subs),
+                  "bag": str(self.writer.path)}
+        values.update({f"missing_ticks {topic}": n for topic, n in missing.items()})
+        level, text = ("OK", "recording")
+        if self.error is not None:
+            level, text = "ERROR", self.error
+        elif lost:
+            level, text = "WARN", f"{lost} ticks missing from the publish grid"
+        stamp = self.get_clock().now().nanoseconds
+        self._diag_pub.publish(diagnostics(max(stamp, 0), name=f"{self.get_name()}: recording",
+                                           level=level, message=text, values=values))
+
     def _note_error(self, err: BagError) -> None:
         if self.error is None:
             self.error = str(err)
@@ -262,6 +351,8 @@ class Recorder(Node):
             return
         if not self._params_done:
             self._store_own_parameters()
+        for topic, g in self.gaps.items():
+            self.writer.set_custom_data(GAPS_PREFIX + topic, g.summary())
         try:
             self.writer.close()
         except BagError as err:
