@@ -9,7 +9,7 @@ import pytest
 from ucika_ros.analysis.errors import TankDataError
 from ucika_ros.analysis.metrics import compute_metrics
 from ucika_ros.analysis.synthetic import synthetic_trajectory
-from ucika_ros.analysis.tank import (load_tank, read_tank_csv, read_tank_summary, read_tracking_export,
+from ucika_ros.analysis.tank import (course_heading, load_tank, read_tank_csv, read_tank_summary, read_tracking_export,
                                      smooth_series, write_tank_csv)
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -103,9 +103,11 @@ def test_tracking_export_recovers_position_and_heading(tmp_path):
     path, truth = _tracking_file(tmp_path)
     tr = load_tank(path, smooth=None)
     assert tr.frame.startswith("odom")
-    # The start frame is aligned with the mean heading of the first 0.25 s, not yaw[0] exactly.
-    offset = float(np.mean(truth.yaw[truth.t <= 0.25]))
-    assert np.allclose(tr.yaw, truth.yaw - offset, atol=2e-4)
+    # The frame is aligned with the mean course of the whole record, not yaw[0] or a first
+    # stretch of it: the least-squares mean velocity.
+    offset = course_heading(truth.t, truth.x, truth.y)
+    assert abs(offset) < 0.01
+    assert np.allclose(tr.yaw, truth.yaw - offset, atol=5e-4)   # px rounding
     c, s = math.cos(offset), math.sin(offset)
     assert np.allclose(tr.x, c * truth.x + s * truth.y, atol=1e-4)
     assert np.allclose(tr.y, -s * truth.x + c * truth.y, atol=1e-4)
@@ -189,7 +191,7 @@ def test_a_noisy_pose_csv_can_be_smoothed(tmp_path):
     # Noise inflates the peak-to-peak amplitude; the smoothed record is close to the truth (0.1 rad).
     assert abs(smooth.yaw_amplitude - 0.1) < 0.3 * abs(raw.yaw_amplitude - 0.1)
     assert smooth.yaw_amplitude == pytest.approx(0.1, abs=0.01)
-    with pytest.raises(TankDataError, match="tracking exports only"):
+    with pytest.raises(TankDataError, match="--scale do not apply"):
         load_tank(path, scale=0.01)
 
 

@@ -76,6 +76,13 @@ DEFINITIONS = {
     "fin_amplitude": "half peak-to-peak (per period, averaged) of the fin angle about its mean",
     "tail_amplitude": "peak-to-peak (per period, averaged) lateral excursion of the tail tip",
     "strouhal": "St = f * A_tail / U",
+    "body_lengths_per_second": "cruise speed / body length L",
+    "stride_length": "distance per tail beat in body lengths: U / (f L)",
+    "heading_drift": "slope of the yaw trend (fitted with the tail-beat harmonics) over the cruising window",
+    "starts_mid_swim": "the record's first period-averaged forward speed is already >= 50 % of the cruise speed: "
+                       "it starts swimming, so its transient is not measured (null)",
+    "spread": "standard deviation over the window's tail-beat periods of the per-period values "
+              "(speed: distance along the course per period / T)",
 }
 
 UNITS = {
@@ -85,7 +92,14 @@ UNITS = {
     "fin_amplitude": "rad", "fin_amplitude_fundamental": "rad",
     "tail_amplitude": "m", "strouhal": "", "mean_heading": "rad",
     "cruise_window_start": "s", "cruise_window_end": "s", "cruise_periods": "",
+    "body_lengths_per_second": "1/s", "stride_length": "", "heading_drift": "rad/s",
+    "cruise_speed_spread": "m/s", "yaw_amplitude_spread": "rad", "lateral_amplitude_spread": "m",
+    "fin_amplitude_spread": "rad", "body_length": "m", "start_speed_fraction": "",
 }
+
+#: Where the period-averaged speed over the first whole period must be, as a fraction of the
+#: cruise speed, for a record to count as starting mid-swim.
+MID_SWIM_FRACTION = 0.5
 
 
 @dataclass
@@ -108,6 +122,16 @@ class Metrics:
     cruise_drift: float | None = None
     frequency_signal: str = ""
     notes: dict[str, str] = field(default_factory=dict)
+    heading_drift: float | None = None
+    starts_mid_swim: bool = False
+    start_speed_fraction: float | None = None
+    body_length: float | None = None
+    body_lengths_per_second: float | None = None
+    stride_length: float | None = None
+    cruise_speed_spread: float | None = None
+    yaw_amplitude_spread: float | None = None
+    lateral_amplitude_spread: float | None = None
+    fin_amplitude_spread: float | None = None
 
     def to_dict(self) -> dict[str, Any]:
         return asdict(self)
@@ -115,7 +139,7 @@ class Metrics:
     def quantities(self) -> dict[str, float | None]:
         """The comparable numbers (no bookkeeping fields)."""
         skip = {"cruise_window_start", "cruise_window_end", "cruise_periods", "frequency_signal", "notes",
-                "cruise_drift"}
+                "cruise_drift", "starts_mid_swim", "start_speed_fraction", "body_length"}
         return {k: v for k, v in asdict(self).items() if k not in skip}
 
 
@@ -252,6 +276,29 @@ def oscillation_amplitude(t, values, frequency: float, detrend: str = "linear",
     return ptp if peak_to_peak else 0.5 * ptp
 
 
+def per_period_amplitudes(t, values, frequency: float, detrend: str = "linear") -> np.ndarray:
+    """Half peak-to-peak of each whole period (counted back from the end), after detrending."""
+    t = np.asarray(t, float)
+    values = np.asarray(values, float)
+    if detrend == "linear":
+        values = _detrend(t, values, frequency)
+    elif detrend == "mean":
+        values = values - values.mean()
+    period = 1.0 / frequency
+    count = int(math.floor((t[-1] - t[0]) / period + 1e-6))
+    out = []
+    for i in range(count):
+        lo, hi = t[-1] - (i + 1) * period, t[-1] - i * period
+        sel = (t >= lo - 1e-9) & (t <= hi + 1e-9)
+        if sel.sum() >= 2:
+            out.append(0.5 * (values[sel].max() - values[sel].min()))
+    return np.array(out[::-1])
+
+
+def _spread(values: np.ndarray) -> float | None:
+    return float(np.std(values, ddof=1)) if values.size >= 2 else None
+
+
 def fundamental_amplitude(t, values, frequency: float) -> float:
     """Amplitude of the component at ``frequency`` (least squares with mean and linear trend)."""
     return _sine_fit(np.asarray(t, float), np.asarray(values, float), frequency)[0]
@@ -316,8 +363,12 @@ def _find_frequency(traj: Trajectory, segments: list[np.ndarray], method: str) -
 
 def compute_metrics(traj_or_result, periods: float = 5, seconds: float | None = None,
                     window: tuple[float, float] | None = None, frequency: float | None = None,
-                    frequency_method: str = "fft", transient_fraction: float = 0.95) -> Metrics:
-    """All the metrics of a trajectory (or SimResult); definitions in the module docstring."""
+                    frequency_method: str = "fft", transient_fraction: float = 0.95,
+                    body_length: float | None = None) -> Metrics:
+    """All the metrics of a trajectory (or SimResult); definitions in the module docstring.
+
+    ``body_length`` [m] gives body lengths per second and the stride length in body lengths.
+    """
     traj = as_trajectory(traj_or_result)
     notes: dict[str, str] = {}
     t = traj.t
@@ -361,10 +412,15 @@ def compute_metrics(traj_or_result, periods: float = 5, seconds: float | None = 
     yaw = np.unwrap(traj.yaw)[sel]
     yaw_amp = oscillation_amplitude(tw, yaw, frequency)
     yaw_fund = fundamental_amplitude(tw, yaw, frequency)
+    _, heading_drift, _ = _trend_fit(tw, yaw, frequency)
+    yaw_spread = _spread(per_period_amplitudes(tw, yaw, frequency))
+    lat_spread = _spread(per_period_amplitudes(tw, lateral, frequency))
+    fin_spread = None
     fin_amp = fin_fund = None
     if traj.has_fin:
         fin_amp = oscillation_amplitude(tw, traj.fin_angle[sel], frequency, detrend="mean")
         fin_fund = fundamental_amplitude(tw, traj.fin_angle[sel], frequency)
+        fin_spread = _spread(per_period_amplitudes(tw, traj.fin_angle[sel], frequency, detrend="mean"))
     tail_amp = strouhal = None
     if traj.has_tail:
         tail_lat = (traj.tail_x[sel] - x0) * n[0] + (traj.tail_y[sel] - y0) * n[1]
@@ -377,7 +433,15 @@ def compute_metrics(traj_or_result, periods: float = 5, seconds: float | None = 
     s_all = (traj.x - traj.x[0]) * u[0] + (traj.y - traj.y[0]) * u[1]
     tc, vbar = period_averaged_speed(t, s_all, frequency)
     transient = None
+    start_fraction = None
+    mid_swim = False
     if cruise_speed > 0 and tc.size:
+        start_fraction = float(vbar[0] / cruise_speed)
+        mid_swim = start_fraction >= MID_SWIM_FRACTION
+    if mid_swim:
+        notes["transient_time"] = (f"the record starts mid-swim (its first period-averaged speed is "
+                                   f"{100 * start_fraction:.0f} % of the cruise speed): transient not measured")
+    elif cruise_speed > 0 and tc.size:
         reached = np.flatnonzero(vbar >= transient_fraction * cruise_speed)
         if reached.size:
             i = int(reached[0])
@@ -400,7 +464,24 @@ def compute_metrics(traj_or_result, periods: float = 5, seconds: float | None = 
                 notes["cruise"] = (f"not steady: the period-averaged speed changes by {100 * drift:+.1f} % "
                                    "of the cruise speed across the cruising window")
 
+    # Per-period speeds: distance along the course over each whole period of the window.
+    period = 1.0 / frequency
+    count = int(math.floor((t1 - t0) * frequency + 1e-6))
+    ends = t1 - period * np.arange(count + 1)[::-1]
+    s_w = np.interp(ends, t, s_all)
+    speed_spread = _spread(np.diff(s_w) / period) if count >= 2 else None
+    blps = stride = None
+    if body_length is not None:
+        if not (body_length > 0 and math.isfinite(body_length)):
+            raise MetricsError(f"body length must be positive, got {body_length!r}")
+        blps = cruise_speed / body_length
+        stride = cruise_speed / (frequency * body_length)
+
     return Metrics(
+        heading_drift=float(heading_drift), starts_mid_swim=bool(mid_swim), start_speed_fraction=start_fraction,
+        body_length=body_length, body_lengths_per_second=blps, stride_length=stride,
+        cruise_speed_spread=speed_spread, yaw_amplitude_spread=yaw_spread, lateral_amplitude_spread=lat_spread,
+        fin_amplitude_spread=fin_spread,
         tail_beat_frequency=float(frequency), cruise_speed=float(cruise_speed),
         cruise_window_start=float(t0), cruise_window_end=float(t1),
         cruise_periods=float((t1 - t0) * frequency), transient_time=transient,

@@ -97,20 +97,40 @@ class _Table:
     data: dict[str, np.ndarray]
     lines: np.ndarray                  # physical line number of each data row
     header: dict[str, str] = field(default_factory=dict)   # "# key: value" comments
+    delimiter: str | None = ","
 
 
 _SUFFIX = re.compile(r"^\s*([A-Za-z_][A-Za-z0-9_]*)\s*(?:[\[(]\s*([^\])]*)\s*[\])])?\s*$")
+_DELIMITERS = {",": "comma", ";": "semicolon", "\t": "tab"}
 
 
-def _read_table(path: str | Path, allow_missing: bool = False) -> _Table:
-    path = Path(path)
+def _read_text(path: Path) -> str:
     try:
-        text = path.read_text()
+        raw = path.read_bytes()
     except OSError as err:
         raise TankDataError(f"cannot read tank file '{path}': {err.strerror}") from None
+    try:
+        # utf-8-sig drops the byte-order mark spreadsheet programs write.
+        return raw.decode("utf-8-sig")
+    except UnicodeDecodeError as err:
+        try:
+            return raw.decode("utf-16") if raw[:2] in (b"\xff\xfe", b"\xfe\xff") else raw.decode("cp1252")
+        except UnicodeDecodeError:
+            raise TankDataError(f"{path}: not a text file (byte {err.start} is not UTF-8); "
+                                "export the track as CSV text") from None
+
+
+def _split_header(path: Path, text: str) -> tuple[dict[str, str], int, str | None, int]:
+    """Leading ``# key: value`` comments, and the first other line: (header, number, line, offset after)."""
     header: dict[str, str] = {}
-    rows: list[tuple[int, list[str]]] = []
-    for number, line in enumerate(text.splitlines(), start=1):
+    pos, number = 0, 0
+    size = len(text)
+    while pos < size:
+        end = text.find("\n", pos)
+        end = size if end < 0 else end
+        line = text[pos:end].rstrip("\r")
+        number += 1
+        pos = end + 1
         stripped = line.strip()
         if not stripped:
             continue
@@ -120,20 +140,143 @@ def _read_table(path: str | Path, allow_missing: bool = False) -> _Table:
                 key, _, value = body.partition(":")
                 header[key.strip().lower()] = value.strip()
             continue
-        rows.append((number, next(csv.reader([line]))))
-    if not rows:
+        return header, number, line, pos
+    return header, number, None, size
+
+
+def _delimiter(line: str) -> str | None:
+    """The field separator of a line: comma, semicolon or tab (most frequent), else whitespace."""
+    counts = {d: line.count(d) for d in _DELIMITERS}
+    best = max(counts, key=counts.get)
+    return best if counts[best] else None
+
+
+def _split_cells(line: str, delimiter: str | None) -> list[str]:
+    if delimiter is None:
+        return line.split()
+    return [c.strip().strip('"').strip("'") for c in next(csv.reader([line], delimiter=delimiter))]
+
+
+def _data_lines(body: str, first: int) -> np.ndarray:
+    """Physical line numbers of the data rows of ``body`` (blank and comment lines skipped)."""
+    return np.array([n for n, line in enumerate(body.split("\n"), start=first)
+                     if line.strip() and not line.lstrip().startswith("#")], dtype=np.int64)
+
+
+def _parse_numbers(path: Path, body: str, first_line: int, delimiter: str | None, names: list[str],
+                   usecols: list[int], allow_missing: bool, width: int) -> tuple[np.ndarray, np.ndarray]:
+    """The numeric block of the wanted columns, (values[rows, cols], physical line numbers).
+
+    The fast path is numpy's C reader (``loadtxt``); empty cells are read as NaN. Anything it
+    cannot read is parsed again line by line, slowly, to name the line and column at fault.
+    """
+    import io
+
+    simple = "#" not in body and "\n\n" not in body.strip("\n") and "\r" not in body
+    text = body if simple else "\n".join(line.rstrip("\r") for line in body.split("\n"))
+    values = None
+    for attempt in range(2):
+        try:
+            values = np.loadtxt(io.StringIO(text), delimiter=delimiter, comments="#", usecols=usecols,
+                                ndmin=2, dtype=float, encoding=None)
+            break
+        except ValueError:
+            if attempt or delimiter is None:
+                break
+            # Empty cells (a tracker's lost frames) as NaN, then try once more.
+            d = re.escape(delimiter)
+            text = re.sub(rf"{d}[ \t]*(?={d}|$)", f"{delimiter}nan", text, flags=re.M)
+            text = re.sub(rf"^[ \t]*(?={d})", "nan", text, flags=re.M)
+    if values is None:
+        _diagnose(path, body, first_line, delimiter, names, usecols, width)
+        raise TankDataError(f"{path}: cannot read the numbers after line {first_line - 1}")
+    if values.shape[0] == 0:
+        raise TankDataError(f"{path}: no data rows after the header (line {first_line - 1})")
+    if simple:
+        lines = first_line + np.arange(values.shape[0])
+    else:
+        lines = _data_lines(body, first_line)
+    if lines.size != values.shape[0]:
+        lines = first_line + np.arange(values.shape[0])
+    if not allow_missing:
+        bad = ~np.isfinite(values)
+        if bad.any():
+            r, c = np.argwhere(bad)[0]
+            raise TankDataError(f"{path}: line {lines[r]}, column '{names[c]}': missing or not finite "
+                                f"({values[r, c]!r})")
+    return values, lines
+
+
+def _diagnose(path: Path, body: str, first_line: int, delimiter: str | None, names: list[str],
+              usecols: list[int], width: int) -> None:
+    """Find and report the first row the fast reader refused (field count or a non-number)."""
+    for number, line in enumerate(body.split("\n"), start=first_line):
+        line = line.rstrip("\r")
+        if not line.strip() or line.lstrip().startswith("#"):
+            continue
+        cells = _split_cells(line, delimiter)
+        if len(cells) != width:
+            raise TankDataError(f"{path}: line {number}: {len(cells)} fields, the header has {width}")
+        for name, col in zip(names, usecols):
+            cell = cells[col].strip()
+            if not cell:
+                continue
+            try:
+                float(cell)
+            except ValueError:
+                hint = ""
+                if "," in cell and delimiter != ",":
+                    hint = " (a decimal comma? the reader accepts it with ';' or tab separators)"
+                raise TankDataError(f"{path}: line {number}, column '{name}': '{cell}' is not a number{hint}") from None
+
+
+def _read_table(path: str | Path, allow_missing: bool = False, wanted: Mapping[str, str] | None = None,
+                columns: Mapping[str, str] | None = None) -> _Table:
+    """Read a CSV with a header row: the ``wanted`` columns (all if None), renamed by ``columns``.
+
+    Separators: comma, semicolon or tab (found from the header row; a decimal comma is read
+    with ';' or tab separators); a UTF-8 byte-order mark is ignored; columns not wanted are
+    not parsed (text columns are fine). ``columns`` maps our names to the file's
+    (``{"time": "t", "x": "x_pos"}``).
+    """
+    path = Path(path)
+    text = _read_text(path)
+    header, head_line, head, offset = _split_header(path, text)
+    if head is None:
         raise TankDataError(f"{path}: no header row and no data")
-    head_line, head = rows[0]
-    columns, units = [], {}
-    for cell in head:
+    delimiter = _delimiter(head)
+    cells = _split_cells(head, delimiter)
+    file_names, units = [], {}
+    for cell in cells:
         match = _SUFFIX.match(cell)
         if not match:
-            raise TankDataError(f"{path}: line {head_line}: cannot read column name '{cell}'")
+            try:
+                float(cell)
+            except ValueError:
+                raise TankDataError(f"{path}: line {head_line}: cannot read column name '{cell}'") from None
+            raise TankDataError(f"{path}: line {head_line} holds numbers, not column names: a file without a "
+                                "header row is read with --format markers (raw x,y marker pairs), or add a "
+                                "header row such as 'time,x,y,yaw'")
         name = match.group(1).lower()
-        if name in columns:
+        if name in file_names:
             raise TankDataError(f"{path}: line {head_line}: column '{name}' appears twice")
-        columns.append(name)
+        file_names.append(name)
         units[name] = (match.group(2) or "").strip()
+    # --columns: our name -> the file's name.
+    rename = {}
+    for ours, theirs in (columns or {}).items():
+        theirs_l = theirs.strip().lower()
+        if theirs_l not in file_names:
+            raise TankDataError(f"{path}: --columns maps '{ours}' to '{theirs}', which the file does not have; "
+                                f"its columns: {', '.join(file_names)}")
+        rename[theirs_l] = ours.strip().lower()
+    names = [rename.get(n, n) for n in file_names]
+    if rename:
+        # A file column that has our name but was mapped away is no longer that quantity.
+        taken = set(rename.values())
+        names = [n if (n not in taken or file_names[i] in rename) else f"{n} (unmapped)"
+                 for i, n in enumerate(names)]
+    units = {rename.get(k, k): v for k, v in units.items()}
     # "# units: x=mm, y=mm, yaw=deg" or "# units: mm" (every length column).
     if "units" in header:
         for part in header["units"].split(","):
@@ -143,35 +286,29 @@ def _read_table(path: str | Path, allow_missing: bool = False) -> _Table:
             if "=" in part:
                 col, _, unit = part.partition("=")
                 col = col.strip().lower()
-                if col not in columns:
+                col = rename.get(col, col)
+                if col not in names:
                     raise TankDataError(f"{path}: '# units:' names column '{col}', which the file does not have")
-                if units[col] and units[col] != unit.strip():
+                if units.get(col) and units[col] != unit.strip():
                     raise TankDataError(
                         f"{path}: column '{col}' is stated in '{units[col]}' and in '{unit.strip()}'")
                 units[col] = unit.strip()
             else:
                 header["_length_unit"] = part
-    data_rows = rows[1:]
-    if not data_rows:
+    keep = [i for i, n in enumerate(names) if wanted is None or n in wanted]
+    body = text[offset:]
+    if delimiter in (";", "\t"):
+        first = next((ln for ln in body[:4096].split("\n") if ln.strip() and not ln.lstrip().startswith("#")), "")
+        if "," in first:
+            body = body.replace(",", ".")     # decimal commas
+    if not body.strip():
         raise TankDataError(f"{path}: no data rows after the header (line {head_line})")
-    lines = np.array([n for n, _ in data_rows])
-    values = np.full((len(data_rows), len(columns)), np.nan)
-    for r, (number, cells) in enumerate(data_rows):
-        if len(cells) != len(columns):
-            raise TankDataError(f"{path}: line {number}: {len(cells)} fields, the header has {len(columns)}")
-        for c, cell in enumerate(cells):
-            cell = cell.strip()
-            try:
-                value = float(cell) if cell else math.nan
-            except ValueError:
-                raise TankDataError(
-                    f"{path}: line {number}, column '{columns[c]}': '{cell}' is not a number") from None
-            if not math.isfinite(value) and not allow_missing:
-                raise TankDataError(
-                    f"{path}: line {number}, column '{columns[c]}': missing or not finite ('{cell}')")
-            values[r, c] = value
-    data = {name: values[:, c] for c, name in enumerate(columns)}
-    return _Table(path, columns, units, data, lines, header)
+    if not keep:
+        return _Table(path, names, units, {}, np.zeros(0, dtype=np.int64), header)
+    kept = [names[i] for i in keep]
+    values, lines = _parse_numbers(path, body, head_line + 1, delimiter, kept, keep, allow_missing, len(names))
+    data = {name: values[:, c] for c, name in enumerate(kept)}
+    return _Table(path, names, units, data, lines, header, delimiter)
 
 
 def _convert(table: _Table, wanted: Mapping[str, str], required: tuple[str, ...],
@@ -231,35 +368,89 @@ def _scale_from_header(table: _Table, scale: float | None) -> float | None:
 
 
 # --------------------------------------------------------------------------- readers
+def parse_columns(text: str | Mapping[str, str] | None) -> dict[str, str]:
+    """``"time=t,x=x_pos"`` -> {"time": "t", "x": "x_pos"} (our name = the file's column)."""
+    if not text:
+        return {}
+    if isinstance(text, Mapping):
+        items = list(text.items())
+    else:
+        items = []
+        for part in str(text).split(","):
+            part = part.strip()
+            if not part:
+                continue
+            if "=" not in part:
+                raise TankDataError(f"--columns '{part}': expected OURS=THEIRS, e.g. time=t,x=x_pos")
+            ours, _, theirs = part.partition("=")
+            items.append((ours.strip(), theirs.strip()))
+    known = set(_POSE_COLUMNS) | set(_TRACK_COLUMNS)
+    out = {}
+    for ours, theirs in items:
+        if ours.lower() not in known:
+            raise TankDataError(f"--columns names '{ours}', which is not a column the readers use; "
+                                f"known: {', '.join(sorted(known))}")
+        out[ours.lower()] = theirs
+    return out
+
+
+def course_heading(t: np.ndarray, x: np.ndarray, y: np.ndarray, fallback: float = 0.0) -> float:
+    """Direction of the least-squares mean velocity over the record [rad] (the mean course)."""
+    tc = t - t.mean()
+    denom = float(tc @ tc)
+    if denom <= 0:
+        return fallback
+    vx, vy = float(tc @ (x - x.mean())) / denom, float(tc @ (y - y.mean())) / denom
+    if math.hypot(vx, vy) * (t[-1] - t[0]) < 1e-9:
+        return fallback
+    return math.atan2(vy, vx)
+
+
+def _to_course_frame(traj: Trajectory) -> Trajectory:
+    """Origin at the first position, x along the mean course over the whole record."""
+    psi = course_heading(traj.t, traj.x, traj.y, fallback=float(np.mean(traj.yaw)))
+    out = traj.to_start_frame(heading=psi)
+    out.meta["frame_heading"] = psi
+    return out
+
+
+def _frame_of(table: _Table, traj: Trajectory) -> Trajectory:
+    frame = table.header.get("frame", "start").lower()
+    if frame.startswith("world"):
+        return _to_course_frame(traj)
+    if not frame.startswith(("start", "odom")):
+        raise TankDataError(f"{table.path}: unknown '# frame: {frame}' (use 'start' or 'world')")
+    return traj
+
+
 def read_tank_csv(path: str | Path, smooth: str | None = None, window_s: float = 0.25,
-                  cutoff_hz: float = 5.0, rate: float | None = None) -> Trajectory:
+                  cutoff_hz: float = 5.0, rate: float | None = None,
+                  columns: Mapping[str, str] | str | None = None) -> Trajectory:
     """Read a pose CSV (``time, x, y, yaw[, fin_angle]``) into a standard-frame Trajectory.
 
     ``smooth`` (``savgol`` or ``butter``, see :func:`smooth_series`) first resamples the
     record onto a uniform grid (``rate``, default the median rate) and smooths every series;
-    the default is to keep the samples as they are.
+    the default is to keep the samples as they are. ``columns`` maps our column names to the
+    file's (``"time=t,x=x_pos"``); other columns are ignored.
     """
-    table = _read_table(path)
+    table = _read_table(path, wanted=_POSE_COLUMNS, columns=parse_columns(columns))
     si = _convert(table, _POSE_COLUMNS, ("time", "x", "y", "yaw"),
                   {"time": "s", "length": "m", "angle": "rad"})
     _check_time(table.path, si["time"], table.lines)
     traj = Trajectory(t=si["time"], x=si["x"], y=si["y"], yaw=np.unwrap(si["yaw"]),
                       fin_angle=si.get("fin_angle"), frame=ODOM_FRAME,
                       source=f"tank CSV {table.path.name}", meta={"header": dict(table.header)})
-    frame = table.header.get("frame", "start").lower()
-    if frame.startswith("world"):
-        # As for tracking exports: x along the mean heading of the first 0.25 s.
-        first = traj.t <= traj.t[0] + 0.25
-        traj = traj.to_start_frame(heading=float(np.mean(traj.yaw[first])))
-    elif not frame.startswith(("start", "odom")):
-        raise TankDataError(f"{table.path}: unknown '# frame: {frame}' (use 'start' or 'world')")
+    traj = _frame_of(table, traj)
     if smooth not in (None, "none", ""):
         uniform = traj.resample(rate)
         fs = 1.0 / uniform.dt
         values = {k: smooth_series(v, fs, smooth, window_s=window_s, cutoff_hz=cutoff_hz)
                   for k, v in uniform.series().items()}
         traj = Trajectory(t=uniform.t, frame=traj.frame, source=traj.source,
-                          meta={**traj.meta, "smooth": smooth}, **values)
+                          meta={**traj.meta, "smooth": smooth, "rate": fs}, **values)
+    traj.meta.update({"format": "pose", "smooth": smooth or "none", "columns": dict(parse_columns(columns))})
+    if smooth not in (None, "none", ""):
+        traj.meta.update({"window_s": window_s} if smooth == "savgol" else {"cutoff_hz": cutoff_hz})
     return traj
 
 
@@ -312,11 +503,72 @@ def smooth_series(values: np.ndarray, rate: float, method: str | None = "savgol"
     raise TankDataError(f"unknown smoothing method '{method}' (savgol, butter or none)")
 
 
+def _markers_to_trajectory(path: Path, t: np.ndarray, lines: np.ndarray, markers: dict[str, np.ndarray],
+                           y_down: bool, point: float, rate: float | None, smooth: str | None,
+                           window_s: float, cutoff_hz: float, drop_missing: bool, source: str,
+                           meta: dict) -> Trajectory:
+    """head/tail[/tip] marker tracks (metres, any fixed frame) -> a course-frame Trajectory.
+
+    Heading = atan2(head - tail), position = tail + point (head - tail). Frames with a
+    missing marker raise, or with ``drop_missing`` are dropped and interpolated over; the
+    track is put on a uniform grid and smoothed before the heading is formed.
+    """
+    names = [c for c in ("head_x", "head_y", "tail_x", "tail_y", "tip_x", "tip_y") if c in markers]
+    if not np.isfinite(t).all():
+        bad = int(np.flatnonzero(~np.isfinite(t))[0])
+        raise TankDataError(f"{path}: line {lines[bad]}, column 'time': missing or not finite")
+    stack = np.vstack([markers[c] for c in names])
+    finite = np.all(np.isfinite(stack), axis=0)
+    dropped = int((~finite).sum())
+    if dropped:
+        if not drop_missing:
+            bad = int(np.flatnonzero(~finite)[0])
+            col = next(c for c in names if not np.isfinite(markers[c][bad]))
+            raise TankDataError(f"{path}: line {lines[bad]}, column '{col}': missing or not finite "
+                                f"({dropped} frame(s) in all); --drop-missing (drop_missing=True) drops "
+                                "those frames and interpolates over them")
+        markers = {c: v[finite] for c, v in markers.items()}
+        t, lines = t[finite], lines[finite]
+    _check_time(path, t, lines)
+    if y_down:
+        markers = {c: (-v if c.endswith("_y") else v) for c, v in markers.items()}
+    fs = float(rate) if rate is not None else 1.0 / float(np.median(np.diff(t)))
+    if not (math.isfinite(fs) and fs > 0):
+        raise TankDataError(f"{path}: resampling rate must be positive, got {fs!r}")
+    n = int(math.floor((t[-1] - t[0]) * fs + 1e-9)) + 1
+    grid = t[0] + np.arange(n) / fs
+    smoothed = {c: smooth_series(np.interp(grid, t, markers[c]), fs, smooth, window_s=window_s,
+                                 cutoff_hz=cutoff_hz) for c in names}
+    hx, hy, tx, ty = (smoothed[c] for c in ("head_x", "head_y", "tail_x", "tail_y"))
+    length = np.hypot(hx - tx, hy - ty)
+    if np.any(length <= 0):
+        bad = int(np.flatnonzero(length <= 0)[0])
+        raise TankDataError(f"{path}: head and tail markers coincide at t = {grid[bad]:g} s")
+    heading = np.unwrap(np.arctan2(hy - ty, hx - tx))
+    traj = Trajectory(
+        t=grid, x=tx + point * (hx - tx), y=ty + point * (hy - ty), yaw=heading,
+        tail_x=smoothed.get("tip_x"), tail_y=smoothed.get("tip_y"),
+        frame="tracking", source=source,
+        meta={**meta, "point": point, "rate": fs, "smooth": smooth or "none", "dropped_frames": dropped,
+              "marker_distance": float(np.median(length)), "y_down": bool(y_down),
+              **({"window_s": window_s} if smooth == "savgol" else {}),
+              **({"cutoff_hz": cutoff_hz} if smooth == "butter" else {})})
+    return _to_course_frame(traj)
+
+
+def _point(where, path: Path) -> float:
+    if isinstance(where, str):
+        where = 0.5 if where.strip().lower() in ("midpoint", "mid", "middle") else _float(where, path)
+    if not 0.0 <= float(where) <= 1.5:
+        raise TankDataError(f"{path}: point {where} must be a fraction of tail->head (0..1)")
+    return float(where)
+
+
 def read_tracking_export(path: str | Path, scale: float | None = None, point: float | str | None = None,
                          y_axis: str | None = None, rate: float | None = None,
                          smooth: str | None = "savgol", window_s: float = 0.25, cutoff_hz: float = 5.0,
-                         drop_missing: bool = False) -> Trajectory:
-    """Read a two-marker video track and turn it into a standard-frame Trajectory.
+                         drop_missing: bool = False, columns: Mapping[str, str] | str | None = None) -> Trajectory:
+    """Read a two-marker video track (a CSV with a header) into a course-frame Trajectory.
 
     * ``point``: where on the tail->head segment the reference point lies, as a fraction
       (0 = tail marker, 1 = head marker; ``"midpoint"`` = 0.5, the default); header
@@ -328,73 +580,152 @@ def read_tracking_export(path: str | Path, scale: float | None = None, point: fl
       marker coordinates before the heading is formed).
     * ``drop_missing``: rows with a missing marker are dropped (and interpolated over)
       instead of raising.
+    * ``columns``: our column names -> the file's (``"head_x=nose_x,..."``).
 
     Heading = atan2(head - tail), unwrapped; the result is rotated so that x lies along the
-    initial heading (mean of the first 0.25 s) and the origin is the first position.
+    mean course of the whole record (the least-squares mean velocity) and the origin is
+    the first position.
     """
-    table = _read_table(path, allow_missing=True)
+    table = _read_table(path, allow_missing=True, wanted=_TRACK_COLUMNS, columns=parse_columns(columns))
     scale = _scale_from_header(table, scale)
     si = _convert(table, _TRACK_COLUMNS, ("time", "head_x", "head_y", "tail_x", "tail_y"),
                   {"time": "s", "length": "m"}, scale=scale)
-    names = [c for c in _TRACK_COLUMNS if c in si]
-    stack = np.vstack([si[c] for c in names])
-    finite = np.all(np.isfinite(stack), axis=0)
-    if not np.isfinite(si["time"]).all():
-        bad = int(np.flatnonzero(~np.isfinite(si["time"]))[0])
-        raise TankDataError(f"{table.path}: line {table.lines[bad]}, column 'time': missing or not finite")
-    if not finite.all():
-        if not drop_missing:
-            bad = int(np.flatnonzero(~finite)[0])
-            col = next(c for c in names if not np.isfinite(si[c][bad]))
-            raise TankDataError(f"{table.path}: line {table.lines[bad]}, column '{col}': missing or not finite "
-                                "(drop_missing=True interpolates over lost frames)")
-        si = {c: v[finite] for c, v in si.items()}
-        lines = table.lines[finite]
-    else:
-        lines = table.lines
-    _check_time(table.path, si["time"], lines)
     if ("tip_x" in si) != ("tip_y" in si):
         raise TankDataError(f"{table.path}: columns 'tip_x' and 'tip_y' must come together")
-
     axis = (y_axis or table.header.get("y_axis", "up")).lower()
     if axis not in ("up", "down"):
         raise TankDataError(f"{table.path}: y_axis must be 'up' or 'down', got '{axis}'")
-    if axis == "down":
-        for c in ("head_y", "tail_y", "tip_y"):
-            if c in si:
-                si[c] = -si[c]
-    where = point if point is not None else table.header.get("point", "midpoint")
-    if isinstance(where, str):
-        where = 0.5 if where.strip().lower() in ("midpoint", "mid", "middle") else _float(where, table.path)
-    if not 0.0 <= float(where) <= 1.5:
-        raise TankDataError(f"{table.path}: point {where} must be a fraction of tail->head (0..1)")
-    frac = float(where)
+    frac = _point(point if point is not None else table.header.get("point", "midpoint"), table.path)
+    markers = {c: v for c, v in si.items() if c != "time"}
+    return _markers_to_trajectory(
+        table.path, si["time"], table.lines, markers, axis == "down", frac, rate, smooth, window_s, cutoff_hz,
+        drop_missing, f"tracking export {table.path.name}",
+        {"header": dict(table.header), "format": "tracking", "scale_m_per_px": scale,
+         "columns": dict(parse_columns(columns))})
 
-    t = si["time"]
-    fs = float(rate) if rate is not None else 1.0 / float(np.median(np.diff(t)))
-    n = int(math.floor((t[-1] - t[0]) * fs + 1e-9)) + 1
-    grid = t[0] + np.arange(n) / fs
-    smoothed = {}
-    for c in names:
-        if c == "time":
-            continue
-        smoothed[c] = smooth_series(np.interp(grid, t, si[c]), fs, smooth, window_s=window_s, cutoff_hz=cutoff_hz)
-    hx, hy, tx, ty = (smoothed[c] for c in ("head_x", "head_y", "tail_x", "tail_y"))
-    length = np.hypot(hx - tx, hy - ty)
-    if np.any(length <= 0):
-        bad = int(np.flatnonzero(length <= 0)[0])
-        raise TankDataError(f"{table.path}: head and tail markers coincide at t = {grid[bad]:g} s")
-    heading = np.unwrap(np.arctan2(hy - ty, hx - tx))
-    px = tx + frac * (hx - tx)
-    py = ty + frac * (hy - ty)
-    traj = Trajectory(
-        t=grid, x=px, y=py, yaw=heading,
-        tail_x=smoothed.get("tip_x"), tail_y=smoothed.get("tip_y"),
-        frame="tracking", source=f"tracking export {table.path.name}",
-        meta={"header": dict(table.header), "point": frac, "rate": fs, "smooth": smooth,
-              "marker_distance": float(np.median(length))})
-    first = grid <= grid[0] + 0.25
-    return traj.to_start_frame(heading=float(np.mean(heading[first])))
+
+def parse_scale_from(text: str | tuple | None) -> tuple[int, int, float] | None:
+    """``"0:1=0.12"`` -> (0, 1, 0.12): markers 0 and 1 are 0.12 m apart."""
+    if text is None or isinstance(text, tuple):
+        return text
+    match = re.match(r"^\s*(\d+)\s*:\s*(\d+)\s*=\s*([-+0-9.eE]+)\s*(m|cm|mm)?\s*$", str(text))
+    if not match:
+        raise TankDataError(f"--scale-from '{text}': expected I:J=METRES, e.g. 0:1=0.12 "
+                            "(markers 0 and 1 are 0.12 m apart)")
+    value = float(match.group(3)) * {"m": 1.0, "cm": 1e-2, "mm": 1e-3, None: 1.0}[match.group(4)]
+    if not (math.isfinite(value) and value > 0):
+        raise TankDataError(f"--scale-from '{text}': the distance must be positive")
+    return int(match.group(1)), int(match.group(2)), value
+
+
+def read_markers(path: str | Path, fps: float | None = None, head: int | None = None, tail: int | None = None,
+                 tip: int | None = None, scale: float | None = None,
+                 scale_from: tuple[int, int, float] | str | None = None, y_down: bool = False,
+                 point: float | str | None = None, rate: float | None = None, smooth: str | None = "savgol",
+                 window_s: float = 0.25, cutoff_hz: float = 5.0, drop_missing: bool = False,
+                 rigid_tolerance: float = 0.05) -> Trajectory:
+    """Read a tracker's raw output: one frame per line, N markers as x,y pixel pairs, no header.
+
+    * ``fps``: the frame rate [Hz] (the file has no time column); frame k is at k / fps s.
+    * ``head``, ``tail`` [, ``tip``]: marker indices (0-based, in the order of the pairs) of the
+      nose and of the rear of the rigid hull [and of the fin's trailing edge].
+    * ``scale`` [m/px], or ``scale_from=(i, j, metres)``: the known distance between markers
+      i and j on the rigid head; the scale is metres / their median distance in px. Their
+      distance must stay within ``rigid_tolerance`` (5 %) of its median in 95 % of frames.
+    * ``y_down``: image coordinates (y grows downwards).
+    Other options as for :func:`read_tracking_export`. ``# key: value`` comment lines before
+    the data are allowed (``# fps: 50``, ``# units: mm`` for a tracker that exports mm).
+    """
+    path = Path(path)
+    text = _read_text(path)
+    header, first_line, first, offset = _split_header(path, text)
+    if first is None:
+        raise TankDataError(f"{path}: no marker data")
+    delimiter = _delimiter(first)
+    cells = _split_cells(first, delimiter)
+    try:
+        [float(c) if c.strip() else math.nan for c in cells]
+    except ValueError:
+        raise TankDataError(f"{path}: line {first_line} is not numbers ('{first.strip()[:60]}'): a markers file "
+                            "has no header row; a file with named columns is read without --format markers "
+                            "(a pose CSV or a tracking export, see --columns)") from None
+    width = len(cells)
+    if width % 2:
+        raise TankDataError(f"{path}: line {first_line}: {width} fields; a markers file holds x,y pairs "
+                            "(an even number of fields). Remove a frame-number or time column, or give the "
+                            "file a header row (time,head_x,head_y,tail_x,tail_y) and read it as a tracking export")
+    count = width // 2
+    if fps is None and "fps" in header:
+        fps = _float(header["fps"].split()[0], path)
+    if fps is None:
+        raise TankDataError(f"{path}: a markers file has no time column: give the frame rate with --fps HZ "
+                            "(fps= in the API)")
+    if not (math.isfinite(float(fps)) and float(fps) > 0):
+        raise TankDataError(f"{path}: --fps must be a positive number of frames per second, got {fps!r}")
+    if head is None or tail is None:
+        raise TankDataError(f"{path}: {count} markers per frame: say which is which with --head I --tail J "
+                            f"[--tip K] (0-based marker indices, 0..{count - 1}; head = nose, tail = the rear "
+                            "of the rigid hull)")
+    roles = {"head": head, "tail": tail} | ({"tip": tip} if tip is not None else {})
+    for role, index in roles.items():
+        if not 0 <= int(index) < count:
+            raise TankDataError(f"{path}: --{role} {index}: the file has {count} markers per frame "
+                                f"(indices 0..{count - 1})")
+    if head == tail:
+        raise TankDataError(f"{path}: --head and --tail name the same marker ({head})")
+    pair = parse_scale_from(scale_from)
+    if pair is not None:
+        for index in pair[:2]:
+            if not 0 <= index < count:
+                raise TankDataError(f"{path}: --scale-from marker {index}: the file has {count} markers "
+                                    f"per frame (indices 0..{count - 1})")
+        if pair[0] == pair[1]:
+            raise TankDataError(f"{path}: --scale-from needs two different markers")
+    needed = sorted({2 * i for i in [*roles.values(), *(pair[:2] if pair else ())]}
+                    | {2 * i + 1 for i in [*roles.values(), *(pair[:2] if pair else ())]})
+    names = [f"marker{c // 2}_{'xy'[c % 2]}" for c in needed]
+    values, lines = _parse_numbers(path, first + "\n" + text[offset:], first_line, delimiter, names,
+                                   needed, True, width)
+    col = {c: values[:, k] for k, c in enumerate(needed)}
+    unit = header.get("units", "px").strip().lower() or "px"
+    dim, factor = _unit(unit, f"{path}: '# units:'")
+    if dim == "pixel":
+        if pair is not None:
+            i, j, metres = pair
+            dist = np.hypot(col[2 * i] - col[2 * j], col[2 * i + 1] - col[2 * j + 1])
+            ok = np.isfinite(dist)
+            if ok.sum() < 3:
+                raise TankDataError(f"{path}: markers {i} and {j} are seen together in fewer than 3 frames")
+            median = float(np.median(dist[ok]))
+            if not median > 0:
+                raise TankDataError(f"{path}: markers {i} and {j} coincide; --scale-from needs two distinct points")
+            off = np.abs(dist[ok] / median - 1.0)
+            if np.quantile(off, 0.95) > rigid_tolerance:
+                raise TankDataError(
+                    f"{path}: the distance between markers {i} and {j} varies by more than "
+                    f"{100 * rigid_tolerance:g} % (95th percentile {100 * np.quantile(off, 0.95):.1f} %): "
+                    "--scale-from needs two markers on the rigid head (or give --scale M_PER_PX)")
+            from_pair = metres / median
+            if scale is not None and not math.isclose(scale, from_pair, rel_tol=0.02):
+                raise TankDataError(f"{path}: --scale {scale:g} m/px and --scale-from ({from_pair:.5g} m/px) "
+                                    "disagree by more than 2 %; give one")
+            scale = from_pair
+        if scale is None:
+            raise TankDataError(f"{path}: the markers are in pixels: give --scale M_PER_PX or --scale-from "
+                                "I:J=METRES (a known distance between two markers on the rigid head, e.g. "
+                                "0:1=0.12)")
+        factor = float(scale)
+    elif dim != "length":
+        raise TankDataError(f"{path}: '# units: {unit}' must be a length (px, m, cm, mm)")
+    t = np.arange(values.shape[0]) / float(fps)
+    markers = {f"{role}_{axis}": col[2 * index + k] * factor
+               for role, index in roles.items() for k, axis in enumerate("xy")}
+    meta = {"header": dict(header), "format": "markers", "fps": float(fps), "markers_per_frame": count,
+            "marker_roles": {r: int(i) for r, i in roles.items()}, "scale_m_per_px": scale if dim == "pixel" else None,
+            "scale_from": None if pair is None else {"markers": [pair[0], pair[1]], "metres": pair[2]}}
+    return _markers_to_trajectory(path, t, lines, markers, bool(y_down), _point(point if point is not None else
+                                  header.get("point", "midpoint"), path), rate, smooth, window_s, cutoff_hz,
+                                  drop_missing, f"markers {path.name}", meta)
 
 
 def _float(text: str, path: Path) -> float:
@@ -474,21 +805,72 @@ def read_tank_summary(path: str | Path) -> TankSummary:
 
 
 # --------------------------------------------------------------------------- dispatch
-def load_tank(path: str | Path, **kwargs: Any) -> Trajectory | TankSummary:
-    """Read any tank file: a summary YAML, a tracking export or a pose CSV (by content)."""
+#: File formats ``load_tank`` reads (``format=``); ``auto`` decides by content.
+TANK_FORMATS = ("auto", "pose", "tracking", "markers", "summary")
+_SMOOTHING = {"smooth", "window_s", "cutoff_hz", "rate"}
+_OPTIONS = {
+    "pose": _SMOOTHING | {"columns"},
+    "tracking": _SMOOTHING | {"columns", "scale", "point", "y_axis", "drop_missing"},
+    "markers": _SMOOTHING | {"fps", "head", "tail", "tip", "scale", "scale_from", "y_down", "point",
+                             "drop_missing"},
+}
+_CLI = {"columns": "--columns", "scale": "--scale", "point": "point=", "y_axis": "--y-down",
+        "drop_missing": "--drop-missing", "fps": "--fps", "head": "--head", "tail": "--tail", "tip": "--tip",
+        "scale_from": "--scale-from", "y_down": "--y-down", "smooth": "--smooth", "rate": "rate=",
+        "window_s": "window_s=", "cutoff_hz": "cutoff_hz="}
+
+
+def _sniff(path: Path) -> str:
+    with path.open("rb") as handle:
+        start = handle.read(65536).decode("utf-8-sig", errors="replace")
+    for line in start.splitlines():
+        s = line.strip()
+        if not s or s.startswith("#"):
+            continue
+        if "head_x" in s.lower():
+            return "tracking"
+        cells = _split_cells(s, _delimiter(s))
+        try:
+            [float(c) for c in cells if c.strip()]
+        except ValueError:
+            return "pose"
+        return "markers"
+    return "pose"
+
+
+def load_tank(path: str | Path, format: str = "auto", **kwargs: Any) -> Trajectory | TankSummary:
+    """Read any tank file: a summary YAML, a tracking export, a markers file or a pose CSV.
+
+    ``format="auto"`` decides by the name and content: ``.yaml`` is a summary, a header with
+    ``head_x`` (after ``columns`` renaming) a tracking export, a file whose first data line
+    is all numbers a markers file, anything else a pose CSV. Options that do not apply to the
+    format are an error naming the format's own options.
+    """
     path = Path(path)
-    if path.suffix.lower() in (".yaml", ".yml"):
+    if format not in TANK_FORMATS:
+        raise TankDataError(f"unknown tank format '{format}'; known: {', '.join(TANK_FORMATS)}")
+    if format == "summary" or (format == "auto" and path.suffix.lower() in (".yaml", ".yml")):
+        if kwargs:
+            raise TankDataError(f"{path}: a summary YAML takes no reading options (got "
+                                f"{', '.join(_CLI.get(k, k) for k in sorted(kwargs))})")
         return read_tank_summary(path)
     if not path.is_file():
         raise TankDataError(f"tank file '{path}' does not exist")
-    head = ""
-    for line in path.read_text().splitlines():
-        if line.strip() and not line.lstrip().startswith("#"):
-            head = line.lower()
-            break
-    if "head_x" in head:
-        return read_tracking_export(path, **kwargs)
-    tracking_only = sorted(set(kwargs) - {"smooth", "window_s", "cutoff_hz", "rate"})
-    if tracking_only:
-        raise TankDataError(f"{path}: options {tracking_only} apply to tracking exports only")
-    return read_tank_csv(path, **kwargs)
+    kwargs = {k: v for k, v in kwargs.items() if v is not None}
+    how = "as asked"
+    if format == "auto":
+        how = "by its content"
+        format = _sniff(path)
+        if format == "pose" and "head_x" in parse_columns(kwargs.get("columns")):
+            format = "tracking"
+    if format == "tracking" and kwargs.pop("y_down", False):
+        kwargs["y_axis"] = "down"
+    kwargs.pop("y_down", None) if format == "pose" and not kwargs.get("y_down") else None
+    extra = sorted(set(kwargs) - _OPTIONS[format])
+    if extra:
+        allowed = ", ".join(sorted({_CLI.get(k, k) for k in _OPTIONS[format]}))
+        raise TankDataError(f"{path}: read as a {format} file ({how}); options "
+                            f"{', '.join(_CLI.get(k, k) for k in extra)} do not apply to it (its options: "
+                            f"{allowed}; --format markers|tracking|pose chooses the format)")
+    reader = {"pose": read_tank_csv, "tracking": read_tracking_export, "markers": read_markers}[format]
+    return reader(path, **kwargs)

@@ -1,0 +1,82 @@
+"""Plausibility checks of a tank trial: the unit mistakes that give numbers, not errors.
+
+A file in mm read as metres, pixels without a scale, or degrees read as radians reads
+without complaint and gives a fish at 120 m/s or a 327 deg swing. These checks compare the
+trial's metrics with what a swimming robot can do and, when a value is out of reach, name
+the likely mistake. Limits (with L the body length):
+
+=====================  =====================  =========================================
+quantity               plausible              beyond it, probably
+=====================  =====================  =========================================
+cruise speed           <= 10 L/s              mm or px read as m (speed x1000 or more)
+yaw swing amplitude    <= 60 deg              degrees read as radians (x57.3)
+fin angle amplitude    <= 90 deg              degrees read as radians
+lateral amplitude      <= 1 L                 mm or px read as m
+tail-beat frequency    0.05 .. 20 Hz          ms read as s, or a wrong --fps
+=====================  =====================  =========================================
+
+Robotic fish swim at 0.1-2 body lengths per second and beat at 0.5-5 Hz; the limits are
+wide so that no real trial trips them.
+"""
+
+from __future__ import annotations
+
+import math
+from typing import Any, Mapping
+
+from .errors import TankDataError
+
+__all__ = ["body_length", "implausibilities", "check_plausible", "LIMITS"]
+
+LIMITS = {"speed_body_lengths": 10.0, "yaw_deg": 60.0, "fin_deg": 90.0, "lateral_body_lengths": 1.0,
+          "frequency_hz": (0.05, 20.0)}
+
+
+def body_length(params) -> float:
+    """The robot's length at rest [m]: nose to M (L0) + M to O + links 1 and 3 + F to G."""
+    return float(sum(params[k] for k in ("body.nose_length", "linkage.mo", "linkage.oc", "linkage.cf",
+                                         "linkage.fg")))
+
+
+def implausibilities(metrics: Mapping[str, Any], length: float) -> list[str]:
+    """Messages for the metrics out of a swimming robot's reach (empty if all plausible)."""
+    out = []
+    speed = metrics.get("cruise_speed")
+    if speed is not None and speed > LIMITS["speed_body_lengths"] * length:
+        out.append(f"cruise speed {speed:.4g} m/s = {speed / length:.3g} body lengths/s (L = {length:.3g} m; "
+                   f"plausible up to {LIMITS['speed_body_lengths']:g}): the positions are probably in mm or "
+                   f"pixels read as metres ({speed / 1000:.3g} m/s if mm). State the unit: a column suffix "
+                   "x[mm], '# units: mm', or --scale M_PER_PX / --scale-from I:J=METRES for pixels")
+    yaw = metrics.get("yaw_amplitude")
+    if yaw is not None and math.degrees(yaw) > LIMITS["yaw_deg"]:
+        out.append(f"yaw swing amplitude {math.degrees(yaw):.4g} deg (plausible up to {LIMITS['yaw_deg']:g}): "
+                   f"the yaw is probably in degrees read as radians ({yaw:.3g} deg if so). State it: "
+                   "yaw[deg] or '# units: yaw=deg'")
+    fin = metrics.get("fin_amplitude")
+    if fin is not None and math.degrees(fin) > LIMITS["fin_deg"]:
+        out.append(f"fin angle amplitude {math.degrees(fin):.4g} deg (plausible up to {LIMITS['fin_deg']:g}): "
+                   "the fin angle is probably in degrees read as radians. State it: fin_angle[deg] or "
+                   "'# units: fin_angle=deg'")
+    lateral = metrics.get("lateral_amplitude")
+    if lateral is not None and lateral > LIMITS["lateral_body_lengths"] * length and not out:
+        out.append(f"lateral amplitude {lateral:.4g} m = {lateral / length:.3g} body lengths: the positions "
+                   "are probably in mm or pixels read as metres")
+    freq = metrics.get("tail_beat_frequency")
+    lo, hi = LIMITS["frequency_hz"]
+    if freq is not None and freq > hi:
+        out.append(f"tail-beat frequency {freq:.4g} Hz (plausible {lo:g}-{hi:g} Hz): the time is probably in ms "
+                   "read as s (state time[ms]), or --fps is too low")
+    elif freq is not None and freq < lo:
+        out.append(f"tail-beat frequency {freq:.4g} Hz (plausible {lo:g}-{hi:g} Hz): the time is probably in s "
+                   "stated as ms, or --fps is too high")
+    return out
+
+
+def check_plausible(metrics: Mapping[str, Any], length: float, source: str = "tank trial",
+                    accept: bool = False) -> list[str]:
+    """Raise a TankDataError naming the likely unit mistakes, unless ``accept`` (then return them)."""
+    problems = implausibilities(metrics, length)
+    if problems and not accept:
+        raise TankDataError(f"{source}: implausible values for a swimming robot:\n  - " + "\n  - ".join(problems)
+                            + "\n(--accept-implausible, accept_implausible=True, goes on anyway)")
+    return problems
