@@ -37,7 +37,8 @@ def test_a_run_compared_with_itself_has_zero_error(sim_result, tmp_path):
     comp = compare(sim_result, sim_result, tolerances="cruise_speed=0,yaw_amplitude=0,strouhal=0")
     assert comp.ok
     for row in comp.rows:
-        assert row["difference"] == 0.0 and row["percent"] == 0.0
+        assert row["difference"] == 0.0
+        assert row["percent"] == (None if row["quantity"] == "heading_drift" else 0.0)
     assert set(comp.rmse) == {"x", "y", "yaw", "fin_angle", "position"}
     assert all(v == 0.0 for v in comp.rmse.values())
     paths = write_report(comp, tmp_path / "rep")

@@ -8,7 +8,7 @@ import numpy as np
 
 from .trajectory import Trajectory
 
-__all__ = ["synthetic_trajectory", "expected_transient_time"]
+__all__ = ["synthetic_trajectory", "expected_transient_time", "clip", "write_markers_file", "MARKER_OFFSETS"]
 
 
 def synthetic_trajectory(duration: float = 60.0, rate: float = 100.0, speed: float = 0.29,
@@ -54,3 +54,52 @@ def expected_transient_time(tau: float, frequency: float, fraction: float = 0.95
     h = 1.0 / (2.0 * frequency * tau)
     k = math.sinh(h) / h
     return tau * math.log(k / (1.0 - fraction))
+
+
+def clip(traj: Trajectory, t0: float, t1: float) -> Trajectory:
+    """The part of ``traj`` between t0 and t1, its clock restarted at 0 (a clip cut mid-swim)."""
+    part = traj.window(t0, t1)
+    return part.shifted(-float(part.t[0]))
+
+
+#: Marker positions of :func:`write_markers_file` along the body axis from the reference
+#: point [m]: nose, a second head marker 0.12 m behind it, the rear of the hull.
+MARKER_OFFSETS = (0.25, 0.13, -0.15)
+
+
+def write_markers_file(traj: Trajectory, path, scale: float = 0.0005, noise_px: float = 0.0, seed: int = 0,
+                       y_down: bool = True, world_heading: float = 0.4, origin_px=(300.0, 900.0),
+                       delimiter: str = ",", missing: tuple[int, ...] = ()) -> "Path":
+    """Write ``traj`` as a tracker's raw output: no header, x,y pixel pairs per frame.
+
+    Markers (in order): 0 nose, 1 a head marker 0.12 m behind it (the known distance for
+    --scale-from 0:1=0.12), 2 the rear of the hull, and 3 the tail tip when ``traj`` has one.
+    The track is placed in the image rotated by ``world_heading``, at ``scale`` m/px, image
+    y down if ``y_down``, with Gaussian noise of ``noise_px``; frames in ``missing`` lose
+    marker 0 (empty cells).
+    """
+    from pathlib import Path
+
+    rng = np.random.default_rng(seed)
+    c, s = math.cos(world_heading), math.sin(world_heading)
+    x0, y0 = float(traj.x[0]), float(traj.y[0])
+    points = [(traj.x - x0 + d * np.cos(traj.yaw), traj.y - y0 + d * np.sin(traj.yaw)) for d in MARKER_OFFSETS]
+    if traj.has_tail:
+        points.append((traj.tail_x - x0, traj.tail_y - y0))
+    cols = []
+    for px, py in points:
+        wx, wy = c * px - s * py, s * px + c * py
+        u = origin_px[0] + wx / scale
+        v = origin_px[1] + (-wy if y_down else wy) / scale
+        cols += [u + rng.normal(0, noise_px, u.size) if noise_px else u,
+                 v + rng.normal(0, noise_px, v.size) if noise_px else v]
+    block = np.column_stack(cols)
+    path = Path(path)
+    lost = set(missing)
+    with path.open("w") as handle:
+        for i, row in enumerate(block):
+            cells = [f"{v:.2f}" for v in row]
+            if i in lost:
+                cells[0] = cells[1] = ""
+            handle.write(delimiter.join(cells) + "\n")
+    return path

@@ -104,31 +104,41 @@ _SUFFIX = re.compile(r"^\s*([A-Za-z_][A-Za-z0-9_]*)\s*(?:[\[(]\s*([^\])]*)\s*[\]
 _DELIMITERS = {",": "comma", ";": "semicolon", "\t": "tab"}
 
 
-def _read_text(path: Path) -> str:
+def _read_bytes(path: Path) -> bytes:
+    """The file's bytes as UTF-8 (a byte-order mark dropped, UTF-16 converted)."""
     try:
         raw = path.read_bytes()
     except OSError as err:
         raise TankDataError(f"cannot read tank file '{path}': {err.strerror}") from None
-    try:
-        # utf-8-sig drops the byte-order mark spreadsheet programs write.
-        return raw.decode("utf-8-sig")
-    except UnicodeDecodeError as err:
+    if raw.startswith(b"\xef\xbb\xbf"):
+        return raw[3:]            # the byte-order mark spreadsheet programs write
+    if raw[:2] in (b"\xff\xfe", b"\xfe\xff"):
         try:
-            return raw.decode("utf-16") if raw[:2] in (b"\xff\xfe", b"\xfe\xff") else raw.decode("cp1252")
+            return raw.decode("utf-16").encode("utf-8")
         except UnicodeDecodeError:
-            raise TankDataError(f"{path}: not a text file (byte {err.start} is not UTF-8); "
+            raise TankDataError(f"{path}: not a text file (a broken UTF-16 export)") from None
+    return raw
+
+
+def _decode_line(path: Path, line: bytes) -> str:
+    try:
+        return line.decode("utf-8")
+    except UnicodeDecodeError as err:
+        if b"\x00" in line:
+            raise TankDataError(f"{path}: not a text file (byte {err.start} of a line is not UTF-8); "
                                 "export the track as CSV text") from None
+        return line.decode("cp1252", errors="replace")
 
 
-def _split_header(path: Path, text: str) -> tuple[dict[str, str], int, str | None, int]:
+def _split_header(path: Path, raw: bytes) -> tuple[dict[str, str], int, str | None, int]:
     """Leading ``# key: value`` comments, and the first other line: (header, number, line, offset after)."""
     header: dict[str, str] = {}
     pos, number = 0, 0
-    size = len(text)
+    size = len(raw)
     while pos < size:
-        end = text.find("\n", pos)
+        end = raw.find(b"\n", pos)
         end = size if end < 0 else end
-        line = text[pos:end].rstrip("\r")
+        line = _decode_line(path, raw[pos:end]).rstrip("\r")
         number += 1
         pos = end + 1
         stripped = line.strip()
@@ -157,45 +167,61 @@ def _split_cells(line: str, delimiter: str | None) -> list[str]:
     return [c.strip().strip('"').strip("'") for c in next(csv.reader([line], delimiter=delimiter))]
 
 
-def _data_lines(body: str, first: int) -> np.ndarray:
+def _data_lines(body: bytes, first: int) -> np.ndarray:
     """Physical line numbers of the data rows of ``body`` (blank and comment lines skipped)."""
-    return np.array([n for n, line in enumerate(body.split("\n"), start=first)
-                     if line.strip() and not line.lstrip().startswith("#")], dtype=np.int64)
+    return np.array([n for n, line in enumerate(body.split(b"\n"), start=first)
+                     if line.strip() and not line.lstrip().startswith(b"#")], dtype=np.int64)
 
 
-def _parse_numbers(path: Path, body: str, first_line: int, delimiter: str | None, names: list[str],
+def _parse_numbers(path: Path, raw: bytes, first_line: int, delimiter: str | None, names: list[str],
                    usecols: list[int], allow_missing: bool, width: int) -> tuple[np.ndarray, np.ndarray]:
-    """The numeric block of the wanted columns, (values[rows, cols], physical line numbers).
+    """The numeric block of the wanted columns from line ``first_line`` of ``raw`` on.
 
-    The fast path is numpy's C reader (``loadtxt``); empty cells are read as NaN. Anything it
-    cannot read is parsed again line by line, slowly, to name the line and column at fault.
+    Returns (values[rows, cols], physical line numbers). The fast path is numpy's C reader
+    (``loadtxt``) on the bytes, without copying them; empty cells are read as NaN. Anything
+    it cannot read is parsed again line by line, slowly, to name the line and column at fault.
     """
     import io
 
-    simple = "#" not in body and "\n\n" not in body.strip("\n") and "\r" not in body
-    text = body if simple else "\n".join(line.rstrip("\r") for line in body.split("\n"))
+    if b"\r" in raw:
+        raw = raw.replace(b"\r\n", b"\n").replace(b"\r", b"\n")
+    skip = first_line - 1
+    start = 0
+    for _ in range(skip):
+        start = raw.index(b"\n", start) + 1
+    end = len(raw)
+    while end > start and raw[end - 1] in b"\n \t":
+        end -= 1
+    simple = raw.find(b"#", start) < 0 and raw.find(b"\n\n", start, end) < 0
+    text = raw
     values = None
     for attempt in range(2):
         try:
-            values = np.loadtxt(io.StringIO(text), delimiter=delimiter, comments="#", usecols=usecols,
-                                ndmin=2, dtype=float, encoding=None)
+            # latin-1 never fails: the numbers are ASCII, other columns are not parsed.
+            values = np.loadtxt(io.BytesIO(text), delimiter=delimiter, comments="#", usecols=usecols, skiprows=skip,
+                                ndmin=2, dtype=float, encoding="latin-1")
             break
         except ValueError:
             if attempt or delimiter is None:
                 break
             # Empty cells (a tracker's lost frames) as NaN, then try once more.
-            d = re.escape(delimiter)
-            text = re.sub(rf"{d}[ \t]*(?={d}|$)", f"{delimiter}nan", text, flags=re.M)
-            text = re.sub(rf"^[ \t]*(?={d})", "nan", text, flags=re.M)
+            d = re.escape(delimiter).encode()
+            text = raw[:start] + re.sub(rb"%s[ \t]*(?=%s|$)" % (d, d), delimiter.encode() + b"nan", raw[start:],
+                                        flags=re.M)
+            text = text[:start] + re.sub(rb"^[ \t]*(?=%s)" % d, b"nan", text[start:], flags=re.M)
+    del text
     if values is None:
-        _diagnose(path, body, first_line, delimiter, names, usecols, width)
+        _diagnose(path, raw[start:], first_line, delimiter, names, usecols, width)
         raise TankDataError(f"{path}: cannot read the numbers after line {first_line - 1}")
     if values.shape[0] == 0:
         raise TankDataError(f"{path}: no data rows after the header (line {first_line - 1})")
+    if delimiter is not None and simple and raw.count(delimiter.encode(), start) != values.shape[0] * (width - 1):
+        # Some row has more fields than the header (the C reader ignores the extra ones).
+        _diagnose(path, raw[start:], first_line, delimiter, names, usecols, width)
     if simple:
         lines = first_line + np.arange(values.shape[0])
     else:
-        lines = _data_lines(body, first_line)
+        lines = _data_lines(raw[start:], first_line)
     if lines.size != values.shape[0]:
         lines = first_line + np.arange(values.shape[0])
     if not allow_missing:
@@ -207,11 +233,11 @@ def _parse_numbers(path: Path, body: str, first_line: int, delimiter: str | None
     return values, lines
 
 
-def _diagnose(path: Path, body: str, first_line: int, delimiter: str | None, names: list[str],
+def _diagnose(path: Path, body: bytes, first_line: int, delimiter: str | None, names: list[str],
               usecols: list[int], width: int) -> None:
     """Find and report the first row the fast reader refused (field count or a non-number)."""
-    for number, line in enumerate(body.split("\n"), start=first_line):
-        line = line.rstrip("\r")
+    for number, raw_line in enumerate(body.split(b"\n"), start=first_line):
+        line = raw_line.decode("latin-1").rstrip("\r")
         if not line.strip() or line.lstrip().startswith("#"):
             continue
         cells = _split_cells(line, delimiter)
@@ -240,8 +266,8 @@ def _read_table(path: str | Path, allow_missing: bool = False, wanted: Mapping[s
     (``{"time": "t", "x": "x_pos"}``).
     """
     path = Path(path)
-    text = _read_text(path)
-    header, head_line, head, offset = _split_header(path, text)
+    raw = _read_bytes(path)
+    header, head_line, head, offset = _split_header(path, raw)
     if head is None:
         raise TankDataError(f"{path}: no header row and no data")
     delimiter = _delimiter(head)
@@ -296,17 +322,18 @@ def _read_table(path: str | Path, allow_missing: bool = False, wanted: Mapping[s
             else:
                 header["_length_unit"] = part
     keep = [i for i, n in enumerate(names) if wanted is None or n in wanted]
-    body = text[offset:]
     if delimiter in (";", "\t"):
-        first = next((ln for ln in body[:4096].split("\n") if ln.strip() and not ln.lstrip().startswith("#")), "")
-        if "," in first:
-            body = body.replace(",", ".")     # decimal commas
-    if not body.strip():
+        first = next((ln for ln in raw[offset:offset + 4096].split(b"\n")
+                      if ln.strip() and not ln.lstrip().startswith(b"#")), b"")
+        if b"," in first:
+            raw = raw.replace(b",", b".")     # decimal commas
+    if not raw[offset:offset + 65536].strip() and not raw[offset:].strip():
         raise TankDataError(f"{path}: no data rows after the header (line {head_line})")
     if not keep:
         return _Table(path, names, units, {}, np.zeros(0, dtype=np.int64), header)
     kept = [names[i] for i in keep]
-    values, lines = _parse_numbers(path, body, head_line + 1, delimiter, kept, keep, allow_missing, len(names))
+    values, lines = _parse_numbers(path, raw, head_line + 1, delimiter, kept, keep, allow_missing, len(names))
+    del raw
     data = {name: values[:, c] for c, name in enumerate(kept)}
     return _Table(path, names, units, data, lines, header, delimiter)
 
@@ -480,18 +507,20 @@ def smooth_series(values: np.ndarray, rate: float, method: str | None = "savgol"
     ``savgol``: polynomial of ``polyorder`` over ``window_s`` seconds (odd sample count);
     ``butter``: low-pass of ``order`` at ``cutoff_hz`` run forwards and backwards (filtfilt).
     """
-    from scipy.signal import butter, filtfilt, savgol_filter
-
     values = np.asarray(values, float)
     if method in (None, "none", ""):
-        return values.copy()
+        return values
     if method == "savgol":
+        from scipy.signal import savgol_filter
+
         window = int(round(window_s * rate)) | 1
         window = max(window, polyorder + 2 | 1)
         if window > values.size:
             raise TankDataError(f"smoothing window of {window} samples is longer than the track ({values.size})")
         return savgol_filter(values, window, polyorder)
     if method == "butter":
+        from scipy.signal import butter, filtfilt
+
         nyquist = 0.5 * rate
         if not 0 < cutoff_hz < nyquist:
             raise TankDataError(f"cut-off {cutoff_hz} Hz must lie below the Nyquist frequency {nyquist:g} Hz")
@@ -537,8 +566,10 @@ def _markers_to_trajectory(path: Path, t: np.ndarray, lines: np.ndarray, markers
         raise TankDataError(f"{path}: resampling rate must be positive, got {fs!r}")
     n = int(math.floor((t[-1] - t[0]) * fs + 1e-9)) + 1
     grid = t[0] + np.arange(n) / fs
-    smoothed = {c: smooth_series(np.interp(grid, t, markers[c]), fs, smooth, window_s=window_s,
-                                 cutoff_hz=cutoff_hz) for c in names}
+    uniform = grid.size == t.size and np.allclose(grid, t, rtol=0, atol=1e-6 / fs)
+    smoothed = {c: smooth_series(markers[c] if uniform else np.interp(grid, t, markers[c]), fs, smooth,
+                                 window_s=window_s, cutoff_hz=cutoff_hz) for c in names}
+    del markers
     hx, hy, tx, ty = (smoothed[c] for c in ("head_x", "head_y", "tail_x", "tail_y"))
     length = np.hypot(hx - tx, hy - ty)
     if np.any(length <= 0):
@@ -637,8 +668,8 @@ def read_markers(path: str | Path, fps: float | None = None, head: int | None = 
     the data are allowed (``# fps: 50``, ``# units: mm`` for a tracker that exports mm).
     """
     path = Path(path)
-    text = _read_text(path)
-    header, first_line, first, offset = _split_header(path, text)
+    raw = _read_bytes(path)
+    header, first_line, first, offset = _split_header(path, raw)
     if first is None:
         raise TankDataError(f"{path}: no marker data")
     delimiter = _delimiter(first)
@@ -684,8 +715,8 @@ def read_markers(path: str | Path, fps: float | None = None, head: int | None = 
     needed = sorted({2 * i for i in [*roles.values(), *(pair[:2] if pair else ())]}
                     | {2 * i + 1 for i in [*roles.values(), *(pair[:2] if pair else ())]})
     names = [f"marker{c // 2}_{'xy'[c % 2]}" for c in needed]
-    values, lines = _parse_numbers(path, first + "\n" + text[offset:], first_line, delimiter, names,
-                                   needed, True, width)
+    values, lines = _parse_numbers(path, raw, first_line, delimiter, names, needed, True, width)
+    del raw
     col = {c: values[:, k] for k, c in enumerate(needed)}
     unit = header.get("units", "px").strip().lower() or "px"
     dim, factor = _unit(unit, f"{path}: '# units:'")
@@ -720,6 +751,7 @@ def read_markers(path: str | Path, fps: float | None = None, head: int | None = 
     t = np.arange(values.shape[0]) / float(fps)
     markers = {f"{role}_{axis}": col[2 * index + k] * factor
                for role, index in roles.items() for k, axis in enumerate("xy")}
+    del values, col
     meta = {"header": dict(header), "format": "markers", "fps": float(fps), "markers_per_frame": count,
             "marker_roles": {r: int(i) for r, i in roles.items()}, "scale_m_per_px": scale if dim == "pixel" else None,
             "scale_from": None if pair is None else {"markers": [pair[0], pair[1]], "metres": pair[2]}}

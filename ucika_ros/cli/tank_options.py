@@ -22,6 +22,9 @@ def add_tank_options(parser: argparse.ArgumentParser) -> None:
     group.add_argument("--scale-from", metavar="I:J=METRES",
                        help="markers: scale from a known distance between markers I and J on the rigid head")
     group.add_argument("--y-down", action="store_true", help="image coordinates: the y axis points down")
+    group.add_argument("--point", type=float, metavar="FRACTION",
+                       help="marker tracks: the reference point as a fraction of tail -> head (0 = tail "
+                            "marker, 1 = head marker; default 0.5); put it where the centre of mass is")
     group.add_argument("--drop-missing", action="store_true",
                        help="drop frames with a missing marker and interpolate over them")
     group.add_argument("--smooth", choices=("savgol", "butter", "none"), default=None,
@@ -36,7 +39,7 @@ def add_tank_options(parser: argparse.ArgumentParser) -> None:
 def tank_options(args) -> dict:
     """The reading options given on the command line, as keyword arguments of ``load_tank``."""
     options: dict = {}
-    for key in ("columns", "fps", "head", "tail", "tip", "scale", "scale_from"):
+    for key in ("columns", "fps", "head", "tail", "tip", "scale", "scale_from", "point"):
         value = getattr(args, key, None)
         if value is not None:
             options[key] = value

@@ -1,0 +1,64 @@
+"""Figure helpers shared by the reports: object-API matplotlib, formats, legends off the data."""
+
+from __future__ import annotations
+
+import math
+from pathlib import Path
+
+__all__ = ["FIGURE_FORMATS", "new_figure", "save_figure", "legend_below", "check_figure_options", "display"]
+
+FIGURE_FORMATS = ("png", "pdf", "svg")
+_DEG = 180.0 / math.pi
+
+
+def check_figure_options(fmt: str, dpi: float) -> None:
+    from .errors import AnalysisError
+
+    if fmt not in FIGURE_FORMATS:
+        raise AnalysisError(f"figure format '{fmt}': use one of {', '.join(FIGURE_FORMATS)}")
+    if not (isinstance(dpi, (int, float)) and math.isfinite(dpi) and 30 <= dpi <= 1200):
+        raise AnalysisError(f"--dpi {dpi!r}: give a resolution between 30 and 1200")
+
+
+def new_figure(nrows: int = 1, ncols: int = 1, size=(7.0, 4.0), **kwargs):
+    """A Figure on the Agg canvas (no pyplot state: safe in workers) and its axes array."""
+    from matplotlib.backends.backend_agg import FigureCanvasAgg
+    from matplotlib.figure import Figure
+
+    fig = Figure(figsize=size, layout="constrained")
+    FigureCanvasAgg(fig)
+    return fig, fig.subplots(nrows, ncols, squeeze=False, **kwargs)
+
+
+def save_figure(fig, path: Path, fmt: str = "png", dpi: float = 150) -> Path:
+    """Save as ``path`` with the format's suffix; text stays text in pdf and svg."""
+    path = Path(path).with_suffix("." + fmt)
+    fig.savefig(path, dpi=dpi, format=fmt)
+    return path
+
+
+def legend_below(ax, ncol: int = 3, **kwargs):
+    """A legend under the axes, off the data."""
+    handles, labels = ax.get_legend_handles_labels()
+    if handles:
+        ax.legend(handles, labels, loc="upper center", bbox_to_anchor=(0.5, -0.18), ncol=ncol, fontsize=8,
+                  frameon=False, **kwargs)
+
+
+def display(name: str, value, unit: str = "") -> str:
+    """A metric with the unit people read: angles in deg, heading drift in deg/s."""
+    if value is None:
+        return "-"
+    if isinstance(value, bool):
+        return str(value).lower()
+    if isinstance(value, float) and not math.isfinite(value):
+        return str(value)
+    if unit == "rad":
+        return f"{value * _DEG:.4g} deg"
+    if unit == "rad/s":
+        return f"{value * _DEG:.4g} deg/s"
+    if name == "stride_length":
+        return f"{value:.4g} L/beat"
+    if name == "body_lengths_per_second":
+        return f"{value:.4g} L/s"
+    return f"{value:.4g}{' ' + unit if unit else ''}"
