@@ -91,6 +91,8 @@ def parse_tolerances(text: str | Mapping[str, float] | None) -> dict[str, float]
 #: Relative difference of the run's and the trial's tail-beat frequencies above which a
 #: comparison warns (the model should run at the trial's frequency: --model).
 FREQUENCY_WARNING = 0.05
+#: Fewest whole tail-beat periods a clip shorter than --periods is measured over.
+MIN_PERIODS = 2
 #: Extra quantities shown beside the compared ones (derived from them, not tolerance-checked).
 DERIVED_QUANTITIES = ("body_lengths_per_second", "stride_length", "heading_drift")
 _CYCLE_SERIES = ("lateral", "yaw", "fin_angle", "forward_speed", "tail_lateral")
@@ -319,7 +321,7 @@ def compare(run: Any, tank: Any, tolerances: str | Mapping[str, float] | None = 
         tank_traj = tank_rec
         try:
             tank_m = compute_metrics(tank_rec, periods=periods, seconds=seconds, window=tank_window or window,
-                                     body_length=length)
+                                     body_length=length, min_periods=MIN_PERIODS)
         except MetricsError as err:
             raise TankDataError(f"tank data {tank_rec.source or ''}: {err}") from None
         notes += [f"tank: {v}" for v in tank_m.notes.values()]

@@ -305,8 +305,13 @@ def fundamental_amplitude(t, values, frequency: float) -> float:
 
 
 def cruise_window(traj: Trajectory, frequency: float, periods: float = 5,
-                  seconds: float | None = None, window: tuple[float, float] | None = None) -> tuple[float, float]:
-    """The cruising window (t0, t1) [s]; see the module docstring. Too short a record raises."""
+                  seconds: float | None = None, window: tuple[float, float] | None = None,
+                  min_periods: float | None = None) -> tuple[float, float]:
+    """The cruising window (t0, t1) [s]; see the module docstring. Too short a record raises.
+
+    With ``min_periods``, a record shorter than ``periods`` gets a window of as many whole
+    periods as it holds, if that is at least ``min_periods``.
+    """
     t_first, t_last = float(traj.t[0]), float(traj.t[-1])
     if window is not None:
         t0, t1 = float(window[0]), float(window[1])
@@ -317,8 +322,14 @@ def cruise_window(traj: Trajectory, frequency: float, periods: float = 5,
     length = float(seconds) if seconds is not None else float(periods) / frequency
     if not length > 0:
         raise MetricsError(f"cruising window length must be positive, got {length!r} s")
+    if length > traj.duration + 1e-9 and seconds is None and min_periods is not None:
+        whole = math.floor(traj.duration * frequency + 1e-6)
+        if whole >= min_periods:
+            length = whole / frequency
     if length > traj.duration + 1e-9:
         what = f"{seconds:g} s" if seconds is not None else f"{periods:g} tail-beat periods ({length:.3g} s)"
+        if min_periods is not None and seconds is None:
+            what += f", or at least {min_periods:g}"
         raise MetricsError(f"the record ({traj.duration:.3g} s) is too short for a cruising window of {what}")
     return t_last - length, t_last
 
@@ -364,10 +375,12 @@ def _find_frequency(traj: Trajectory, segments: list[np.ndarray], method: str) -
 def compute_metrics(traj_or_result, periods: float = 5, seconds: float | None = None,
                     window: tuple[float, float] | None = None, frequency: float | None = None,
                     frequency_method: str = "fft", transient_fraction: float = 0.95,
-                    body_length: float | None = None) -> Metrics:
+                    body_length: float | None = None, min_periods: float | None = None) -> Metrics:
     """All the metrics of a trajectory (or SimResult); definitions in the module docstring.
 
     ``body_length`` [m] gives body lengths per second and the stride length in body lengths.
+    ``min_periods``: a record shorter than ``periods`` is measured over as many whole periods
+    as it holds, if at least that many (a note says so).
     """
     traj = as_trajectory(traj_or_result)
     notes: dict[str, str] = {}
@@ -387,7 +400,11 @@ def compute_metrics(traj_or_result, periods: float = 5, seconds: float | None = 
         raise MetricsError(f"tail-beat frequency must be positive, got {frequency!r}")
 
     # 2. Cruising window and mean course.
-    t0, t1 = cruise_window(traj, frequency, periods=periods, seconds=seconds, window=window)
+    t0, t1 = cruise_window(traj, frequency, periods=periods, seconds=seconds, window=window,
+                           min_periods=min_periods)
+    if window is None and seconds is None and (t1 - t0) * frequency < periods - 1e-6:
+        notes["window"] = (f"the record holds {round((t1 - t0) * frequency)} whole tail-beat periods, fewer than "
+                           f"the {periods:g} asked: the cruising window is all of them")
     sel = (t >= t0 - 1e-9) & (t <= t1 + 1e-9)
     if sel.sum() < 4:
         raise MetricsError(f"the cruising window [{t0:g}, {t1:g}] s holds only {int(sel.sum())} samples")

@@ -5,7 +5,7 @@ from __future__ import annotations
 import math
 from pathlib import Path
 
-__all__ = ["FIGURE_FORMATS", "new_figure", "save_figure", "legend_below", "check_figure_options", "display"]
+__all__ = ["FIGURE_FORMATS", "new_figure", "save_figure", "legend_below", "figure_legend", "check_figure_options", "display"]
 
 FIGURE_FORMATS = ("png", "pdf", "svg")
 _DEG = 180.0 / math.pi
@@ -43,6 +43,13 @@ def legend_below(ax, ncol: int = 3, **kwargs):
     if handles:
         ax.legend(handles, labels, loc="upper center", bbox_to_anchor=(0.5, -0.18), ncol=ncol, fontsize=8,
                   frameon=False, **kwargs)
+
+
+def figure_legend(fig, ax, ncol: int = 3) -> None:
+    """One legend for the figure, under all its axes (constrained layout makes room)."""
+    handles, labels = ax.get_legend_handles_labels()
+    if handles:
+        fig.legend(handles, labels, loc="outside lower center", ncol=ncol, fontsize=8, frameon=False)
 
 
 def display(name: str, value, unit: str = "") -> str:
