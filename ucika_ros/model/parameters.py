@@ -219,8 +219,9 @@ PARAMETER_SPECS: tuple[ParameterSpec, ...] = (
           "Section 6", choices=("rkf45", "rkf45_fixed")),
     _spec("integrator.rtol", 1.0e-3, "", "relative tolerance of the adaptive steps", "this project", **_POSITIVE, maximum=0.1),
     _spec("integrator.atol", 1.0e-5, "", "absolute tolerance of the adaptive steps", "this project", **_POSITIVE, maximum=0.1),
+    # A step below 10 us is refused: at 1 ns a second of sim time is 1e9 steps (days).
     _spec("integrator.fixed_step", 0.005, "s", "step of the fixed-step mode (and of fish_sim)", "this project",
-          **_POSITIVE, maximum=0.1),
+          minimum=1.0e-5, maximum=0.1),
     _spec("integrator.max_step", 0.05, "s", "largest adaptive step", "this project", **_POSITIVE, maximum=1.0),
     # The paper's scenario (Section 7): 40 s from rest at 1 Hz (see docs/model.md, eq. 22).
     _spec("scenario.duration", 40.0, "s", "length of the paper's run (Figs. 9-14 span 0-40 s)", "Section 7",

@@ -195,6 +195,40 @@ class TrajectoryBuffer:
         return p, dp / h, ddp / (h * h)
 
 
+def _cdr_trajectory_points(data: bytes) -> int | None:
+    """The point count of a serialized trajectory_msgs/JointTrajectory (CDR, XCDR1, either
+    endianness), read from its first bytes without decoding the rest; None if malformed."""
+    import struct
+
+    if len(data) < 4 + 8 + 4:
+        return None
+    order = "<" if data[1] & 1 else ">"
+    pos = 4 + 8   # encapsulation, header.stamp
+
+    def u32() -> int | None:
+        nonlocal pos
+        pos += -(pos - 4) % 4
+        if pos + 4 > len(data):
+            return None
+        value, = struct.unpack_from(order + "I", data, pos)
+        pos += 4
+        return value
+
+    length = u32()  # header.frame_id
+    if length is None or length > len(data):
+        return None
+    pos += length
+    names = u32()
+    if names is None or names > len(data):
+        return None
+    for _ in range(names):
+        length = u32()
+        if length is None or length > len(data):
+            return None
+        pos += length
+    return u32()
+
+
 def _at_rest(t: float) -> tuple[float, float, float]:
     return 0.0, 0.0, 0.0
 
@@ -205,6 +239,15 @@ class FishSim(Node):
     #: As fast as possible: wall seconds of integration per timer callback (then the executor
     #: serves the other callbacks; the driver's horizon of 0.5 s lasts far longer).
     AFAP_BUDGET = 0.004
+    #: Wall seconds of integration one paced timer callback may take (then it returns and
+    #: catches up later, or gives up catching up): no callback blocks ~/pause, ~/reset, the
+    #: parameter service or /diagnostics for longer, whatever real_time_factor and the step.
+    CALLBACK_BUDGET = 0.025
+    #: Most points one tail_actuation message may hold (motor_driver sends horizon /
+    #: point_period + 3, at most 5003 with its ranges) and most bytes it may be; a bigger
+    #: message is refused from its serialized bytes, before rclpy builds its Python objects.
+    MAX_ACTUATION_POINTS = 10_000
+    MAX_ACTUATION_BYTES = 64 * MAX_ACTUATION_POINTS + 4096
     #: While waiting for tail_actuation, /clock is re-published this often [wall s].
     WAIT_CLOCK_PERIOD = 0.2
 
@@ -245,7 +288,9 @@ class FishSim(Node):
         self.pubs = {topic: self.create_publisher(kind, topic, JOINT_STATES_QOS if topic == "joint_states" else qos)
                      for topic, kind in _TYPES.items() if topic != "/clock" or self.publish_clock}
         self.diag_pub = self.create_publisher(DiagnosticArray, "/diagnostics", 10)
-        self.create_subscription(JointTrajectory, "tail_actuation", self.on_actuation, QoSProfile(depth=1000))
+        # raw: the size and the point count are checked on the CDR bytes before decoding
+        self.create_subscription(JointTrajectory, "tail_actuation", self.on_actuation_data,
+                                 QoSProfile(depth=1000), raw=True)
         self.create_service(Trigger, "~/reset", self.on_reset)
         self.create_service(SetBool, "~/pause", self.on_pause)
 
@@ -337,7 +382,30 @@ class FishSim(Node):
         self.get_logger().info("model parameters changed: model rebuilt at t = %.6f s" % self.sim_time)
 
     # ------------------------------------------------------------------ actuation
+    def on_actuation_data(self, data: bytes) -> None:
+        """tail_actuation as serialized bytes: refused when too big, else decoded."""
+        points = _cdr_trajectory_points(data)
+        if len(data) > self.MAX_ACTUATION_BYTES or points is None \
+                or points > self.MAX_ACTUATION_POINTS:
+            self._warn("size", f"ignoring tail_actuation of {len(data)} bytes"
+                               + (f" and {points} points" if points is not None else "")
+                               + f": at most {self.MAX_ACTUATION_POINTS} points "
+                                 f"({self.MAX_ACTUATION_BYTES} bytes) are accepted")
+            return
+        from rclpy.serialization import deserialize_message
+
+        try:
+            msg = deserialize_message(data, JointTrajectory)
+        except Exception as err:  # noqa: BLE001 - rclpy's error types vary: malformed CDR
+            self._warn("cdr", f"ignoring tail_actuation that cannot be decoded ({type(err).__name__})")
+            return
+        self.on_actuation(msg)
+
     def on_actuation(self, msg: JointTrajectory) -> None:
+        if len(msg.points) > self.MAX_ACTUATION_POINTS:
+            self._warn("size", f"ignoring tail_actuation of {len(msg.points)} points: at most "
+                               f"{self.MAX_ACTUATION_POINTS} points are accepted")
+            return
         if list(msg.joint_names) != [messages.TAIL_JOINT]:
             self._warn("joints", f"ignoring tail_actuation for joints {list(msg.joint_names)}")
             return
@@ -366,6 +434,13 @@ class FishSim(Node):
             samples.append(vals)
         if not times:
             return
+        if stamp < 0 or times[-1] <= self.t_ns:
+            # Stale (a replayed bag, a driver of an earlier run): nothing in it is usable, and
+            # taking it would leave fish_sim waiting at its end for ever.
+            self._warn("stale", "ignoring tail_actuation %s: it ends at %.6f s, not after the sim "
+                                "time %.6f s" % ("with a negative stamp" if stamp < 0 else "from the past",
+                                                 times[-1] * 1e-9, self.sim_time))
+            return
         held_end = self.buffer.end_ns
         first = not self.driver_seen
         if held_end is not None and times[0] < self.t_ns:
@@ -378,6 +453,10 @@ class FishSim(Node):
         if held_end is None and times[0] > self.t_ns and not first or \
                 held_end is not None and times[0] > held_end:
             # Would leave a gap (a message sent before a reset): ignore it.
+            self._warn("gap", "ignoring tail_actuation starting at %.6f s: it would leave a gap "
+                              "after the actuation held (to %s; sim time %.6f s)"
+                       % (times[0] * 1e-9, "nothing" if held_end is None else "%.6f s" % (held_end * 1e-9),
+                          self.sim_time))
             return
         if first and times[0] < self.t_ns:
             self.get_logger().warning(
@@ -399,7 +478,7 @@ class FishSim(Node):
 
     def advance(self, max_steps: int, until_ns: int | None = None, budget: float | None = None) -> int:
         """Take up to ``max_steps`` steps (not past ``until_ns``, not beyond ``budget`` wall
-        seconds, checked at publish ticks), publishing at ticks."""
+        seconds, checked at publish ticks and every 8 steps), publishing at ticks."""
         done = 0
         deadline = None if budget is None else time.perf_counter() + budget
         while done < max_steps and self.failure is None and not self.paused:
@@ -441,6 +520,8 @@ class FishSim(Node):
                     break  # let the other callbacks (the driver's /clock) run
                 if self.hold is not None and self.hold():
                     break  # an in-process consumer (the recorder) is behind: let it catch up
+            elif deadline is not None and not done & 7 and time.perf_counter() >= deadline:
+                break  # a small step: many steps between ticks; the budget holds all the same
         return done
 
     def update(self) -> None:
@@ -470,7 +551,8 @@ class FishSim(Node):
                 self._anchor = (now, self.t_ns)
             wall0, sim0 = self._anchor
             target = sim0 + round((now - wall0) * rtf * _NS)
-            self.advance(max_steps=max(1, round(0.05 * rtf * _NS / self.dt_ns)) + 1, until_ns=target)
+            self.advance(max_steps=max(1, round(0.05 * rtf * _NS / self.dt_ns)) + 1, until_ns=target,
+                         budget=self.CALLBACK_BUDGET)
             if target - self.t_ns > 0.5 * rtf * _NS:
                 self._anchor = None  # cannot keep up: do not try to catch up later
         self._measure_rtf()

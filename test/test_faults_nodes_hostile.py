@@ -1,0 +1,319 @@
+"""Faults: what an outside attack on the running nodes broke (issue 12, docs/faults.md).
+
+* Every timer, subscription and service callback of fish_sim stays within a wall-time
+  budget (``FishSim.CALLBACK_BUDGET``) whatever its parameters: the smallest fixed step
+  allowed, ``real_time_factor`` 10000, as fast as possible; ~/pause answers at once.
+* Ranges describe values that work: a fixed step of 1 ns or 1 ps is refused (node and
+  params file).
+* A stale or negative-stamped first ``tail_actuation`` is refused with a log line and the
+  real driver's messages after it are taken (it wedged fish_sim until ~/reset).
+* A ``tail_actuation`` message with a million points is refused before it is converted to
+  Python objects (it blocked fish_sim ~10 s and grew RSS by 835 MB).
+
+Callbacks are timed by wrapping the ``callback`` attribute of each of the node's timers,
+subscriptions and services (what rclpy's executor calls).
+"""
+
+from __future__ import annotations
+
+import math
+import struct
+import time
+
+import pytest
+
+pytestmark = pytest.mark.ros
+rclpy = pytest.importorskip("rclpy")
+
+from rclpy.node import Node  # noqa: E402
+from rclpy.parameter import Parameter  # noqa: E402
+from std_msgs.msg import Float64  # noqa: E402
+from std_srvs.srv import SetBool  # noqa: E402
+from trajectory_msgs.msg import JointTrajectory  # noqa: E402
+
+from ucika_ros.bridge import messages  # noqa: E402
+from ucika_ros.model.parameters import ParameterError, load_parameters  # noqa: E402
+from ucika_ros.nodes.fish_sim import FishSim  # noqa: E402
+from ucika_ros.nodes.motor_driver import MotorDriver  # noqa: E402
+from test_faults_flood import count_logs  # noqa: E402
+
+NS = 1_000_000_000
+#: What a test accepts for one callback [s]: the node's own budget plus the slack of a
+#: loaded 2-core machine (one step, one publish tick, the scheduler).
+ACCEPTED = 0.1
+
+
+class CallbackTimer:
+    """Wraps every callback of the nodes: the longest wall time of each, and any exception."""
+
+    def __init__(self, *nodes):
+        self.longest: dict[str, float] = {}   # CPU time of the thread [s]
+        self.longest_wall: dict[str, float] = {}
+        self.raised: list[str] = []
+        for node in nodes:
+            for kind, entities in (("timer", node.timers), ("sub", node.subscriptions),
+                                   ("srv", node.services)):
+                for i, entity in enumerate(entities):
+                    name = getattr(entity, "topic_name", None) or getattr(entity, "srv_name", None) \
+                        or f"{kind}{i}"
+                    entity.callback = self._wrap(f"{node.get_name()}:{kind}:{name}", entity.callback)
+
+    def _wrap(self, name, func):
+        def timed(*args):
+            start, cpu = time.perf_counter(), time.thread_time()
+            try:
+                return func(*args)
+            except Exception as err:  # noqa: BLE001 - recorded, then re-raised
+                self.raised.append(f"{name}: {type(err).__name__}: {err}")
+                raise
+            finally:
+                took = time.thread_time() - cpu
+                self.longest[name] = max(self.longest.get(name, 0.0), took)
+                wall = time.perf_counter() - start
+                self.longest_wall[name] = max(self.longest_wall.get(name, 0.0), wall)
+        return timed
+
+    def worst(self) -> tuple[str, float]:
+        """The callback that took the most CPU time, and that time. (The nodes bound wall
+        time; CPU time is what a test on a shared 2-core machine can assert on: wall time
+        adds whatever the scheduler gave other processes.)"""
+        return max(self.longest.items(), key=lambda kv: kv[1])
+
+    def worst_wall(self) -> float:
+        return max(self.longest_wall.values())
+
+
+@pytest.fixture
+def graph(ros_context, ros_executor):
+    made = []
+
+    def add(*nodes):
+        for n in nodes:
+            ros_executor.add_node(n)
+            made.append(n)
+        return nodes
+
+    yield add
+    for n in made:
+        n.destroy_node()
+
+
+def _pause_round_trips(ros_executor, spin_until, client, n=4) -> float:
+    worst = 0.0
+    for k in range(n):
+        start = time.monotonic()
+        future = client.call_async(SetBool.Request(data=k % 2 == 0))
+        assert spin_until(ros_executor, future.done, timeout=10), "~/pause did not answer"
+        worst = max(worst, time.monotonic() - start)
+    return worst
+
+
+# ============================================================ F19: the callback budget
+def test_fixed_step_range_is_realistic(tmp_path, ros_context):
+    """Defect 1: fixed_step 1e-9 (inside (0, 0.1]) rounded to 1 ns and froze the node; a
+    params file with 1.0e-12 the same. The range now starts where a step is usable."""
+    from ucika_ros.model.parameters import PARAMETER_SPECS
+
+    spec = next(s for s in PARAMETER_SPECS if s.name == "integrator.fixed_step")
+    assert spec.minimum >= 1e-6
+    params = tmp_path / "p.yaml"
+    params.write_text("/**:\n  ros__parameters:\n    integrator:\n      fixed_step: 1.0e-12\n")
+    with pytest.raises(ParameterError, match="fixed_step"):
+        load_parameters(params)
+    for value in (1e-9, 1e-12):
+        with pytest.raises(Exception, match="fixed_step"):
+            FishSim(context=ros_context, parameter_overrides=[
+                Parameter("integrator.fixed_step", value=value)])
+    sim = FishSim(context=ros_context)
+    try:
+        result = sim.set_parameters([Parameter("integrator.fixed_step", value=1e-9)])[0]
+        assert not result.successful
+        assert sim.get_parameter("integrator.fixed_step").value == 0.005
+    finally:
+        sim.destroy_node()
+
+
+@pytest.mark.parametrize("rtf, step", [(10000.0, 0.005), (10000.0, "minimum"), (0.0, "minimum"),
+                                       (1.0, "minimum")])
+def test_every_fish_sim_callback_stays_within_the_budget(ros_context, ros_executor, spin_until,
+                                                         graph, rtf, step):
+    """Defect 1: real_time_factor 10000 made ~/pause take 8 s (one timer callback tried
+    0.05 * rtf s of sim time); the smallest step made it try 5e7 steps."""
+    from ucika_ros.model.parameters import PARAMETER_SPECS
+
+    if step == "minimum":
+        step = next(s for s in PARAMETER_SPECS if s.name == "integrator.fixed_step").minimum
+    sim = FishSim(context=ros_context, parameter_overrides=[
+        Parameter("real_time_factor", value=rtf), Parameter("integrator.fixed_step", value=step),
+        Parameter("diagnostics_period", value=0.2)])
+    client_node = Node("pauser", context=ros_context)
+    client = client_node.create_client(SetBool, "/fish_sim/pause")
+    graph(sim, client_node)
+    timer = CallbackTimer(sim)
+    assert spin_until(ros_executor, client.service_is_ready, timeout=5)
+    spin_until(ros_executor, lambda: False, timeout=1.0)
+    assert sim.t_ns > 0
+    worst_pause = _pause_round_trips(ros_executor, spin_until, client)
+    spin_until(ros_executor, lambda: False, timeout=0.5)
+    name, took = timer.worst()
+    print(f"rtf {rtf}, step {step}: longest callback {name} {took * 1e3:.1f} ms CPU "
+          f"({timer.worst_wall() * 1e3:.1f} ms wall), ~/pause round trip "
+          f"{worst_pause * 1e3:.1f} ms, sim {sim.sim_time:.3f} s")
+    assert not timer.raised
+    assert took < ACCEPTED, (name, took)
+    assert timer.worst_wall() < 0.5
+    assert worst_pause < 0.5
+    assert sim.failure is None and all(math.isfinite(v) for v in sim.state)
+
+
+def test_a_parameter_change_to_the_extremes_keeps_the_budget(ros_context, ros_executor,
+                                                             spin_until, graph):
+    """Defect 1, at run time over the parameter service path: the extremes of every range
+    of fish_sim's own parameters, set while it runs."""
+    from ucika_ros.model.parameters import PARAMETER_SPECS
+
+    minimum = next(s for s in PARAMETER_SPECS if s.name == "integrator.fixed_step").minimum
+    sim = FishSim(context=ros_context, parameter_overrides=[Parameter("real_time_factor", value=1.0)])
+    graph(sim)
+    timer = CallbackTimer(sim)
+    for changes in ([("real_time_factor", 10000.0)], [("integrator.fixed_step", minimum)],
+                    [("publish_rate", 10000.0)], [("real_time_factor", 0.0)],
+                    [("publish_rate", 0.01), ("real_time_factor", 10000.0)]):
+        start = time.perf_counter()
+        results = sim.set_parameters([Parameter(n, value=v) for n, v in changes])
+        assert all(r.successful for r in results), results
+        assert time.perf_counter() - start < ACCEPTED
+        spin_until(ros_executor, lambda: False, timeout=0.4)
+    name, took = timer.worst()
+    assert not timer.raised and took < ACCEPTED, (name, took)
+
+
+# ============================================================ F20: stale first actuation
+def _trajectory(t0_ns: int, t1_ns: int, stamp_ns: int | None = None) -> JointTrajectory:
+    times = list(range(t0_ns, t1_ns + 1, 10_000_000))
+    samples = [(0.1 * math.sin(6 * t * 1e-9), 0.6 * math.cos(6 * t * 1e-9),
+                -3.6 * math.sin(6 * t * 1e-9)) for t in times]
+    msg = messages.joint_trajectory(t0_ns, times, samples)
+    if stamp_ns is not None:  # the same points, relative to another stamp
+        msg.header.stamp = messages.stamp(0)
+        msg.header.stamp.sec = stamp_ns // NS
+        msg.header.stamp.nanosec = stamp_ns % NS
+        for p, t in zip(msg.points, times):
+            p.time_from_start = messages.duration(t - stamp_ns)
+    return msg
+
+
+@pytest.mark.parametrize("stale", ["wholly before", "negative stamp"])
+def test_a_stale_first_actuation_does_not_wedge_fish_sim(ros_context, ros_executor, spin_until,
+                                                         graph, stale):
+    """Defect 2: a stale first tail_actuation (wholly before the sim time, or with a negative
+    stamp) was taken ("the tail jumps to it"); every real driver message after it was then
+    dropped without a word as "would leave a gap", until ~/reset."""
+    sim = FishSim(context=ros_context, parameter_overrides=[Parameter("real_time_factor", value=0.0)])
+    graph(sim)
+    log = count_logs(sim)
+    assert spin_until(ros_executor, lambda: sim.t_ns >= 2 * NS, timeout=10)  # at rest
+    if stale == "wholly before":
+        bad = _trajectory(0, NS // 2)
+    else:
+        bad = _trajectory(0, 3 * NS, stamp_ns=0)
+        bad.header.stamp.sec = -5     # points from -5 s on (some "after" the sim time)
+    sim.on_actuation(bad)
+    assert not sim.driver_seen
+    assert any("tail_actuation" in w for w in log.calls["warning"]), log.calls
+    # the real driver, from here on
+    driver = MotorDriver(context=ros_context)
+    torque_node = Node("operator", context=ros_context)
+    pub = torque_node.create_publisher(Float64, "/motor_torque", 10)
+    graph(driver, torque_node)
+    t_start = sim.t_ns
+    deadline = time.monotonic() + 10
+    while time.monotonic() < deadline and not (sim.driver_seen and sim.t_ns > t_start + NS):
+        pub.publish(Float64(data=4.5546))
+        spin_until(ros_executor, lambda: False, timeout=0.1)
+    assert sim.driver_seen and sim.t_ns > t_start + NS, \
+        f"stuck at {sim.sim_time} s, held {sim.buffer.start_ns}..{sim.buffer.end_ns}"
+
+
+def test_a_message_that_would_leave_a_gap_is_logged(ros_context):
+    """Defect 2: the 'would leave a gap' drop was silent."""
+    sim = FishSim(context=ros_context, parameter_overrides=[Parameter("real_time_factor", value=0.0)])
+    try:
+        log = count_logs(sim)
+        sim.on_actuation(_trajectory(0, NS // 2))
+        sim.on_actuation(_trajectory(2 * NS, 3 * NS))
+        assert sim.buffer.end_ns == NS // 2
+        assert any("gap" in w for w in log.calls["warning"]), log.calls
+    finally:
+        sim.destroy_node()
+
+
+# ============================================================ F21: huge actuation messages
+def _joint_trajectory_cdr(points: int) -> bytes:
+    """A JointTrajectory of ``points`` points as CDR bytes (little endian, alignment from the
+    payload start), built without rclpy so that the test itself does not pay what it checks
+    fish_sim avoids. Every point is (0, 0, 0) at time_from_start 0."""
+    out = bytearray()
+
+    def put(fmt: str, *values, align: int = 4) -> None:
+        out.extend(b"\x00" * (-len(out) % align))
+        out.extend(struct.pack("<" + fmt, *values))
+
+    def point() -> None:
+        for value in (0.0, 0.0, 0.0):          # positions, velocities, accelerations
+            put("I", 1)
+            put("d", value, align=8)
+        put("I", 0)                            # effort: empty
+        put("iI", 0, 0)                        # time_from_start
+
+    put("iI", 0, 0)                            # header.stamp
+    put("I", 1)
+    out.extend(b"\x00")                        # frame_id ""
+    name = b"tail_link1_joint\x00"
+    put("I", 1)
+    put("I", len(name))
+    out.extend(name)
+    put("I", points)
+    if points:
+        point()
+    first = bytes(out)
+    if points > 1:
+        start = len(out)
+        point()                                # from here on every point is the same bytes
+        repeated = bytes(out[start:])
+        assert len(out) % 8 == start % 8
+        return b"\x00\x01\x00\x00" + first + repeated * (points - 1)
+    return b"\x00\x01\x00\x00" + first
+
+
+def test_a_huge_actuation_message_is_refused_cheaply(ros_context, ros_executor, spin_until, graph):
+    """Defect 9: one 1e6-point tail_actuation (56 MB) blocked fish_sim ~10 s and grew its RSS
+    from 79 to 914 MB. It is refused before rclpy turns it into a million Python objects."""
+    from rclpy.serialization import deserialize_message
+
+    sim = FishSim(context=ros_context, parameter_overrides=[Parameter("real_time_factor", value=0.0)])
+    node = Node("huge_driver", context=ros_context)
+    pub = node.create_publisher(JointTrajectory, "tail_actuation", 10)
+    graph(sim, node)
+    log = count_logs(sim)
+    timer = CallbackTimer(sim)
+    small = _joint_trajectory_cdr(3)
+    assert len(deserialize_message(small, JointTrajectory).points) == 3  # the bytes are right
+    data = _joint_trajectory_cdr(1_000_000)
+    assert spin_until(ros_executor, lambda: pub.get_subscription_count() >= 1)
+
+    def rss_mb() -> float:
+        with open("/proc/self/statm") as fh:
+            return int(fh.read().split()[1]) * 4096 / 1e6
+
+    before = rss_mb()
+    pub.publish(data)
+    del data
+    assert spin_until(ros_executor, lambda: any("points" in w for w in log.calls["warning"]),
+                      timeout=20), log.calls
+    took = timer.longest["fish_sim:sub:/tail_actuation"]
+    grown = rss_mb() - before
+    print(f"1e6-point tail_actuation: callback {took * 1e3:.1f} ms, RSS {grown:+.1f} MB")
+    assert took < ACCEPTED, took
+    assert grown < 150, grown
+    assert not sim.driver_seen
