@@ -262,6 +262,10 @@ class FishSim(Node):
 
         self.params = parameters_from_node(self)
         self.model = FishModel(self.params)
+        # Compile (or load from numba's cache) the model's code now, not in the first timer
+        # callback: a first compilation takes seconds, far beyond CALLBACK_BUDGET.
+        self.model.step(self.model.initial_state(), 0.0, 1e-3, _at_rest)
+        self.model.kinematics(self.model.initial_state(), (0.0, 0.0, 0.0))
         self._dirty = False
         self._declaring = False
         self.power = PowerWindow(float(self.get_parameter("power_window").value), self.params["body.mass"])
