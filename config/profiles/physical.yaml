@@ -63,7 +63,7 @@
       method: rkf45     # rkf45 (adaptive) or rkf45_fixed
       rtol: 1.0e-3
       atol: 1.0e-5
-      fixed_step: 0.005 # s (40 s: 0.7 um of position error against rtol 1e-10)
+      fixed_step: 0.005 # s (40 s: 0.24 mm of position error against rtol 1e-10)
       max_step: 0.05    # s
     scenario:           # Section 7: the paper's run
       duration: 40.0                # s

@@ -38,6 +38,8 @@ VARIANTS = (
     ("linear linkage theta3 = lambda theta1 (eq. 12)", {"linkage.solution": "linear"}, None),
     ("Table 2's f = 1.5 read as 1.5 Hz", {"scenario.torque": "1.5Hz"}, None),
     ("F_L - F_I as printed in eqs. 20-21", {}, -1.0),
+    ("lever from F and body-frame drag, eq. 25 as printed",
+     {"interpretation.drag_frame": "body", "interpretation.fin_moment_arm": "fin_joint"}, None),
     ("rigid body: lever from F, transmitted eq. 25, body-frame drag", RIGID, None),
     ("rigid body, eq. 18 kinematic part only", {**RIGID, "interpretation.fin_added_mass": "kinematic"}, None),
     ("rigid body + body added mass (Lamb, Munk moment)", {**RIGID, "physics.body_added_mass": True}, None),
