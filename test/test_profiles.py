@@ -240,3 +240,20 @@ def test_motor_driver_and_recorder_share_the_profile(ros_context, tmp_path):
         assert parameters_from_node(recorder) == load_profile("physical")
     finally:
         recorder.destroy_node()
+
+
+@pytest.mark.ros
+def test_ucika_run_profile_reaches_every_node(tmp_path, ros_domain_id, capsys):
+    pytest.importorskip("rclpy")
+    from ucika_ros.bag import open_bag
+    from ucika_ros.nodes.graph import run_graph
+
+    path = tmp_path / "p.yaml"
+    path.write_text("/**:\n  ros__parameters:\n    profile: calibrated\n    drag:\n      cx: 0.5\n")
+    bag = tmp_path / "bag"
+    result = run_graph(duration=1.0, params_file=path, profile="paper", bag=bag, timeout=60,
+                       domain_id=ros_domain_id)
+    expected = load_parameters(path, profile="paper")
+    assert expected == load_profile("paper").replace({"drag.cx": 0.5})
+    assert result.params == expected
+    assert open_bag(bag).parameters == expected.to_flat()     # what the recorder got from fish_sim
