@@ -203,7 +203,8 @@ CONSTRAINTS: dict[str, str] = {
     "stall": "angle of attack below the stall angle for the required fraction of the cycle (eq. 19)",
     "fin_joint": "fin twist at the joint F, |fin_angle - theta3|, within its limit",
     "theta3": "|theta3| within its limit (link 3, eqs. 2-5)",
-    "motor_torque": "motor torque within eq. 22's range [0, stall torque]",
+    "motor_torque": "motor torque within eq. 22's range [0, stall torque], and the tail's mean load torque "
+                    "P_m / (2 pi f) within the torque eq. 22 gives at f",
     "model": "the run succeeded, reached the limit cycle, and every objective is defined",
 }
 
@@ -212,7 +213,7 @@ CONSTRAINTS: dict[str, str] = {
 class Limits:
     """Limits of the constraints (angles in degrees, as a user states them)."""
 
-    stall_angle: float = 15.0        # deg: static stall of a thin foil at Re ~ 1e4-1e5
+    stall_angle: float | None = None  # deg; None: the parameter fin.stall_angle (else 15 deg)
     stall_fraction: float = 0.5      # "below stall for most of the cycle"
     max_fin_joint: float = 30.0      # deg: twist of the rubber joint
     max_theta3: float = 30.0         # deg: swing of link 3
@@ -220,6 +221,8 @@ class Limits:
     def validate(self) -> "Limits":
         for name, lo, hi in (("stall_angle", 0, 90), ("max_fin_joint", 0, 180), ("max_theta3", 0, 90)):
             v = getattr(self, name)
+            if v is None and name == "stall_angle":
+                continue
             if not (math.isfinite(v) and lo < v <= hi):
                 raise AnalysisError(f"limit {name} = {v!r} deg: allowed: ({lo}, {hi}]")
         if not (math.isfinite(self.stall_fraction) and 0 <= self.stall_fraction <= 1):
@@ -271,62 +274,66 @@ def design_parameters(base_flat: Mapping[str, Any], values: Mapping[str, float])
     return params
 
 
-def power_metrics(params, result, metrics) -> dict[str, float | None]:
-    """Mean powers over the cruising window and what follows from them.
+def power_metrics(params, result, metrics) -> dict[str, Any]:
+    """Powers over the cruising window and the objectives that follow from them.
 
-    froude_efficiency  <F_fin . u> U / <P_fin>: useful power over the hydrodynamic power the
-                       fin delivers to the water, P_fin = -F_fin . v_G (eqs. 17-21)
-    motor_power        P_m = T 2 pi f, eq. 22's torque at a shaft turning once per beat
-    cost_of_transport  P_m / (m g U)
-    speed_per_watt     U / P_m
+    With the model's power budget (``ucika_ros.model.power``): P_m the mechanical power the
+    linkage delivers, froude_efficiency = T U / P_m, cost_of_transport = P_m / (m g U) (its
+    definitions), speed_per_watt = U / P_m, and the angle of attack per sample. Without it
+    (older model cores) the fin's hydrodynamic power P_fin = -F_fin . v_G stands in for P_m.
+    Also the mean load torque on the motor, P_m / (2 pi f) (a shaft turning once per beat,
+    as in eq. 22's reading), against the torque eq. 22 gives at f.
     """
+    window = (metrics.cruise_window_start, metrics.cruise_window_end)
+    speed = metrics.cruise_speed
+    try:
+        from ucika_ros.model.power import summarize_power
+    except ImportError:
+        summarize_power = None
+    if summarize_power is not None:
+        summary = summarize_power(result, window=window)
+        p_m, thrust = summary.mechanical_power, summary.thrust
+        alpha = np.asarray(result.power.angle_of_attack)
+        wake = summary.wake_power
+    else:
+        thrust, p_m, alpha = _fin_power_fallback(params, result, metrics)
+        wake = p_m
+    sel = (result.t >= window[0] - 1e-9) & (result.t <= window[1] + 1e-9)
+    freq = float(np.median(result.frequency))
+    mass = float(params["body.mass"])
+    return {
+        "mean_thrust": thrust, "mechanical_power": p_m, "wake_power": wake,
+        "froude_efficiency": thrust * speed / p_m if p_m > 0 else None,
+        "cost_of_transport": p_m / (mass * G * speed) if speed > 0 and p_m > 0 else None,
+        "speed_per_watt": speed / p_m if p_m > 0 else None,
+        "load_torque": p_m / (2.0 * math.pi * freq) if freq > 0 else None,
+        "_alpha": np.degrees(np.abs(alpha[sel])),
+    }
+
+
+def _fin_power_fallback(params, result, metrics):
     from ucika_ros.model import FishModel
 
     u = np.array([math.cos(metrics.mean_heading), math.sin(metrics.mean_heading)])
     model = FishModel(params)
-    sel = np.flatnonzero((result.t >= metrics.cruise_window_start - 1e-9)
-                         & (result.t <= metrics.cruise_window_end + 1e-9))
-    force, power = [], []
-    for i in sel:
+    force, power, alpha = [], [], []
+    for i in range(result.t.size):
         kin = model.kinematics(result.states[i], result.actuation(i))
         c, s = math.cos(result.yaw[i]), math.sin(result.yaw[i])
         fx = kin.thrust * c - kin.lateral_force * s
         fy = kin.thrust * s + kin.lateral_force * c
-        force.append(fx * u[0] + fy * u[1])
         vgx, vgy = kin.fin_point_velocity
-        power.append(-(fx * vgx + fy * vgy))
-    thrust, fin_power = float(np.mean(force)), float(np.mean(power))
-    speed = metrics.cruise_speed
-    torque = float(params["scenario.torque"])
-    motor_power = torque * 2.0 * math.pi * float(np.median(result.frequency))
-    return {
-        "mean_thrust": thrust, "fin_power": fin_power, "motor_power": motor_power,
-        "froude_efficiency": thrust * speed / fin_power if fin_power > 0 else None,
-        "cost_of_transport": motor_power / (float(params["body.mass"]) * G * speed)
-        if speed > 0 and motor_power > 0 else None,
-        "speed_per_watt": speed / motor_power if motor_power > 0 else None,
-    }
+        alpha.append(kin.angle_of_attack)
+        if metrics.cruise_window_start - 1e-9 <= result.t[i] <= metrics.cruise_window_end + 1e-9:
+            force.append(fx * u[0] + fy * u[1])
+            power.append(-(fx * vgx + fy * vgy))
+    return float(np.mean(force)), float(np.mean(power)), np.array(alpha)
 
 
-def _validity_series(params, result, metrics) -> dict[str, float]:
-    """Angle of attack, fin twist and theta3 over the cruising window (degrees)."""
-    from ucika_ros.model import FishModel
-
-    model = FishModel(params)
-    sel = np.flatnonzero((result.t >= metrics.cruise_window_start - 1e-9)
-                         & (result.t <= metrics.cruise_window_end + 1e-9))
-    alpha = np.array([model.kinematics(result.states[i], result.actuation(i)).angle_of_attack for i in sel])
-    alpha = np.degrees(np.abs(alpha))
-    twist = np.degrees(np.abs(result.fin_angle[sel] - result.theta3[sel]))
-    return {"alpha": alpha, "max_angle_of_attack": float(alpha.max()),
-            "max_fin_joint": float(twist.max()),
-            "max_theta3": float(np.degrees(np.abs(result.theta3[sel]).max()))}
-
-
-_ROW_KEYS = ("cruise_speed", "froude_efficiency", "cost_of_transport", "speed_per_watt", "motor_power",
-             "fin_power", "mean_thrust", "torque", "tail_beat_frequency", "strouhal", "yaw_amplitude",
+_ROW_KEYS = ("cruise_speed", "froude_efficiency", "cost_of_transport", "speed_per_watt", "mechanical_power",
+             "wake_power", "mean_thrust", "torque", "load_torque", "tail_beat_frequency", "strouhal", "yaw_amplitude",
              "fin_amplitude", "transient_time", "cruise_drift", "theta1_max", "stall_fraction_below",
-             "max_angle_of_attack", "max_fin_joint", "max_theta3", "duration", "error")
+             "stall_angle", "max_angle_of_attack", "max_fin_joint", "max_theta3", "duration", "error")
 
 
 def evaluate_design(values: Mapping[str, float], base_flat: Mapping[str, Any],
@@ -360,7 +367,8 @@ def evaluate_design(values: Mapping[str, float], base_flat: Mapping[str, Any],
             raise AnalysisError("not simulated: the linkage does not close over the stroke"
                                 if margins["linkage"] < 0 else "not simulated: the torque leaves eq. 22's range")
         freq = curve.frequency(torque)
-        duration = settings.duration
+        # At least two cruising windows, so that the window starts after some of the transient.
+        duration = min(max(settings.duration, 2.0 * settings.periods / freq), settings.max_duration)
         while True:
             result = simulate(params, duration=duration, torque=torque, output_rate=settings.output_rate)
             m = compute_metrics(from_sim_result(result), periods=settings.periods, frequency=freq)
@@ -373,13 +381,20 @@ def evaluate_design(values: Mapping[str, float], base_flat: Mapping[str, Any],
                     "transient_time", "cruise_drift"):
             row[key] = getattr(m, key)
         row.update(power_metrics(params, result, m))
-        series = _validity_series(params, result, m)
-        below = float(np.mean(series.pop("alpha") < lim.stall_angle))
-        row["stall_fraction_below"] = below
-        row.update(series)
+        alpha = row.pop("_alpha")
+        sel = (result.t >= m.cruise_window_start - 1e-9) & (result.t <= m.cruise_window_end + 1e-9)
+        stall = lim.stall_angle if lim.stall_angle is not None else math.degrees(
+            params.values.get("fin.stall_angle", math.radians(15.0)))
+        below = float(np.mean(alpha < stall))
+        row.update(stall_angle=stall, stall_fraction_below=below, max_angle_of_attack=float(alpha.max()),
+                   max_fin_joint=float(np.degrees(np.abs(result.fin_angle[sel] - result.theta3[sel]).max())),
+                   max_theta3=float(np.degrees(np.abs(result.theta3[sel]).max())))
         margins["stall"] = below - lim.stall_fraction
         margins["fin_joint"] = 1.0 - row["max_fin_joint"] / lim.max_fin_joint
         margins["theta3"] = 1.0 - row["max_theta3"] / lim.max_theta3
+        if row["load_torque"] is not None:
+            # The motor must carry the tail's mean load at the speed eq. 22 gives it.
+            margins["motor_torque"] = min(margins["motor_torque"], 1.0 - max(row["load_torque"], 0.0) / torque)
         if drift > settings.drift_tolerance:
             raise AnalysisError(f"not at the limit cycle after {duration:g} s (speed still changes by "
                                 f"{100 * drift:.2f} % over the window)")
@@ -713,7 +728,8 @@ def _with_x(problem: Problem, x: Sequence[float], row: dict) -> dict:
 def _search(problem: Problem, ev: _Evaluator, objective: Objective, budget_end: int, popsize: int,
             polish_budget: int, seed: int, label: str, epsilon: tuple[Objective, float, float] | None = None,
             extra_margins: Callable[[dict], dict[str, float]] | None = None,
-            x0: Sequence[float] | None = None, de: bool = True) -> SearchRun:
+            x0: Sequence[float] | None = None, de: bool = True,
+            seeds: Sequence[Sequence[float]] = ()) -> SearchRun:
     """Differential evolution then COBYQA, minimising the objective's energy on the unit cube.
 
     The search stops when the run's evaluation count would pass ``budget_end`` (a generation is
@@ -780,6 +796,8 @@ def _search(problem: Problem, ev: _Evaluator, objective: Objective, budget_end: 
     message = ""
     start_count = ev.count
     members = max(5, popsize * n)
+    if polish_budget < 2 * n + 3 or (de and budget_end - ev.count - polish_budget < 2 * members):
+        polish_budget = 0                    # too few for COBYQA's first model: DE gets them
     de_end = budget_end - polish_budget      # the polish's share is kept back
     if de:
         if de_end - ev.count < members:
@@ -794,8 +812,8 @@ def _search(problem: Problem, ev: _Evaluator, objective: Objective, budget_end: 
         res = differential_evolution(
             de_energy, [(0.0, 1.0)] * n, constraints=[NonlinearConstraint(de_constraints, 0.0, np.inf)],
             popsize=popsize, maxiter=100000, tol=1e-3, atol=0.0, mutation=(0.5, 1.0), recombination=0.7,
-            rng=seed, polish=False, init="latinhypercube", updating="deferred", vectorized=True,
-            callback=stop, x0=x0)
+            rng=seed, polish=False, init=_initial_population(members, n, seed, seeds), updating="deferred",
+            vectorized=True, callback=stop, x0=x0)
         message = str(res.message)
     elif x0 is not None:
         batch(np.asarray(x0, dtype=float))      # the local search starts from a known design
@@ -815,7 +833,7 @@ def _search(problem: Problem, ev: _Evaluator, objective: Objective, budget_end: 
         # grows by at most `left`.
         minimize(fun, start, method="COBYQA", bounds=[(0.0, 1.0)] * n,
                  constraints=[NonlinearConstraint(cons, 0.0, np.inf)],
-                 options={"maxfev": left, "initial_tr_radius": 0.05, "final_tr_radius": 1e-3})
+                 options={"maxfev": left, "initial_tr_radius": 0.05, "final_tr_radius": 1e-4})
         message += "; polished (COBYQA)"
     elif state["best"] is None:
         message += "; no feasible design found"
@@ -827,6 +845,16 @@ def _search(problem: Problem, ev: _Evaluator, objective: Objective, budget_end: 
                      best=best, evaluations=ev.count - start_count, generations=generations,
                      polish_evaluations=ev.count - polish_start, history=history,
                      message=message.strip("; "))
+
+
+def _initial_population(members: int, n: int, seed: int, seeds: Sequence[Sequence[float]]) -> np.ndarray:
+    """A Latin hypercube on the unit cube; up to half of it replaced by known good designs."""
+    from scipy.stats import qmc
+
+    pop = qmc.LatinHypercube(d=n, rng=np.random.default_rng(seed)).random(members)
+    for i, x in enumerate(list(seeds)[: members // 2]):
+        pop[i] = np.clip(x, 0.0, 1.0)
+    return pop
 
 
 def _nondominated(rows: Sequence[dict], objectives: Sequence[Objective]) -> list[dict]:
@@ -919,10 +947,6 @@ def _constraint_costs(problem: Problem, ev: _Evaluator, best: dict, objective: O
                  "shadow_price": None, "note": ""}
         if c in _HARD:
             entry["note"] = _HARD[c]
-        elif not entry["active"]:
-            entry["relaxed"] = entry["dropped"] = f0
-            entry["shadow_price"] = 0.0
-            entry["note"] = "inactive at the optimum: it costs nothing (a local change cannot gain)"
         else:
             for key, extra in (("relaxed", lambda r, c=c: {c: float(r[f"margin_{c}"]) + relax}),
                                ("dropped", lambda r, c=c: {c: 1.0})):
@@ -978,7 +1002,13 @@ def optimize(problem: Problem, budget: int = 400, popsize: int = 8, polish_fract
         def search(objective: Objective, k: int, label: str, epsilon=None) -> SearchRun:
             end = budget if k == searches else share * k
             polish = int(round(polish_fraction * share))
-            run = _search(problem, ev, objective, end, popsize, polish, seed, label, epsilon)
+            # Later searches of a front start from the non-dominated designs found so far.
+            seeds = []
+            if k > 1:
+                feasible = [_with_x(problem, key, ev.cache[key]) for key in ev.order if problem.feasible(ev.cache[key])]
+                seeds = [r["x"] for r in _nondominated(feasible, problem.objectives)]
+            run = _search(problem, ev, objective, end, popsize, polish, seed, label, epsilon,
+                          seeds=[[v.unscale(xi) for v, xi in zip(problem.variables, x)] for x in seeds])
             runs.append(run)
             return run
 
@@ -997,8 +1027,14 @@ def optimize(problem: Problem, budget: int = 400, popsize: int = 8, polish_fract
                     eps = a + (b - a) * j / (front_points - 1)
                     search(o1, 2 + j, f"{o1.name} with {o2.name} {'>=' if o2.maximise else '<='} {eps:.4g}",
                            (o2, eps, scale))
-                front = [r.best for r in runs if r.best is not None]
-                front.sort(key=lambda r: o1.energy(float(r[o1.column])))
+                optima = [r.best for r in runs if r.best is not None]
+                # The ends: the best design of each objective over every search of the run.
+                feasible = [_with_x(problem, k, ev.cache[k]) for k in ev.order if problem.feasible(ev.cache[k])]
+                ends = [max(feasible, key=lambda r, o=o: -o.energy(float(r[o.column]))) for o in problem.objectives]
+                front = _nondominated(optima + ends, problem.objectives)
+                if len(front) < len(optima):
+                    notes.append(f"{len(optima) - len(front)} of the {len(optima)} epsilon-constraint optima are "
+                                 "dominated by another (a larger --budget would refine them); the front keeps the rest")
             feasible = [_with_x(problem, k, ev.cache[k]) for k in ev.order if problem.feasible(ev.cache[k])]
             nondominated = _nondominated(feasible, problem.objectives)
             best = _knee(front, problem.objectives) if front else None
@@ -1051,7 +1087,7 @@ def design_params_file(result: OptimizationResult, row: dict, path: str | Path, 
              f"(cruising window: the last {problem.context[1].periods:g} periods)"]
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
-    dump_parameters(params, path, header="\n".join(lines))
+    dump_parameters(params, path, header="\n".join(lines), profile=getattr(problem.base, "profile", None))
     return path
 
 
@@ -1085,7 +1121,7 @@ def result_dict(result: OptimizationResult) -> dict[str, Any]:
     p = result.problem
     slim = ("x", "values", "feasible", "violation", "error", "duration", *(o.column for o in OBJECTIVES.values()),
             *(f"margin_{c}" for c in p.constraints), "stall_fraction_below", "max_angle_of_attack",
-            "max_fin_joint", "max_theta3", "torque", "motor_power", "fin_power")
+            "max_fin_joint", "max_theta3", "torque", "load_torque", "mechanical_power", "wake_power")
 
     def row(r):
         return None if r is None else {k: r.get(k) for k in slim if k in r}
@@ -1135,7 +1171,8 @@ def write_plots(result: OptimizationResult, outdir: str | Path) -> list[Path]:
     ax.set_xlabel("evaluations of the run")
     ax.set_ylabel("best feasible value of the search's objective")
     ax.grid(True, alpha=0.3)
-    ax.legend(fontsize=7)
+    if any(run.history for run in result.runs):
+        ax.legend(fontsize=7)
     ax.set_title(f"convergence ({result.search_evaluations} evaluations, {result.backend})", fontsize=9)
     fig.tight_layout()
     paths.append(outdir / "convergence.png")
@@ -1271,7 +1308,9 @@ def write_report(result: OptimizationResult, path: str | Path, files: Sequence[P
         lines.append(f"* each evaluation: a run from rest of {settings['duration']:g} s, doubled until the cruise "
                      f"speed changes by < {100 * settings['drift_tolerance']:g} % over the last "
                      f"{settings['periods']:g} periods (at most {settings['max_duration']:g} s)")
-        lines.append(f"* limits: stall angle {lim['stall_angle']:g} deg for at least "
+        stall = (f"{lim['stall_angle']:g} deg" if lim["stall_angle"] is not None else
+                 "fin.stall_angle" + (f" ({result.best['stall_angle']:.3g} deg)" if result.best else ""))
+        lines.append(f"* limits: |angle of attack| below the stall angle {stall} for at least "
                      f"{100 * lim['stall_fraction']:g} % of the cycle, fin twist {lim['max_fin_joint']:g} deg, "
                      f"theta3 {lim['max_theta3']:g} deg")
     lines += [f"* note: {n}" for n in result.notes]
@@ -1286,7 +1325,8 @@ def write_report(result: OptimizationResult, path: str | Path, files: Sequence[P
     b, o = result.baseline or {}, result.best or {}
     for key, label in (("cruise_speed", "cruise speed [m/s]"), ("froude_efficiency", "Froude efficiency"),
                        ("cost_of_transport", "cost of transport"), ("speed_per_watt", "speed per watt [m/s/W]"),
-                       ("motor_power", "motor power [W]"), ("fin_power", "fin power [W]"),
+                       ("mechanical_power", "mechanical power P_m [W]"), ("wake_power", "wake power [W]"),
+                       ("load_torque", "mean load torque [N m]"), ("torque", "eq. 22 torque at f [N m]"),
                        ("stall_fraction_below", "cycle below stall"), ("max_angle_of_attack", "max |alpha| [deg]"),
                        ("max_fin_joint", "max fin twist [deg]"), ("max_theta3", "max |theta3| [deg]"),
                        ("duration", "run length [s]")):
@@ -1296,6 +1336,19 @@ def write_report(result: OptimizationResult, path: str | Path, files: Sequence[P
     lines.append(f"| feasible | {b.get('feasible', 'n/a')} | {o.get('feasible', 'n/a')} | |")
     if b.get("error"):
         lines.append(f"\nBaseline: {b['error']}")
+    if result.baseline is not None or result.best is None:
+        lines += ["", "## Constraint margins (>= 0: met)", ""]
+        least = None
+        if result.best is None and result.evaluations:
+            least = min(result.evaluations, key=lambda r: r["violation"])
+            lines += ["No design of the search met every constraint. The least infeasible one: " +
+                      ", ".join(f"{k} = {_fmt(v, 5)}" for k, v in least["values"].items()) +
+                      (f" ({least['error']})" if least.get("error") else "") + ".", ""]
+        shown = [("baseline", result.baseline), ("optimum", result.best), ("least infeasible", least)]
+        shown = [(n, r) for n, r in shown if r is not None]
+        lines += ["| constraint | " + " | ".join(n for n, _ in shown) + " |", "|---" * (1 + len(shown)) + "|"]
+        for c in p.constraints:
+            lines.append(f"| {c} | " + " | ".join(f"{r[f'margin_{c}']:+.3f}" for _, r in shown) + " |")
     if len(objs) == 2 and result.front:
         o1, o2 = objs
         lines += ["", "## Front (epsilon-constraint)", "",

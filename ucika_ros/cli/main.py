@@ -22,6 +22,7 @@ SUBCOMMANDS = (
     "compare",
     "fit",
     "sweep",
+    "optimize",
 )
 
 
