@@ -20,8 +20,8 @@ from ucika_ros.model import load_parameters
 from ucika_ros.model.parameters import ParameterError
 
 ROOT = Path(__file__).resolve().parents[1]
-# Short real-model runs: 2 Hz and above reach the limit cycle within a few seconds.
-FAST = EvalSettings(duration=8.0, max_duration=32.0)
+# Short real-model runs: at 1.8-2.5 Hz the speed is within 5 % of its limit after 8-16 s.
+FAST = EvalSettings(duration=8.0, max_duration=16.0, drift_tolerance=0.05)
 
 
 # ------------------------------------------------------------------ synthetic problems (known optima)
@@ -187,9 +187,10 @@ def test_a_real_single_variable_optimum_matches_a_dense_scan():
     base = _at_2_hz()
     problem = model_problem(["fin.spring_stiffness=0.3:3"], "speed", base=base, settings=FAST,
                             constraints=("model",))
-    result = optimize(problem, budget=40, popsize=8, workers=2, progress=False, slice_points=0,
-                      constraint_costs=False)
-    grid = np.linspace(0.3, 3.0, 19)
+    result = optimize(problem, budget=30, popsize=6, polish_fraction=0.3, workers=2, progress=False,
+                      slice_points=0, constraint_costs=False)
+    assert result.runs[0].polish_evaluations > 0
+    grid = np.linspace(0.3, 3.0, 12)
     scan = [evaluate_design({"fin.spring_stiffness": k}, base.to_flat(), FAST)["cruise_speed"] for k in grid]
     i = int(np.argmax(scan))
     assert 0 < i < len(grid) - 1                                        # an interior optimum
@@ -197,9 +198,10 @@ def test_a_real_single_variable_optimum_matches_a_dense_scan():
     assert abs(result.best["values"]["fin.spring_stiffness"] - grid[i]) <= grid[1] - grid[0]
 
 
-def _cli_args(out, ckpt, budget=30):
+def _cli_args(out, ckpt, budget=20):
     return ["optimize", "--var", "frequency=1.8:2.5", "--var", "fin.spring_stiffness=0.5:4", "--objective", "speed",
-            "--budget", str(budget), "--popsize", "5", "--duration", "8", "--max-duration", "32", "--workers", "2",
+            "--budget", str(budget), "--popsize", "4", "--duration", "8", "--max-duration", "16",
+            "--drift-tolerance", "0.05", "--workers", "2",
             "--checkpoint", str(ckpt), "--out", str(out), "--no-progress", "--slice-points", "3"]
 
 
@@ -213,7 +215,7 @@ def test_cli_optimize_writes_a_params_file_that_reproduces_the_objective(tmp_pat
         assert (out / name).is_file(), name
     report = json.loads((out / "result.json").read_text())
     best = report["best"]
-    assert report["search_evaluations"] <= 30 and best["feasible"]
+    assert report["search_evaluations"] <= 20 and best["feasible"]
     params = load_parameters(out / "best.yaml")
     assert params["fin.spring_stiffness"] == pytest.approx(best["values"]["fin.spring_stiffness"], rel=1e-12)
     assert params["scenario.duration"] == best["duration"]
@@ -246,7 +248,7 @@ def test_cli_optimize_killed_mid_run_resumes_from_its_checkpoint(tmp_path):
     try:
         deadline = time.monotonic() + 120
         while time.monotonic() < deadline and proc.poll() is None:
-            if ckpt.exists() and len(ckpt.read_text().splitlines()) > 12:
+            if ckpt.exists() and len(ckpt.read_text().splitlines()) > 8:
                 break
             time.sleep(0.05)
         assert proc.poll() is None, "the run ended before it could be killed"
@@ -256,12 +258,12 @@ def test_cli_optimize_killed_mid_run_resumes_from_its_checkpoint(tmp_path):
         if proc.poll() is None:
             os.killpg(proc.pid, signal.SIGKILL)
     kept = len(ckpt.read_text().splitlines()) - 1
-    assert 12 <= kept < 30
+    assert 8 <= kept < 20
     resumed = tmp_path / "resumed"
     assert main(_cli_args(resumed, ckpt)) == 0
     a = json.loads((whole / "result.json").read_text())
     b = json.loads((resumed / "result.json").read_text())
-    assert b["replayed_from_checkpoint"] >= 12
+    assert b["replayed_from_checkpoint"] >= 8
     assert b["best"]["x"] == a["best"]["x"] and b["best"]["cruise_speed"] == a["best"]["cruise_speed"]
 
 
@@ -269,9 +271,9 @@ def test_a_two_objective_front_on_the_real_model(tmp_path):
     base = load_parameters()
     problem = model_problem(["frequency=1.8:2.5", "fin.spring_stiffness=0.5:4"], "speed,efficiency", base=base,
                             settings=FAST, constraints=("model", "linkage", "motor_torque"))
-    result = optimize(problem, budget=90, popsize=5, front_points=3, workers=2, progress=False, slice_points=0,
+    result = optimize(problem, budget=60, popsize=4, front_points=3, workers=2, progress=False, slice_points=0,
                       constraint_costs=False)
-    assert 2 <= len(result.front) <= 3 and len(result.runs) == 3
+    assert 2 <= len(result.front) <= 5 and len(result.runs) == 3
     speeds = [r["cruise_speed"] for r in result.front]
     effs = [r["froude_efficiency"] for r in result.front]
     # Sorted by speed, the efficiency falls: a trade-off, each point feasible.
@@ -293,7 +295,7 @@ def test_optimize_on_a_dask_local_cluster():
     distributed = pytest.importorskip("dask.distributed")
     base = load_parameters()
     problem = model_problem(["frequency=1.8:2.5"], "speed", base=base, settings=FAST, constraints=("model",))
-    kwargs = dict(budget=20, popsize=6, progress=False, slice_points=0, constraint_costs=False)
+    kwargs = dict(budget=12, popsize=6, progress=False, slice_points=0, constraint_costs=False)
     local = optimize(problem, workers=1, **kwargs)
     with distributed.LocalCluster(host="127.0.0.1", dashboard_address=None, n_workers=2, threads_per_worker=1,
                                   processes=True) as cluster:

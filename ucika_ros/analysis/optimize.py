@@ -10,8 +10,7 @@ Evaluation. One design is one run from rest (``ucika_ros.model.simulate``) long 
 the limit cycle: it starts at ``EvalSettings.duration`` and is doubled until the period-averaged
 speed changes by less than ``drift_tolerance`` over the cruising window (the last ``periods``
 tail-beat periods), up to ``max_duration``. Metrics over that window (``analysis.metrics``),
-powers from ``model.power`` when the model has it, else from the fin forces of
-``FishModel.kinematics`` (see ``power_metrics``).
+powers from the model's power budget (``model.power``; see ``power_metrics``).
 
 Constraints (margins: >= 0 feasible, < 0 violated; every one is computed and reported for
 every design, none is clipped):
@@ -58,10 +57,8 @@ from .errors import AnalysisError
 __all__ = [
     "Objective", "OBJECTIVES", "DesignVariable", "parse_variable", "Limits", "EvalSettings",
     "CONSTRAINTS", "Problem", "model_problem", "design_parameters", "evaluate_design", "power_metrics",
-    "OptimizationResult", "optimize", "write_outputs", "CheckpointError", "G",
+    "OptimizationResult", "optimize", "write_outputs", "CheckpointError",
 ]
-
-G = 9.80665
 
 
 # ------------------------------------------------------------------------------------ objectives
@@ -275,63 +272,30 @@ def design_parameters(base_flat: Mapping[str, Any], values: Mapping[str, float])
 
 
 def power_metrics(params, result, metrics) -> dict[str, Any]:
-    """Powers over the cruising window and the objectives that follow from them.
-
-    With the model's power budget (``ucika_ros.model.power``): P_m the mechanical power the
-    linkage delivers, froude_efficiency = T U / P_m, cost_of_transport = P_m / (m g U) (its
-    definitions), speed_per_watt = U / P_m, and the angle of attack per sample. Without it
-    (older model cores) the fin's hydrodynamic power P_fin = -F_fin . v_G stands in for P_m.
-    Also the mean load torque on the motor, P_m / (2 pi f) (a shaft turning once per beat,
-    as in eq. 22's reading), against the torque eq. 22 gives at f.
+    """The power budget over the cruising window (``SimResult.power_summary``, docs/model.md) and
+    what follows from it: P_m, the mechanical power the linkage delivers; froude_efficiency
+    T U / P_m and cost_of_transport P_m / (m g U), the model's own definitions (U: the window's
+    mean speed); speed_per_watt, the cruise speed over P_m; and the mean load torque on the
+    motor, P_m / (2 pi f) (a shaft turning once per beat, eq. 22's reading), which eq. 22's
+    torque at f must cover.
     """
     window = (metrics.cruise_window_start, metrics.cruise_window_end)
-    speed = metrics.cruise_speed
-    try:
-        from ucika_ros.model.power import summarize_power
-    except ImportError:
-        summarize_power = None
-    if summarize_power is not None:
-        summary = summarize_power(result, window=window)
-        p_m, thrust = summary.mechanical_power, summary.thrust
-        alpha = np.asarray(result.power.angle_of_attack)
-        wake = summary.wake_power
-    else:
-        thrust, p_m, alpha = _fin_power_fallback(params, result, metrics)
-        wake = p_m
+    power = result.power_summary(window)
+    p_m = power.mechanical_power
     sel = (result.t >= window[0] - 1e-9) & (result.t <= window[1] + 1e-9)
     freq = float(np.median(result.frequency))
-    mass = float(params["body.mass"])
     return {
-        "mean_thrust": thrust, "mechanical_power": p_m, "wake_power": wake,
-        "froude_efficiency": thrust * speed / p_m if p_m > 0 else None,
-        "cost_of_transport": p_m / (mass * G * speed) if speed > 0 and p_m > 0 else None,
-        "speed_per_watt": speed / p_m if p_m > 0 else None,
+        "mean_thrust": power.thrust, "mechanical_power": p_m, "wake_power": power.wake_power,
+        "energy_residual": power.energy_residual,
+        "froude_efficiency": power.froude_efficiency, "cost_of_transport": power.cost_of_transport,
+        "speed_per_watt": metrics.cruise_speed / p_m if p_m > 0 else None,
         "load_torque": p_m / (2.0 * math.pi * freq) if freq > 0 else None,
-        "_alpha": np.degrees(np.abs(alpha[sel])),
+        "_alpha": np.degrees(np.abs(np.asarray(result.power.angle_of_attack)[sel])),
     }
 
 
-def _fin_power_fallback(params, result, metrics):
-    from ucika_ros.model import FishModel
-
-    u = np.array([math.cos(metrics.mean_heading), math.sin(metrics.mean_heading)])
-    model = FishModel(params)
-    force, power, alpha = [], [], []
-    for i in range(result.t.size):
-        kin = model.kinematics(result.states[i], result.actuation(i))
-        c, s = math.cos(result.yaw[i]), math.sin(result.yaw[i])
-        fx = kin.thrust * c - kin.lateral_force * s
-        fy = kin.thrust * s + kin.lateral_force * c
-        vgx, vgy = kin.fin_point_velocity
-        alpha.append(kin.angle_of_attack)
-        if metrics.cruise_window_start - 1e-9 <= result.t[i] <= metrics.cruise_window_end + 1e-9:
-            force.append(fx * u[0] + fy * u[1])
-            power.append(-(fx * vgx + fy * vgy))
-    return float(np.mean(force)), float(np.mean(power)), np.array(alpha)
-
-
 _ROW_KEYS = ("cruise_speed", "froude_efficiency", "cost_of_transport", "speed_per_watt", "mechanical_power",
-             "wake_power", "mean_thrust", "torque", "load_torque", "tail_beat_frequency", "strouhal", "yaw_amplitude",
+             "wake_power", "energy_residual", "mean_thrust", "torque", "load_torque", "tail_beat_frequency", "strouhal", "yaw_amplitude",
              "fin_amplitude", "transient_time", "cruise_drift", "theta1_max", "stall_fraction_below",
              "stall_angle", "max_angle_of_attack", "max_fin_joint", "max_theta3", "duration", "error")
 

@@ -54,6 +54,9 @@ def add_parser(subparsers) -> argparse.ArgumentParser:
     parser.add_argument("--max-duration", type=float, default=ev.max_duration, metavar="S",
                         help=f"longest run (default {ev.max_duration:g} s); a design not steady by then is "
                              "infeasible")
+    parser.add_argument("--drift-tolerance", type=float, default=ev.drift_tolerance, metavar="F",
+                        help=f"steady when the cruise speed changes by less than this fraction over the window "
+                             f"(default {ev.drift_tolerance:g})")
     parser.add_argument("--periods", type=float, default=ev.periods, metavar="N",
                         help=f"cruising window: the last N tail-beat periods (default {ev.periods:g})")
     parser.add_argument("--stall-angle", type=float, default=lim.stall_angle, metavar="DEG",
@@ -91,6 +94,7 @@ def run(args) -> int:
     source = f"profile '{base.profile}'" + (f", file {args.params}" if args.params else "")
     try:
         settings = EvalSettings(duration=args.duration, max_duration=args.max_duration, periods=args.periods,
+                                drift_tolerance=args.drift_tolerance,
                                 limits=Limits(stall_angle=args.stall_angle, stall_fraction=args.stall_fraction,
                                               max_fin_joint=args.max_fin_joint, max_theta3=args.max_theta3))
         problem = model_problem(args.var, args.objective, base=base, settings=settings,
