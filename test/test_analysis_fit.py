@@ -1,5 +1,6 @@
 """Least-squares identification (ucika_ros.analysis.fit, `ucika fit`)."""
 
+import math
 from pathlib import Path
 
 import numpy as np
@@ -32,9 +33,9 @@ def noisy_trial():
 
 def test_fit_recovers_known_parameters_from_a_noisy_trial(noisy_trial, tmp_path):
     fit = fit_parameters(noisy_trial, list(TRUE), use=("series",), base_params=PAPER)
-    assert fit.success and fit.names == ["drag.cx", "fin.spring_stiffness", "time_offset"]
+    assert fit.success and fit.names == ["drag.cx", "fin.spring_stiffness", "tail_beat_frequency", "time_offset"]
     for name, value, err in zip(fit.names, fit.values, fit.stderr):
-        truth = TRUE.get(name, 0.0)
+        truth = TRUE.get(name, 1.0 if name == "tail_beat_frequency" else 0.0)
         assert err is not None and err > 0
         assert abs(value - truth) < max(4 * err, 0.02 * abs(truth)), (name, value, err)
     assert fit.cost_after < fit.cost_before
@@ -107,6 +108,71 @@ def test_a_trial_of_the_model_itself_is_fitted_exactly():
     tr = from_sim_result(simulate(params, duration=6.0, output_rate=50.0))
     fit = fit_parameters(tr, ["drag.cx"], base_params=params, x0={"drag.cx": 0.5})
     assert fit.values[0] == pytest.approx(params["drag.cx"], rel=1e-4)
-    assert abs(fit.values[1]) < 1e-4                        # time_offset
+    values = dict(zip(fit.names, fit.values))
+    assert abs(values["time_offset"]) < 1e-4
+    # The frequency, measured 0.3 % low on the 6 s record, is fitted back to the motor's 1 Hz.
+    assert values["tail_beat_frequency"] == pytest.approx(1.0, rel=1e-5)
     for key in ("cruise_speed", "yaw_amplitude", "lateral_amplitude", "strouhal"):
         assert fit.metrics_after[key] == pytest.approx(fit.metrics_target[key], rel=1e-3), key
+
+
+# --------------------------------------------------------------------------- mid-swim clips
+@pytest.fixture(scope="module")
+def cruising_clip():
+    """The model with drag.cx = 0.55 at 0.9 Hz, cut mid-swim (30-37 s), with tracking noise."""
+    from ucika_ros.analysis.synthetic import clip
+    from ucika_ros.model import MotorCurve
+
+    params = PAPER.replace({"drag.cx": 0.55})
+    torque = MotorCurve.from_parameters(params).torque_for_frequency(0.9)
+    tr = clip(from_sim_result(simulate(params, duration=38.0, torque=torque, output_rate=50.0)), 30.0, 37.0)
+    rng = np.random.default_rng(4)
+    n = len(tr)
+    return Trajectory(t=tr.t, x=tr.x + rng.normal(0, 0.001, n), y=tr.y + rng.normal(0, 0.001, n),
+                      yaw=tr.yaw + rng.normal(0, 0.005, n), tail_x=tr.tail_x, tail_y=tr.tail_y,
+                      source="cruising clip")
+
+
+def test_a_mid_swim_clip_is_fitted_by_its_limit_cycle(cruising_clip, tmp_path):
+    fit = fit_parameters(cruising_clip, ["drag.cx"], base_params=PAPER, max_nfev=30)
+    assert fit.steady and fit.names == ["drag.cx"]
+    assert fit.frequency == pytest.approx(0.9, rel=2e-3)
+    value, err = fit.values[0], fit.stderr[0]
+    assert err is not None and fit.stderr_bootstrap is not None
+    assert abs(value - 0.55) < max(3 * err, 0.02), (value, err)
+    assert fit.metrics_target["transient_time"] is None
+    assert fit.metrics_after["cruise_speed"] == pytest.approx(fit.metrics_target["cruise_speed"], rel=0.01)
+    # The written file runs as the fit did: `ucika simulate --params fitted.yaml` reproduces it.
+    out = write_fit_outputs(fit, tmp_path / "fitted.yaml")[0]
+    bag = tmp_path / "bag"
+    assert main(["simulate", "--params", str(out), "--bag", str(bag), "--no-markers"]) == 0
+    from ucika_ros.analysis.bagdata import trajectory_from_bag
+    from ucika_ros.analysis.metrics import compute_metrics
+
+    m = compute_metrics(trajectory_from_bag(bag), periods=6)
+    assert m.tail_beat_frequency == pytest.approx(fit.frequency, rel=2e-3)
+    assert m.cruise_speed == pytest.approx(fit.metrics_after["cruise_speed"], rel=2e-3)
+
+
+def test_block_bootstrap_widens_errors_of_correlated_residuals():
+    from ucika_ros.analysis.fit import block_bootstrap
+
+    rng = np.random.default_rng(1)
+    # 20 blocks of 50 rows; the residual is one random level per block (perfectly correlated).
+    ids = np.repeat(np.arange(20), 50)
+    r = np.repeat(rng.normal(0, 1, 20), 50)
+    jac = np.ones((ids.size, 1))
+    boot = block_bootstrap(jac, r, ids, draws=500)[0]
+    iid = math.sqrt(float(r @ r) / (r.size - 1) / ids.size)
+    assert boot > 4 * iid           # the iid estimate counts 1000 independent rows, there are 20
+    assert block_bootstrap(jac[:100], r[:100], ids[:100]) is None      # 2 blocks: no estimate
+
+
+@pytest.mark.parametrize("name, match", [
+    ("scenario.torque", "cannot be fitted: it sets the experiment"),
+    ("integrator.rtol", "cannot be fitted: it sets the numerics"),
+    ("body.semi_axis_vertical", "changes none of the residuals"),
+])
+def test_parameters_that_cannot_be_fitted_are_refused(noisy_trial, name, match):
+    with pytest.raises(AnalysisError, match=match):
+        fit_parameters(noisy_trial, [name], base_params=PAPER, max_nfev=2)

@@ -88,7 +88,7 @@ def phase_cycles(traj: Trajectory, frequency: float, window: tuple[float, float]
     for name, values in series.items():
         rows = [np.interp(2 * math.pi * k + grid, phase, values) for k in range(first, last)]
         stack = np.vstack(rows)
-        out["series"][name] = {"mean": stack.mean(axis=0),
+        out["series"][name] = {"mean": stack.mean(axis=0), "cycles": stack,
                                "std": stack.std(axis=0, ddof=1) if count > 1 else np.zeros(bins),
                                "unit": CYCLE_UNITS[name]}
     return out

@@ -71,12 +71,24 @@ class FitResult:
     base_params: Any = None           # the starting Parameters
     duration: float = 0.0             # model run length used [s]
     torque: float = 0.0               # motor torque used [N m]
+    stderr_iid: list[float | None] | None = None
+    stderr_bootstrap: list[float] | None = None
+    steady: bool = False              # a steady-state (limit-cycle) fit
+    frequency: float | None = None    # the target's tail-beat frequency [Hz], when measured
+    window: list[float] | None = None
 
     def table(self) -> str:
-        lines = [f"{'parameter':<24} {'initial':>12} {'fitted':>12} {'std. error':>12}"]
-        for name, a, b, e in zip(self.names, self.initial, self.values, self.stderr):
-            err = "-" if e is None else f"{e:.4g}"
-            lines.append(f"{name:<24} {a:>12.6g} {b:>12.6g} {err:>12}")
+        from ucika_ros.model.parameters import PARAMETER_SPECS
+
+        units = {s.name: s.unit for s in PARAMETER_SPECS} | {"tail_beat_frequency": "Hz", "time_offset": "s"}
+        iid = self.stderr_iid or [None] * len(self.names)
+        boot = self.stderr_bootstrap or [None] * len(self.names)
+        lines = [f"{'parameter':<24} {'unit':<10} {'initial':>11} {'fitted':>11} {'std. error':>11} "
+                 f"{'(iid)':>10} {'(bootstrap)':>11}"]
+        fmt = lambda v: "-" if v is None else f"{v:.4g}"  # noqa: E731
+        for name, a, b, e, i, k in zip(self.names, self.initial, self.values, self.stderr, iid, boot):
+            lines.append(f"{name:<24} {units.get(name, '') or '-':<10} {a:>11.6g} {b:>11.6g} {fmt(e):>11} "
+                         f"{fmt(i):>10} {fmt(k):>11}")
         return "\n".join(lines)
 
     def to_dict(self) -> dict[str, Any]:
@@ -91,6 +103,9 @@ class FitResult:
                         "after": self.metrics_after},
             "rmse": {"before": self.rmse_before, "after": self.rmse_after},
             "success": self.success, "message": self.message, "nfev": self.nfev, "notes": self.notes,
+            "stderr_iid": self.stderr_iid, "stderr_block_bootstrap": self.stderr_bootstrap,
+            "settings": {"steady_state": self.steady, "frequency": self.frequency, "torque": self.torque,
+                         "duration": self.duration, "window": self.window},
         }
 
 
@@ -141,15 +156,20 @@ def parse_bounds(text: str | Mapping[str, Sequence[float]] | None) -> dict[str, 
     return out
 
 
-def _metric_values(traj: Trajectory, frequency: float | None, periods: float) -> dict[str, float | None]:
-    m = compute_metrics(traj, periods=periods, frequency=frequency)
+def _metric_values(traj: Trajectory, frequency: float | None, periods: float,
+                   window: tuple[float, float] | None = None) -> dict[str, float | None]:
+    m = compute_metrics(traj, periods=periods, frequency=frequency, window=window, min_periods=2)
     q = m.quantities()
     return {k: q.get(k) for k in FIT_METRICS}
 
 
 class _Problem:
+    """Residuals of a from-rest fit: time series aligned by a fitted clock offset, and metrics."""
+
+    steady = False
+
     def __init__(self, target, names, base, duration, torque, use_series, use_metrics, metric_names,
-                 series, sigma, rate, periods):
+                 series, sigma, rate, periods, window=None):
 
         self.names = list(names)
         self.base = base
@@ -165,7 +185,7 @@ class _Problem:
                                    for k in FIT_METRICS}
         else:
             try:
-                self.target_metrics = _metric_values(target, None, periods)
+                self.target_metrics = _metric_values(target, None, periods, window)
             except MetricsError as err:
                 if use_metrics and not use_series:
                     raise AnalysisError(f"the target's metrics cannot be computed: {err}") from None
@@ -180,7 +200,13 @@ class _Problem:
         self.series_names: list[str] = []
         if use_series and self.target_traj is not None:
             tgt = self.target_traj
-            self.grid = tgt.resample(rate, self.target_start, float(tgt.t[-1]))
+            lo, hi = (self.target_start, float(tgt.t[-1])) if window is None else (
+                max(self.target_start, window[0]), min(float(tgt.t[-1]), window[1]))
+            self.grid = tgt.resample(rate, lo, hi)
+            f = self.target_metrics.get("tail_beat_frequency")
+            # Block bootstrap: one block per tail-beat period of the target.
+            self.period_of = (np.floor((self.grid.t - self.grid.t[0]) * f).astype(int) if f
+                              else np.zeros(len(self.grid), dtype=int))
             self.series_names = [k for k in series if getattr(self.grid, k) is not None]
             self.scales = {}
             for k in self.series_names:
@@ -203,6 +229,7 @@ class _Problem:
             raise AnalysisError("nothing to fit: the target offers no time series and no usable metrics")
         self.cache: dict[tuple[float, ...], tuple[np.ndarray, Any]] = {}
         self.offset = None   # target time - sim time; fitted when fit_offset is set
+        self.nuisance: list[str] = []   # fitted beside the parameters: tail_beat_frequency, time_offset
 
     def initial_offset(self, x: Sequence[float]) -> float:
         """Target clock minus sim clock, from the starts of motion at the initial values."""
@@ -212,28 +239,39 @@ class _Problem:
     def params_for(self, x: Sequence[float]):
         return self.base.replace({n: float(v) for n, v in zip(self.names, x)})
 
-    def run(self, x: Sequence[float]):
+    def run(self, x: Sequence[float], torque: float | None = None):
         from ucika_ros.model import simulate
 
         params = self.params_for(x)
         rate = 50.0
-        return simulate(params, duration=self.duration, torque=self.torque, output_rate=rate)
+        return simulate(params, duration=self.duration, torque=self.torque if torque is None else torque,
+                        output_rate=rate)
+
+    def torque_at(self, frequency: float) -> float:
+        from ucika_ros.model import MotorCurve
+
+        return MotorCurve.from_parameters(self.base).torque_for_frequency(float(frequency))
 
     def evaluate(self, x: Sequence[float]) -> tuple[np.ndarray, dict[str, float | None], dict[str, float]]:
         key = tuple(float(v) for v in x)
         if key in self.cache:
             return self.cache[key]
-        if len(x) > len(self.names):
-            offset, x = float(x[-1]), x[:len(self.names)]
+        n = len(self.names)
+        extra = dict(zip(self.nuisance, x[n:]))
+        x = x[:n]
+        torque = self.torque_at(extra["tail_beat_frequency"]) if "tail_beat_frequency" in extra else None
+        if "time_offset" in extra:
+            offset = float(extra["time_offset"])
         elif self.offset is not None:
             offset = self.offset
         else:
             offset = self.initial_offset(x) if self.target_traj is not None else 0.0
             self.offset = offset
-        result = self.run(x)
+        result = self.run(x, torque)
         traj = from_sim_result(result)
         parts: list[np.ndarray] = []
         rmse: dict[str, float] = {}
+        blocks: list[np.ndarray] = []
         if self.series_names:
             shifted = traj.shifted(offset)
             for k in self.series_names:
@@ -241,6 +279,7 @@ class _Problem:
                 diff = sim_v - getattr(self.grid, k)
                 rmse[k] = float(np.sqrt(np.mean(diff ** 2)))
                 parts.append(diff / self.scales[k])
+                blocks.append(self.period_of)
                 self.blocks[f"series:{k}"] = diff.size
         metrics: dict[str, float | None] = {k: None for k in FIT_METRICS}
         if self.target_traj is not None:
@@ -249,7 +288,10 @@ class _Problem:
             span = traj.shifted(offset if offset is not None else 0.0)
             lo, hi = float(self.target_traj.t[0]), float(self.target_traj.t[-1])
             if span.t[0] <= hi and span.t[-1] >= lo:
-                traj = span.window(max(lo, float(span.t[0])), min(hi, float(span.t[-1])))
+                # Half a sample of slack: the same samples as the target's, whatever the sign of
+                # a sub-sample clock offset.
+                half = 0.5 * span.dt
+                traj = span.window(max(lo - half, float(span.t[0])), min(hi + half, float(span.t[-1])))
         # The same frequency estimate as for the target (a known frequency for a summary).
         known = None if self.target_traj is not None else float(np.median(result.frequency))
         try:
@@ -261,10 +303,216 @@ class _Problem:
             target = self.target_metrics[k]
             value = metrics.get(k)
             parts.append(np.array([0.0 if value is None else (value - target) / abs(target)]))
+            blocks.append(np.array([-1]))        # a metric is not resampled by period
             self.blocks[f"metric:{k}"] = 1
+        self.block_ids = np.concatenate(blocks)
         out = (np.concatenate(parts), metrics, rmse)
         self.cache[key] = out
         return out
+
+
+#: Series of the phase-averaged cycles a steady-state fit matches.
+STEADY_SERIES = ("forward_speed", "lateral", "yaw", "fin_angle", "tail_lateral")
+
+
+class _SteadyProblem:
+    """Residuals of a steady-state fit: the model's limit cycle against each of the target's cycles.
+
+    The model runs from rest at the target's tail-beat frequency for ``duration`` (default
+    the scenario's, at least 30 s, plus the window); its last N periods (N = the target's
+    whole periods in its window) are phase-averaged (``cycles.phase_cycles``, phase from the
+    fin angle when both have it, else the yaw) and compared with every cycle of the target:
+    residual (k, s, phase) = (model mean cycle - target cycle k) / scale_s. Minimising them
+    fits the mean cycle; the blocks of the bootstrap are the target's cycles.
+    """
+
+    steady = True
+    nuisance: list[str] = []
+
+    def __init__(self, target: Trajectory, names, base, duration, torque, series, sigma, periods, window):
+        from .cycles import phase_cycles
+
+        self.names = list(names)
+        self.base = base
+        self.torque = torque
+        self.periods = periods
+        self.notes: list[str] = []
+        self.target_traj = target
+        self.offset = None
+        self.blocks: dict[str, int] = {}
+        try:
+            m = compute_metrics(target, periods=periods, window=window, min_periods=2)
+        except MetricsError as err:
+            raise AnalysisError(f"the target's steady state cannot be measured: {err}") from None
+        q = m.quantities()
+        self.target_metrics = {k: q.get(k) for k in FIT_METRICS}
+        self.target_metrics["transient_time"] = None
+        self.frequency = m.tail_beat_frequency
+        self.window = (m.cruise_window_start, m.cruise_window_end)
+        self.reference = "fin_angle" if target.has_fin else "yaw"
+        self.target_cycles = phase_cycles(target, self.frequency, self.window, self.reference)
+        self.count = self.target_cycles["cycles"]
+        wanted = [k for k in series if k in STEADY_SERIES] + [k for k in ("forward_speed", "lateral", "tail_lateral")
+                                                              if k not in series]
+        self.series_names = [k for k in dict.fromkeys(wanted) if k in self.target_cycles["series"]]
+        self.metric_names: list[str] = []
+        self.scales = {}
+        for k in self.series_names:
+            cyc = self.target_cycles["series"][k]
+            given = (sigma or {}).get(k)
+            # Forward speed: its mean (the cruise speed) matters, not only its ripple.
+            size = float(np.std(cyc["mean"])) if k != "forward_speed" else float(np.abs(cyc["mean"]).mean())
+            self.scales[k] = given if given is not None else (size if size > 0 else 1.0)
+        self.duration = float(duration) if duration is not None else (
+            max(float(base["scenario.duration"]), 30.0) + self.count / self.frequency)
+        self.cache: dict[tuple[float, ...], tuple[np.ndarray, Any, Any]] = {}
+        bins = self.target_cycles["phase"].size
+        self.block_ids = np.concatenate([np.repeat(np.arange(self.count), bins) for _ in self.series_names])
+        self.notes.append(f"steady-state fit: the model's limit cycle at {self.frequency:.4g} Hz against the "
+                          f"target's {self.count} cycles over {self.window[0]:.3g}-{self.window[1]:.3g} s "
+                          f"(phase from the {self.reference})")
+
+    def params_for(self, x: Sequence[float]):
+        return self.base.replace({n: float(v) for n, v in zip(self.names, x)})
+
+    def run(self, x: Sequence[float]):
+        from ucika_ros.model import simulate
+
+        return simulate(self.params_for(x), duration=self.duration, torque=self.torque, output_rate=50.0)
+
+    def model_cycles(self, traj: Trajectory):
+        from .cycles import phase_cycles
+
+        end = float(traj.t[-1])
+        return phase_cycles(traj, self.frequency, (end - self.count / self.frequency, end), self.reference)
+
+    def evaluate(self, x: Sequence[float]):
+        key = tuple(float(v) for v in x)
+        if key in self.cache:
+            return self.cache[key]
+        traj = from_sim_result(self.run(x))
+        end = float(traj.t[-1])
+        window = (end - self.count / self.frequency, end)
+        model = self.model_cycles(traj)
+        parts, rmse = [], {}
+        for k in self.series_names:
+            diff = model["series"][k]["mean"][None, :] - self.target_cycles["series"][k]["cycles"]
+            rmse[k] = float(np.sqrt(np.mean(diff ** 2)))
+            parts.append((diff / self.scales[k]).ravel())
+            self.blocks[f"cycles:{k}"] = diff.size
+        try:
+            metrics = _metric_values(traj, self.frequency, self.periods, window)
+        except MetricsError:
+            metrics = {k: None for k in FIT_METRICS}
+        metrics["transient_time"] = None
+        out = (np.concatenate(parts), metrics, rmse)
+        self.cache[key] = out
+        return out
+
+
+#: Parameter groups a fit refuses, and why.
+UNFITTABLE = {
+    "scenario.": "it sets the experiment, not the robot: the torque comes from the trial's tail-beat frequency "
+                 "(eq. 22 inverted) or --torque, the duration from the trial",
+    "integrator.": "it sets the numerics, not the robot",
+}
+
+
+def _check_fittable(names: Sequence[str]) -> None:
+    for name in names:
+        for prefix, why in UNFITTABLE.items():
+            if name.startswith(prefix):
+                raise AnalysisError(f"parameter '{name}' cannot be fitted: {why}")
+
+
+def block_bootstrap(jac: np.ndarray, residuals: np.ndarray, block_ids: np.ndarray, draws: int = 400,
+                    seed: int = 0) -> np.ndarray | None:
+    """Standard errors from a linearised residual bootstrap that resamples whole blocks.
+
+    Residuals of one tail-beat period (block) are correlated, those of different periods far
+    less: resampling periods with replacement keeps the correlation inside each. For each
+    draw, the Gauss-Newton step -(J_b^T J_b)^-1 J_b^T r_b of the resampled rows is the
+    parameter error it implies; the standard deviation of the steps over the draws is the
+    standard error. Rows with a negative block id (metrics) are kept in every draw.
+    Returns None with fewer than 3 blocks.
+    """
+    ids = np.unique(block_ids[block_ids >= 0])
+    if ids.size < 3:
+        return None
+    rng = np.random.default_rng(seed)
+    fixed = np.flatnonzero(block_ids < 0)
+    members = [np.flatnonzero(block_ids == b) for b in ids]
+    steps = []
+    for _ in range(draws):
+        pick = rng.integers(0, ids.size, ids.size)
+        rows = np.concatenate([fixed] + [members[i] for i in pick])
+        step, *_ = np.linalg.lstsq(jac[rows], -residuals[rows], rcond=None)
+        steps.append(step)
+    return np.std(np.array(steps), axis=0, ddof=1)
+
+
+def _check_target(target, base, periods, window, body_length, accept) -> None:
+    """The plausibility checks of ``ucika compare`` on the target (unit mistakes stop the fit)."""
+    from .plausibility import body_length as length_of
+    from .plausibility import check_plausible
+
+    length = body_length or length_of(base)
+    if isinstance(target, TankSummary):
+        values = target.values()
+    else:
+        try:
+            values = compute_metrics(target, periods=periods, window=window, min_periods=2).quantities()
+        except MetricsError:
+            return
+    check_plausible(values, length, getattr(target, "source", "") or "the target", accept=accept)
+
+
+def _torque_for(target, base, torque, periods, window) -> tuple[float, str, float | None]:
+    """The torque of the model runs: given, or from the target's tail-beat frequency (eq. 22 inverted)."""
+    from ucika_ros.model import MotorCurve
+
+    curve = MotorCurve.from_parameters(base)
+    freq = None
+    if isinstance(target, TankSummary):
+        meas = target.quantities.get("tail_beat_frequency")
+        freq = None if meas is None else meas.value
+    elif isinstance(target, Trajectory):
+        try:
+            freq = compute_metrics(target, periods=periods, window=window, min_periods=2).tail_beat_frequency
+        except MetricsError:
+            freq = None
+    if torque is not None:
+        f_run = curve.frequency(float(torque))
+        note = f"torque {float(torque):.5g} N m given (eq. 22: {f_run:.4g} Hz)"
+        if freq and abs(f_run - freq) > 0.05 * freq:
+            note += f"; the target beats at {freq:.4g} Hz"
+        return float(torque), note, freq
+    if freq is None:
+        t = float(base["scenario.torque"])
+        return t, (f"the target gives no tail-beat frequency: the model runs at scenario.torque = {t:.5g} N m "
+                   f"({curve.frequency(t):.4g} Hz)"), None
+    try:
+        t = curve.torque_for_frequency(freq)
+    except ValueError as err:
+        raise AnalysisError(f"the target's tail-beat frequency cannot be driven by the model's motor (eq. 22): "
+                            f"{err}; give --torque") from None
+    return t, f"the model runs at the target's tail-beat frequency {freq:.4g} Hz: torque {t:.5g} N m (eq. 22)", freq
+
+
+def _check_sensitive(problem, names, start, r0, bnds) -> None:
+    """Refuse a parameter the residuals do not depend on (it cannot be fitted from this target)."""
+    x = np.array(start, float)
+    for i, name in enumerate(names):
+        lo, hi = bnds[i]
+        step = 0.05 * max(abs(x[i]), 1e-3)
+        probe = x.copy()
+        probe[i] = x[i] + step if x[i] + step <= hi else x[i] - step
+        if not lo <= probe[i] <= hi:
+            continue
+        r1 = problem.evaluate(probe)[0]
+        if r1.size == r0.size and np.array_equal(r1, r0):
+            raise AnalysisError(f"parameter '{name}' cannot be fitted from this target: changing it by 5 % "
+                                "changes none of the residuals (the model's output does not depend on it here)")
 
 
 def fit_parameters(target: Any, names: Sequence[str], bounds: Mapping[str, tuple[float, float]] | str | None = None,
@@ -273,8 +521,19 @@ def fit_parameters(target: Any, names: Sequence[str], bounds: Mapping[str, tuple
                    series: Sequence[str] = _SERIES, sigma: Mapping[str, float] | None = None,
                    rate: float = 10.0, periods: float = 5, x0: Mapping[str, float] | None = None,
                    diff_step: float = 1e-3, max_nfev: int = 60, verbose: int = 0,
-                   fit_offset: bool = True, reweight: bool = True) -> FitResult:
-    """Fit ``names`` to ``target`` (a Trajectory, SimResult, bag/CSV path or summary YAML)."""
+                   fit_offset: bool = True, reweight: bool = True, window: tuple[float, float] | None = None,
+                   steady: bool | None = None, tank_options: Mapping[str, Any] | None = None,
+                   bootstrap: int = 400, accept_implausible: bool = False,
+                   body_length: float | None = None) -> FitResult:
+    """Fit ``names`` to ``target`` (a Trajectory, SimResult, bag/CSV path or summary YAML).
+
+    The model runs at the target's tail-beat frequency (the torque from eq. 22 inverted)
+    unless ``torque`` is given. ``window`` (target clock) limits the part of the target
+    matched. ``steady`` (default: when the target starts mid-swim) fits the model's limit
+    cycle to the target's cycles (:class:`_SteadyProblem`) instead of a from-rest run to the
+    time series. Standard errors: ``stderr`` is the larger of the iid one (inv(J^T J) s^2)
+    and a block bootstrap over tail-beat periods (``bootstrap`` draws; both in the result).
+    """
     from scipy.optimize import least_squares
 
     from ucika_ros.model.parameters import Parameters, load_parameters
@@ -288,7 +547,8 @@ def fit_parameters(target: Any, names: Sequence[str], bounds: Mapping[str, tuple
     base = base_params if base_params is not None else load_parameters()
     if not isinstance(base, Parameters):
         base = Parameters(dict(base))
-    target = load_record(target, "tank")
+    _check_fittable(names)
+    target = load_record(target, "tank", **dict(tank_options or {}))
     given = parse_bounds(bounds)
     extra = set(given) - set(names)
     if extra:
@@ -298,28 +558,59 @@ def fit_parameters(target: Any, names: Sequence[str], bounds: Mapping[str, tuple
     for i, (n, (lo, hi)) in enumerate(zip(names, bnds)):
         if not lo <= start[i] <= hi:
             start[i] = min(max(start[i], lo), hi)
-    problem = _Problem(target, names, base, duration, torque if torque is not None else base["scenario.torque"],
-                       "series" in use, "metrics" in use, metrics, series, sigma, rate, periods)
+    _check_target(target, base, periods, window, body_length, accept_implausible)
+    torque_given = torque
+    torque, freq_note, target_frequency = _torque_for(target, base, torque, periods, window)
+    is_steady = steady
+    if isinstance(target, Trajectory) and is_steady is None:
+        try:
+            is_steady = compute_metrics(target, periods=periods, window=window, min_periods=2).starts_mid_swim
+        except MetricsError:
+            is_steady = False
+    if is_steady and isinstance(target, Trajectory):
+        if "series" not in use:
+            raise AnalysisError("a steady-state fit matches the target's cycles: --use series (or both)")
+        problem = _SteadyProblem(target, names, base, duration, torque, series, sigma, periods, window)
+    else:
+        if is_steady:
+            raise AnalysisError("a steady-state fit needs a time series as target, not a summary")
+        problem = _Problem(target, names, base, duration, torque, "series" in use, "metrics" in use, metrics,
+                           series, sigma, rate, periods, window)
+    problem.notes.insert(0, freq_note)
     fitted_names = list(names)
-    if problem.target_traj is not None:
+    if problem.target_traj is not None and not problem.steady:
         problem.offset = problem.initial_offset(start)
-    if problem.series_names:
+    if problem.series_names and not problem.steady:
+        if target_frequency and torque_given is None:
+            # The frequency measured on a from-rest record is off by a fraction of a percent
+            # (the transient is not a sinusoid), which a time-series fit would pay for in the
+            # parameters: it is fitted too, as a nuisance parameter started from the estimate.
+            problem.nuisance.append("tail_beat_frequency")
+            fitted_names.append("tail_beat_frequency")
+            start = np.append(start, target_frequency)
+            top = 0.999 * float(base["motor.curve_intercept"])
+            bnds = bnds + [(0.95 * target_frequency, min(1.05 * target_frequency, top))]
         if fit_offset:
             # The clocks' offset (target time at the sim's t = 0) is a nuisance parameter: a
             # start-of-motion alignment would move with the parameters being fitted.
+            problem.nuisance.append("time_offset")
             fitted_names.append("time_offset")
             start = np.append(start, problem.offset)
             bnds = bnds + [(problem.offset - 1.0, problem.offset + 1.0)]
     r0, m_before, rmse_before = problem.evaluate(start)
     n_res = r0.size
+    _check_sensitive(problem, names, start, r0, bnds)
     if n_res < len(fitted_names):
         raise AnalysisError(f"{n_res} residual(s) cannot determine {len(names)} parameters; "
                             "fit fewer parameters or give a time series")
     lower = np.array([b[0] for b in bnds])
     upper = np.array([b[1] for b in bnds])
     scale = np.maximum(np.abs(start), 1e-12)
-    if fitted_names[-1] == "time_offset":
-        scale[-1] = 0.1
+    for i, name in enumerate(fitted_names):
+        if name == "time_offset":
+            scale[i] = 0.1
+        elif name == "tail_beat_frequency" and i >= len(names):
+            scale[i] = 0.01 * start[i]
     sol = least_squares(lambda x: problem.evaluate(x)[0], start, bounds=(lower, upper), x_scale=scale,
                         diff_step=diff_step, max_nfev=max_nfev, verbose=verbose, method="trf")
     nfev = int(sol.nfev)
@@ -368,11 +659,27 @@ def fit_parameters(target: Any, names: Sequence[str], bounds: Mapping[str, tuple
             corr = (c / np.outer(d, d)).tolist()
     else:
         notes.append("as many residuals as parameters: no degrees of freedom, no standard errors")
+    stderr_iid = list(stderr)
+    stderr_boot = None
+    ids = getattr(problem, "block_ids", None)
+    if bootstrap and ids is not None and ids.size == r1.size and dof > 0:
+        boot = block_bootstrap(jac, r1, ids, draws=bootstrap)
+        if boot is not None:
+            stderr_boot = [float(v) for v in boot]
+            stderr = [max(a, b) if a is not None else b for a, b in zip(stderr, stderr_boot)]
+            notes.append(f"standard errors: the larger of the iid estimate and a block bootstrap over "
+                         f"{int(np.unique(ids[ids >= 0]).size)} tail-beat periods ({bootstrap} draws), which "
+                         "keeps the correlation of the residuals inside each period")
     at_bound = [n for n, v, lo, hi in zip(fitted_names, sol.x, lower, upper)
                 if np.isclose(v, lo, rtol=1e-6) or np.isclose(v, hi, rtol=1e-6)]
     if at_bound:
         notes.append(f"at a bound: {', '.join(at_bound)} (the standard error is not meaningful there)")
-    fitted = problem.params_for(sol.x[:len(names)])
+    if "tail_beat_frequency" in problem.nuisance:
+        target_frequency = float(sol.x[len(names) + problem.nuisance.index("tail_beat_frequency")])
+        problem.torque = problem.torque_at(target_frequency)
+    # The written set runs as the fit did: `ucika simulate --params fitted.yaml` reproduces it.
+    fitted = problem.params_for(sol.x[:len(names)]).replace(
+        {"scenario.torque": float(problem.torque), "scenario.duration": float(problem.duration)})
     return FitResult(
         names=fitted_names, initial=start.tolist(), values=[float(v) for v in sol.x], stderr=stderr,
         covariance=cov, correlation=corr, bounds=[(float(a), float(b)) for a, b in bnds], params=fitted,
@@ -380,7 +687,9 @@ def fit_parameters(target: Any, names: Sequence[str], bounds: Mapping[str, tuple
         residual_blocks=dict(problem.blocks), metrics_target=problem.target_metrics,
         metrics_before=m_before, metrics_after=m_after, rmse_before=rmse_before, rmse_after=rmse_after,
         success=bool(sol.success), message=str(sol.message), nfev=nfev, notes=notes,
-        base_params=base, duration=problem.duration, torque=float(problem.torque))
+        base_params=base, duration=problem.duration, torque=float(problem.torque),
+        stderr_iid=stderr_iid, stderr_bootstrap=stderr_boot, steady=bool(problem.steady),
+        frequency=target_frequency, window=list(getattr(problem, "window", window) or []) or None)
 
 
 def write_fit_outputs(fit: FitResult, out: str | Path, source: str = "") -> list[Path]:
@@ -397,6 +706,9 @@ def write_fit_outputs(fit: FitResult, out: str | Path, source: str = "") -> list
     for n, v, e in zip(fit.names, fit.values, fit.stderr):
         header.append(f"{n} = {v:.6g}" + ("" if e is None else f" +- {e:.3g} (1 sigma)"))
     header.append(f"cost {fit.cost_before:.4g} -> {fit.cost_after:.4g}; {fit.message}")
+    freq = f"the target's tail-beat frequency {fit.frequency:.4g} Hz" if fit.frequency else "the torque used"
+    header.append(f"scenario.torque = {fit.torque:.6g} N m ({freq}), scenario.duration = {fit.duration:.6g} s: "
+                  "the run of the fit" + (" (its last periods are the limit cycle fitted)" if fit.steady else ""))
     dump_parameters(fit.params, out, header="\n".join(header))
     stem = out.with_suffix("")
     js = Path(f"{stem}.fit.json")
@@ -422,7 +734,8 @@ def write_fit_outputs(fit: FitResult, out: str | Path, source: str = "") -> list
 
 
 def write_fit_comparisons(fit: FitResult, target: Any, outdir: str | Path,
-                          tolerances: str | None = None) -> dict[str, Any]:
+                          tolerances: str | None = None, tank_options: Mapping[str, Any] | None = None,
+                          accept_implausible: bool = False) -> dict[str, Any]:
     """``ucika compare`` reports of the model before (``outdir/before``) and after the fit."""
     from ucika_ros.model import simulate
 
@@ -432,7 +745,8 @@ def write_fit_comparisons(fit: FitResult, target: Any, outdir: str | Path,
     out = {}
     for label, params in (("before", fit.base_params), ("after", fit.params)):
         result = simulate(params, duration=fit.duration, torque=fit.torque, output_rate=50.0)
-        comp = compare(result, target, tolerances=tolerances)
+        comp = compare(result, target, tolerances=tolerances, tank_options=tank_options,
+                       accept_implausible=accept_implausible)
         write_report(comp, outdir / label)
         out[label] = comp
     return out

@@ -5,7 +5,9 @@ from __future__ import annotations
 import argparse
 
 from ucika_ros.cli.errors import UserError
+from ucika_ros.cli.compare import window_arg
 from ucika_ros.cli.model_options import add_model_arguments, model_parameters
+from ucika_ros.cli.tank_options import add_tank_options, tank_options
 
 
 def add_parser(subparsers) -> argparse.ArgumentParser:
@@ -39,6 +41,15 @@ def add_parser(subparsers) -> argparse.ArgumentParser:
                         help="also write `ucika compare` reports of the model before and after the fit "
                              "(DIR/before, DIR/after)")
     parser.add_argument("--max-evals", type=int, default=60, metavar="N", help="model runs per pass (default 60)")
+    parser.add_argument("--window", type=window_arg, metavar="T0:T1",
+                        help="the part of the target to match (its own clock, s)")
+    parser.add_argument("--periods", type=float, default=5, metavar="N",
+                        help="tail-beat periods of the cruising window (default 5; a shorter clip uses all "
+                             "its whole periods, at least 2)")
+    parser.add_argument("--steady", action=argparse.BooleanOptionalAction, default=None,
+                        help="fit the model's limit cycle to the target's cycles (default: when the target "
+                             "starts mid-swim); --no-steady fits a run from rest to the time series")
+    add_tank_options(parser)
     parser.set_defaults(func=run)
     return parser
 
@@ -50,6 +61,8 @@ def _names(text: str) -> list[str]:
 def run(args) -> int:
     from ucika_ros.analysis.errors import AnalysisError
     from ucika_ros.analysis.fit import fit_parameters, write_fit_comparisons, write_fit_outputs
+    from ucika_ros.analysis.metrics import UNITS
+    from ucika_ros.analysis.plotting import display
     from ucika_ros.analysis.trajectory import TrajectoryError
     from ucika_ros.model.integrator import IntegrationError
 
@@ -58,13 +71,17 @@ def run(args) -> int:
     if bad or not use:
         raise UserError(f"--use {args.use!r}: give series, metrics or both")
     base = model_parameters(args)
+    options = tank_options(args)
     try:
         fit = fit_parameters(args.target, _names(args.fit_names), bounds=args.bounds, base_params=base,
                              duration=args.duration, torque=args.torque, use=use,
                              metrics=_names(args.metrics) if args.metrics else None, rate=args.rate,
-                             max_nfev=args.max_evals)
+                             max_nfev=args.max_evals, window=args.window, periods=args.periods,
+                             steady=args.steady, tank_options=options,
+                             accept_implausible=args.accept_implausible, body_length=args.body_length)
         paths = write_fit_outputs(fit, args.out, source=str(args.target))
-        comparisons = write_fit_comparisons(fit, args.target, args.report) if args.report else {}
+        comparisons = write_fit_comparisons(fit, args.target, args.report, tank_options=options,
+                                            accept_implausible=args.accept_implausible) if args.report else {}
     except (AnalysisError, TrajectoryError, IntegrationError) as err:
         raise UserError(str(err)) from None
     except OSError as err:
@@ -77,8 +94,9 @@ def run(args) -> int:
         if target is None:
             continue
         before, after = fit.metrics_before.get(key), fit.metrics_after.get(key)
-        fmt = lambda v: "-" if v is None else f"{v:.4g}"  # noqa: E731
-        print(f"  {key:>20}: target {fmt(target)}  before {fmt(before)}  after {fmt(after)}")
+        unit = UNITS.get(key, "")
+        print(f"  {key:>20}: target {display(key, target, unit)}  before {display(key, before, unit)}  "
+              f"after {display(key, after, unit)}")
     for note in fit.notes:
         print(f"note: {note}")
     for label, comp in comparisons.items():
