@@ -86,6 +86,10 @@ def test_fish_sim_diagnostics_carry_the_power_budget(ros_domain_id):
     summary = offline.power_summary((t_end - span, t_end))
     assert float(last["mechanical_power [W]"]) == pytest.approx(summary.mechanical_power, rel=1e-4)
     assert float(last["froude_efficiency"]) == pytest.approx(summary.froude_efficiency, rel=1e-4)
+    # ucika run's result carries fish_sim's final budget
+    assert set(result.power) == set(POWER_KEYS) and result.power["power_window_end [s]"] == pytest.approx(12.0)
+    final = offline.power_summary((12.0 - result.power["power_window [s]"], 12.0))
+    assert result.power["mechanical_power [W]"] == pytest.approx(final.mechanical_power, rel=1e-4)
     for status in statuses:                      # never a non-number but 'n/a'
         for kv in status.values:
             if kv.key in POWER_KEYS and kv.value != "n/a":
@@ -104,3 +108,26 @@ def test_offline_bag_diagnostics_carry_the_power_budget(tmp_path):
     assert set(POWER_KEYS) <= set(last) and last["profile"] == "paper"
     # the printed reading's residual is in the bag, not hidden
     assert float(last["energy_residual [W]"]) > 0.1 * float(last["mechanical_power [W]"]) > 0
+
+
+def test_reproduce_takes_the_graphs_budget_only_over_its_own_window():
+    from types import SimpleNamespace
+
+    from ucika_ros.analysis.reproduce import reproduce
+
+    params = load_profile("paper")
+    offline = simulate(params, duration=40.0, output_rate=50.0)
+    summary = offline.power_summary((30.0, 40.0))
+    power = {"power_window [s]": 10.0, "power_window_end [s]": 40.0, "froude_efficiency": 0.5,
+             "mechanical_power [W]": 2.0, "energy_residual [W]": 0.25}
+    graph = SimpleNamespace(**{k: getattr(offline, k) for k in ("t", "x", "y", "yaw", "fin_angle")},
+                            power=power)
+    rows = {q.name: q.model for q in reproduce(params, graph)}
+    assert (rows["froude_efficiency"], rows["mechanical_power"], rows["energy_residual"]) == (0.5, 2.0, 0.25)
+    assert rows["cruise_speed"] == pytest.approx(0.32, rel=0.01)
+    power["power_window_end [s]"] = 20.0       # another window than 30-40 s: no value
+    rows = {q.name: q.model for q in reproduce(params, graph)}
+    assert rows["mechanical_power"] is None and rows["froude_efficiency"] is None
+    # the offline result: its own budget over the cruising window
+    rows = {q.name: q.model for q in reproduce(params, offline)}
+    assert rows["mechanical_power"] == pytest.approx(summary.mechanical_power, rel=1e-3)

@@ -116,13 +116,30 @@ def reproduce(params: Parameters, result: SimResult | None = None) -> list[Quant
     }
     table = [Quantity(name, paper, None if model[name] is None else float(model[name]), unit, desc)
              for name, (paper, unit, desc) in PAPER.items()]
-    power = None
+    window = (metrics.cruise_window_start, metrics.cruise_window_end)
+    values: dict = {}
     if hasattr(result, "power_summary"):
-        power = result.power_summary((metrics.cruise_window_start, metrics.cruise_window_end))
+        power = result.power_summary(window)
+        values = {name: getattr(power, name) for name in POWER}
+    elif isinstance(getattr(result, "power", None), dict):
+        values = _graph_power(result.power, window)
     for name, (unit, desc) in POWER.items():
-        value = None if power is None else getattr(power, name)
+        value = values.get(name)
         table.append(Quantity(name, None, None if value is None else float(value), unit, desc))
     return table
+
+
+def _graph_power(power: dict, window: tuple[float, float]) -> dict:
+    """fish_sim's /diagnostics budget (``ucika run``'s GraphResult.power), when its window is
+    the cruising window (to one publish tick at 20 Hz or more); else nothing."""
+    span, end = power.get("power_window [s]"), power.get("power_window_end [s]")
+    if not isinstance(span, float) or not isinstance(end, float):
+        return {}
+    if abs(end - span - window[0]) > 0.05 or abs(end - window[1]) > 0.05:
+        return {}
+    out = {"mechanical_power": power["mechanical_power [W]"], "energy_residual": power["energy_residual [W]"],
+           "froude_efficiency": power["froude_efficiency"]}
+    return {k: v for k, v in out.items() if not isinstance(v, str)}
 
 
 def as_json(table: list[Quantity], profile: str | None = None) -> dict:

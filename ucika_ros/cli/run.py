@@ -48,10 +48,30 @@ def _summary(result) -> str:
         ("final yaw", f"{result.yaw[-1]:.6f}", "rad"),
         ("mean speed (displacement)", f"{dist / span:.6f}" if span > 0 else "n/a", "m/s"),
         ("mean surge", f"{float(result.surge.mean()):.6f}", "m/s"),
+        *_power_rows(result.power),
         ("wall time", f"{result.wall_time:.3f}", "s"),
         ("real-time factor", f"{result.real_time_factor:.1f}", "x"),
     ]
     return "\n".join(f"{name:<28}{value:>14}  {unit}" for name, value, unit in rows)
+
+
+def _power_rows(power: dict) -> list[tuple[str, str, str]]:
+    """fish_sim's power budget over its last power_window (docs/nodes.md), as summary rows."""
+    rows = []
+    for key, label in (("mechanical_power [W]", "mechanical power P_m"), ("wake_power [W]", "wake power P_wake"),
+                       ("drag_power [W]", "drag power P_drag"), ("thrust [N]", "thrust T"),
+                       ("froude_efficiency", "Froude efficiency T U/P_m"),
+                       ("cost_of_transport", "cost of transport"),
+                       ("energy_residual [W]", "energy residual, mean |r|")):
+        if key not in power:
+            continue
+        value = power[key]
+        unit = key.partition("[")[2].rstrip("]") or "-"
+        rows.append((label, value if isinstance(value, str) else f"{value:.6g}", unit))
+    if rows and not isinstance(power.get("power_window [s]"), str):
+        end = power["power_window_end [s]"]
+        rows.insert(0, ("power window", f"{end - power['power_window [s]']:.2f}-{end:.2f}", "s"))
+    return rows
 
 
 def _table(result) -> str:

@@ -63,6 +63,8 @@ class GraphResult:
     final_state: list = field(default_factory=list)
     actuation_waits: int = 0  # times fish_sim waited for tail_actuation after t = 0
     params: object = None
+    #: fish_sim's power budget over its last power_window at the end (the /diagnostics values)
+    power: dict = field(default_factory=dict)
 
     @property
     def real_time_factor(self) -> float:
@@ -229,7 +231,7 @@ def run_graph(duration: float = 5.0, torque: float | None = None, params_file: s
                            theta1=rows[:, 7], theta3=rows[:, 8], fin_angle=rows[:, 9],
                            duration=duration, torque=float(torque), wall_time=wall,
                            steps=sim.steps, final_state=list(sim.state), params=params,
-                           actuation_waits=max(0, sim.wait_count - 1))
+                           actuation_waits=max(0, sim.wait_count - 1), power=sim.power.values())
     finally:
         if bar is not None:
             bar.close()
