@@ -25,6 +25,8 @@
   <exec_depend>diagnostic_msgs</exec_depend>
   <exec_depend>rosgraph_msgs</exec_depend>
   <exec_depend>rcl_interfaces</exec_depend>
+  <!-- /tf odom -> base_link (fish_sim publishes it whenever tf2_msgs is importable) -->
+  <exec_depend>tf2_msgs</exec_depend>
   <!-- launch/sim.launch.py -->
   <exec_depend>launch</exec_depend>
   <exec_depend>launch_ros</exec_depend>

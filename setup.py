@@ -93,6 +93,8 @@ def data_files():
         (f"share/{PACKAGE}", ["package.xml"]),
         (f"share/{PACKAGE}/config", config),
         (f"share/{PACKAGE}/launch", sorted(glob("launch/*.py"))),
+        (f"share/{PACKAGE}/urdf", sorted(glob("urdf/*.urdf"))),
+        (f"share/{PACKAGE}/foxglove", sorted(glob("foxglove/*.json"))),
     ]
     for sub in ("profiles", "tank"):
         extra = sorted(glob(f"config/{sub}/*.yaml"))

@@ -248,7 +248,7 @@ def wheel(tmp_path_factory) -> Path:
     for name in ("setup.py", "setup.cfg", "pyproject.toml", "package.xml", "README.md", "LICENSE"):
         if (REPO / name).exists():
             shutil.copy2(REPO / name, src / name)
-    for name in ("resource", "config", "launch", PACKAGE):
+    for name in ("resource", "config", "launch", "urdf", "foxglove", PACKAGE):
         shutil.copytree(REPO / name, src / name, ignore=ignore)
     dist = tmp_path_factory.mktemp("dist")
     cmd = [sys.executable, "-m", "pip", "wheel", "--no-deps", "--disable-pip-version-check", "-w", dist]
@@ -290,6 +290,8 @@ def test_wheel_contents(wheel):
         f"{data}/share/{PACKAGE}/config/ucika1.yaml",
         f"{data}/share/{PACKAGE}/config/fastdds_loopback.xml",
         f"{data}/share/{PACKAGE}/launch/sim.launch.py",
+        f"{data}/share/{PACKAGE}/urdf/ucika1.urdf",
+        f"{data}/share/{PACKAGE}/foxglove/ucika1_layout.json",
         f"{PACKAGE}/config/ucika1.yaml",
         f"{PACKAGE}/config/fastdds_loopback.xml",
         f"{PACKAGE}/bridge/dds.py",
@@ -351,6 +353,7 @@ def test_installed_layout_is_what_ros2_run_uses(venv):
     assert Path(share) == venv / "share" / PACKAGE
     assert set(exes.split()) >= set(CONSOLE_SCRIPTS)
     for name in ("package.xml", "config/ucika1.yaml", "config/fastdds_loopback.xml", "launch/sim.launch.py",
+                 "urdf/ucika1.urdf", "foxglove/ucika1_layout.json",
                  "config/profiles/paper.yaml", "config/profiles/physical.yaml", "config/profiles/calibrated.yaml"):
         assert (venv / "share" / PACKAGE / name).is_file(), name
 
@@ -446,7 +449,7 @@ def test_colcon_style_install_puts_console_scripts_in_lib(tmp_path):
     for name in ("setup.py", "setup.cfg", "package.xml", "README.md"):
         if (REPO / name).exists():
             shutil.copy2(REPO / name, src / name)
-    for name in ("resource", "config", "launch", PACKAGE):
+    for name in ("resource", "config", "launch", "urdf", "foxglove", PACKAGE):
         shutil.copytree(REPO / name, src / name, ignore=ignore)
     build, install = tmp_path / "build", tmp_path / "install"
     build.mkdir()

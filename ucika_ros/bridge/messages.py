@@ -17,7 +17,7 @@ from typing import Any, Iterable, Mapping, Sequence
 
 from builtin_interfaces.msg import Duration, Time
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
-from geometry_msgs.msg import Point, PoseStamped, Quaternion, TwistStamped
+from geometry_msgs.msg import Point, PoseStamped, Quaternion, TransformStamped, TwistStamped
 from nav_msgs.msg import Odometry
 from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import JointState
@@ -38,6 +38,7 @@ __all__ = [
     "yaw_quaternion",
     "body_velocity",
     "odometry",
+    "odom_transform",
     "pose_stamped",
     "twist_stamped",
     "joint_states",
@@ -158,6 +159,18 @@ def odometry(stamp_ns: int, state: Sequence[float]) -> Odometry:
     msg.child_frame_id = BODY_FRAME
     msg.pose.pose = pose.pose
     msg.twist.twist = twist.twist
+    return msg
+
+
+def odom_transform(stamp_ns: int, state: Sequence[float]) -> TransformStamped:
+    """The transform odom -> base_link (REP-105) of the state, for /tf."""
+    x, y, yaw = _state(state)[:3]
+    msg = TransformStamped()
+    msg.header.stamp = stamp(stamp_ns)
+    msg.header.frame_id = WORLD_FRAME
+    msg.child_frame_id = BODY_FRAME
+    msg.transform.translation.x, msg.transform.translation.y = x, y
+    msg.transform.rotation = yaw_quaternion(yaw)
     return msg
 
 

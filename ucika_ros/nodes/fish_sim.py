@@ -37,11 +37,13 @@ from geometry_msgs.msg import PoseStamped, TwistStamped
 from nav_msgs.msg import Odometry
 from rosgraph_msgs.msg import Clock as ClockMsg
 from sensor_msgs.msg import JointState
+from std_msgs.msg import String
 from std_srvs.srv import SetBool, Trigger
 from trajectory_msgs.msg import JointTrajectory
 from visualization_msgs.msg import MarkerArray
 
 from ucika_ros.bridge import messages
+from ucika_ros.bridge.urdf import robot_description
 from ucika_ros.bridge.power_window import PowerWindow
 from ucika_ros.bridge.ros_parameters import (declare_model_parameters, make_validator, model_declarations,
                                              node_descriptor, parameters_from_node)
@@ -65,6 +67,9 @@ JOINT_STATES_QOS = QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE,
 # behind for a while under load still gets every tick; with rclpy's usual 10 a flood on
 # /motor_torque cost it 4-5 % of them.
 STATE_QOS_DEPTH = 1000
+# robot_description: reliable, transient_local, depth 1, as robot_state_publisher offers it.
+DESCRIPTION_QOS = QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE,
+                             durability=DurabilityPolicy.TRANSIENT_LOCAL)
 _TYPES = {"odom": Odometry, "pose": PoseStamped, "twist": TwistStamped, "joint_states": JointState,
           "fin_angle": JointState, "markers": MarkerArray, "/clock": ClockMsg}
 
@@ -292,6 +297,17 @@ class FishSim(Node):
         self.pubs = {topic: self.create_publisher(kind, topic, JOINT_STATES_QOS if topic == "joint_states" else qos)
                      for topic, kind in _TYPES.items() if topic != "/clock" or self.publish_clock}
         self.diag_pub = self.create_publisher(DiagnosticArray, "/diagnostics", 10)
+        # The URDF, latched as robot_state_publisher latches it (rviz2, Foxglove read it).
+        self.description_pub = self.create_publisher(String, "robot_description", DESCRIPTION_QOS)
+        self.publish_description()
+        self.tf_pub, self._tf_message = None, None
+        try:
+            from tf2_msgs.msg import TFMessage
+        except ImportError:
+            pass  # said once, in the startup line
+        else:
+            self._tf_message = TFMessage
+            self.tf_pub = self.create_publisher(TFMessage, "/tf", QoSProfile(depth=100))
         # raw: the size and the point count are checked on the CDR bytes before decoding
         self.create_subscription(JointTrajectory, "tail_actuation", self.on_actuation_data,
                                  QoSProfile(depth=1000), raw=True)
@@ -313,7 +329,9 @@ class FishSim(Node):
         return (f"publish_rate {self.get_parameter('publish_rate').value:g} Hz, fixed step "
                 f"{self.dt_ns * 1e-9:g} s, real_time_factor "
                 + (f"{rtf:g}" if rtf else "0 (as fast as possible)")
-                + f", use_sim_time {str(self.get_parameter('use_sim_time').value).lower()}")
+                + f", use_sim_time {str(self.get_parameter('use_sim_time').value).lower()}, "
+                + ("/tf odom -> base_link" if self.tf_pub is not None else
+                   "no /tf: tf2_msgs is not installed (odom -> base_link is odom's pose)"))
 
     def _warn(self, key: str, text: str, period: float = 2.0) -> None:
         now = time.monotonic()
@@ -384,6 +402,11 @@ class FishSim(Node):
         self._cache = self._message_cache()
         self.power = PowerWindow(self.power.window, self.params["body.mass"])  # new physics, new window
         self.get_logger().info("model parameters changed: model rebuilt at t = %.6f s" % self.sim_time)
+        self.publish_description()
+
+    def publish_description(self) -> None:
+        """robot_description: the URDF of the current lengths (bridge/urdf.py)."""
+        self.description_pub.publish(String(data=robot_description(self.params)))
 
     # ------------------------------------------------------------------ actuation
     def on_actuation_data(self, data: bytes) -> None:
@@ -588,6 +611,8 @@ class FishSim(Node):
             out = [("/clock", messages.clock(self.t_ns))] if self.publish_clock else []
         for topic, msg in out:
             self.pubs[topic].publish(msg)
+        if self.tf_pub is not None and len(out) > 1:  # the state, not the clock alone
+            self.tf_pub.publish(self._tf_message(transforms=[messages.odom_transform(self.t_ns, self.state)]))
         self.ticks_published += 1
         period = self.pub_period_ns
         while self.next_pub_ns <= self.t_ns:
