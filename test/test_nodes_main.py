@@ -23,10 +23,12 @@ def test_main_runs_and_stops_on_sigint(module, repo_root):
          str(repo_root / "config" / "ucika1.yaml"), "-p", "diagnostics_period:=0.2"],
         env=env, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
     try:
-        time.sleep(2.0)
+        first = proc.stderr.readline()  # the startup line: the node is up (imports can be slow)
+        time.sleep(1.0)
         assert proc.poll() is None, proc.communicate()[1]
         proc.send_signal(signal.SIGINT)
-        _, err = proc.communicate(timeout=10)
+        _, err = proc.communicate(timeout=30)
+        err = first + err
     finally:
         if proc.poll() is None:
             proc.kill()
