@@ -51,6 +51,10 @@ def test_the_window_is_bounded_and_restarts_when_time_goes_back():
     assert len(capped) == 10
     with pytest.raises(ValueError, match="power window"):
         PowerWindow(math.nan)
+    bad = PowerWindow(1.0)
+    for i, value in enumerate((1.0, math.nan, math.inf, 2.0)):
+        bad.add(i * 0.1, 0.0, 0.0, 0.0, PowerSample(*([value] * len(POWER_FIELDS))))
+    assert len(bad) == 2 and bad.values()["mechanical_power [W]"] == 1.5
 
 
 @pytest.mark.ros
@@ -131,3 +135,31 @@ def test_reproduce_takes_the_graphs_budget_only_over_its_own_window():
     # the offline result: its own budget over the cruising window
     rows = {q.name: q.model for q in reproduce(params, offline)}
     assert rows["mechanical_power"] == pytest.approx(summary.mechanical_power, rel=1e-3)
+
+
+@pytest.mark.ros
+def test_a_failing_budget_never_stops_the_state_topics(ros_context, ros_executor, spin_until, monkeypatch):
+    pytest.importorskip("rclpy")
+    from nav_msgs.msg import Odometry
+    from rclpy.node import Node
+    from rclpy.parameter import Parameter
+
+    from ucika_ros.nodes import fish_sim
+
+    def broken(*args):
+        raise ValueError("broken budget")
+
+    monkeypatch.setattr(fish_sim, "power_sample", broken)
+    sim = fish_sim.FishSim(context=ros_context, parameter_overrides=[
+        Parameter("real_time_factor", value=0.0), Parameter("end_time", value=0.5)])
+    listener = Node("odom_listener", context=ros_context)
+    odom = []
+    listener.create_subscription(Odometry, "odom", odom.append, 100)
+    for node in (sim, listener):
+        ros_executor.add_node(node)
+    try:
+        assert spin_until(ros_executor, lambda: len(odom) >= 20, timeout=20)
+        assert len(sim.power) == 0 and set(sim.power.values().values()) == {"n/a"}
+    finally:
+        sim.destroy_node()
+        listener.destroy_node()

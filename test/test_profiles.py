@@ -42,13 +42,14 @@ def test_profiles_differ_where_expected():
             assert load_profile(profile)[name] == paper[name], (profile, name)
 
 
-@pytest.mark.parametrize("bad", ["rigid_body", "Paper", "", "calibrated "])
+@pytest.mark.parametrize("bad", ["rigid_body", "Paper", "", "calibrated ", "x" * 100_000])
 def test_an_unknown_profile_is_refused_listing_the_names(tmp_path, bad):
     for call in (lambda: load_profile(bad), lambda: profile_path(bad),
                  lambda: load_parameters(profile=bad)):
         with pytest.raises(ParameterError) as info:
             call()
         assert all(repr(n) in str(info.value) for n in PROFILE_NAMES), str(info.value)
+        assert len(str(info.value)) < 300
     path = tmp_path / "p.yaml"
     path.write_text(yaml.safe_dump({"/**": {"ros__parameters": {"profile": bad}}}))
     with pytest.raises(ParameterError, match="profile") as info:

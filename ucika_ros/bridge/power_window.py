@@ -42,13 +42,18 @@ class PowerWindow:
         return len(self._samples)
 
     def add(self, t: float, x: float, y: float, yaw: float, sample) -> None:
-        """One state's budget (a PowerSample) at sim time ``t`` [s], pose (x, y, yaw) of M."""
+        """One state's budget (a PowerSample) at sim time ``t`` [s], pose (x, y, yaw) of M;
+        a sample with a non-finite value is left out."""
         if self._samples:
             last = self._samples[-1][0]
             if t == last:
                 return  # the same tick again
             if t < last:
                 self._samples.clear()  # time went back (a reset): a new run
+        values = (t, x, y, yaw, sample.thrust, sample.lateral_force, sample.mechanical_power,
+                  sample.wake_power, sample.drag_power, sample.damper_power, sample.energy_residual)
+        if not all(math.isfinite(v) for v in values):
+            return  # a non-finite sample is left out: /diagnostics never shows nan or inf
         c, s = math.cos(yaw), math.sin(yaw)
         fx = sample.thrust * c - sample.lateral_force * s
         fy = sample.thrust * s + sample.lateral_force * c

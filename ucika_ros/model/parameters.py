@@ -333,7 +333,8 @@ def check_profile_name(name: Any, where: str = "") -> str:
     if isinstance(name, str) and name in PROFILE_NAMES:
         return name
     prefix = f"{where}: " if where else ""
-    raise ParameterError(f"{prefix}parameter '{PROFILE_PARAMETER}' = {name!r}: unknown profile; "
+    shown = repr(name) if len(repr(name)) <= 60 else repr(name)[:57] + "..."
+    raise ParameterError(f"{prefix}parameter '{PROFILE_PARAMETER}' = {shown}: unknown profile; "
                          f"allowed: one of " + ", ".join(repr(n) for n in PROFILE_NAMES))
 
 

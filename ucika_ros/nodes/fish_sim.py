@@ -604,11 +604,16 @@ class FishSim(Node):
         try:
             kin = self.model.kinematics(self.state, sample)
             out = self._cache.fill(self.t_ns, self.state, kin, sample)
-            state = self.state
-            self.power.add(self.sim_time, state[0], state[1], state[2], power_sample(self.model, state, sample))
         except (ArithmeticError, ValueError) as err:
             self.get_logger().error(f"not publishing at t = {self.sim_time:.6f} s: {err}")
             out = [("/clock", messages.clock(self.t_ns))] if self.publish_clock else []
+        else:
+            state = self.state
+            try:  # the budget is a diagnostic: its failure never stops the state topics
+                self.power.add(self.sim_time, state[0], state[1], state[2],
+                               power_sample(self.model, state, sample))
+            except (ArithmeticError, ValueError) as err:
+                self._warn("power", f"no power budget at t = {self.sim_time:.6f} s: {err}")
         for topic, msg in out:
             self.pubs[topic].publish(msg)
         if self.tf_pub is not None and len(out) > 1:  # the state, not the clock alone
