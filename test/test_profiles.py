@@ -104,7 +104,7 @@ def test_every_command_with_a_params_file_takes_profile():
         dests = {a.dest for a in sub._actions}
         if "params" in dests and ("--params" in options or "--base" in options):
             with_file[name] = options
-    assert {"simulate", "run", "reproduce", "fit", "sweep"} <= set(with_file)
+    assert {"simulate", "run", "reproduce", "fit", "sweep", "optimize"} <= set(with_file)
     for name, options in with_file.items():
         assert "--profile" in options, name
     parser = build_parser()
