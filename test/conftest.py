@@ -57,6 +57,15 @@ def pytest_configure(config):
     config.addinivalue_line("markers", "slow: takes more than a few seconds")
 
 
+def pytest_sessionstart(session):
+    # Compile the model's hot path once, before any test: the nodes and commands that tests
+    # start as subprocesses then load it from the disk cache (ucika_ros/model/jit.py) instead
+    # of each compiling it for seconds on their first step.
+    from ucika_ros.model.core import warm_up
+
+    warm_up()
+
+
 def pytest_collection_modifyitems(config, items):
     ros_items = [item for item in items if "ros" in item.keywords]
     if ros_items and not _rclpy_available():

@@ -181,8 +181,10 @@ def test_missing_ticks_are_reported(ros_context, ros_executor, spin_until, tmp_p
         pub.publish(msg)
     assert spin_until(ros_executor, lambda: recorder.writer.topic_count("/odom") == 100 - len(skipped))
     reports.clear()
-    assert spin_until(ros_executor, lambda: bool(reports), timeout=5)
-    status = reports[-1]
+    # A report published before the last message was written may still be on its way:
+    # wait for one that has seen the gaps.
+    assert spin_until(ros_executor, lambda: any(r.level != b"\x00" for r in reports), timeout=5)
+    status = [r for r in reports if r.level != b"\x00"][-1]
     values = {kv.key: kv.value for kv in status.values}
     assert status.level == b"\x01" and "6 ticks missing" in status.message, status
     assert values["missing_ticks /odom"] == "6"

@@ -64,3 +64,26 @@ fish = specialize(DRIVERS, "fish", compiled=ENABLED, parallel=("_batch",), rhs=f
 #: The same drivers uncompiled (the reference for the compiled ones; UCIKA_JIT=0 uses them).
 python = specialize(DRIVERS, "fish_python", compiled=False, rhs=uncompiled(fish_rhs),
                     select=uncompiled(batch_select))
+
+
+def warm_up() -> float:
+    """Compile (or load from the disk cache) every compiled entry point the package uses, on
+    a tiny run: a process that starts nodes or runs many short jobs pays it once, up front.
+    Returns the wall seconds it took."""
+    import time
+
+    from .dynamics import FishModel
+    from .parameters import Parameters
+    from .power import power_series
+    from .simulate import simulate, simulate_batch
+
+    start = time.perf_counter()
+    params = Parameters.defaults()
+    result = simulate(params, duration=0.05)
+    simulate(params, duration=0.05, method="rkf45_fixed")
+    simulate_batch([params], duration=0.05)
+    simulate_batch([params], duration=0.05, method="rkf45_fixed")
+    power_series(result)
+    model = FishModel(params)
+    model.step(model.initial_state(), 0.0, 0.005, lambda t: (0.0, 0.0, 0.0))
+    return time.perf_counter() - start

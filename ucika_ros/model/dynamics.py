@@ -289,6 +289,8 @@ class FishModel:
             self.body_added_mass = (0.0, 0.0, 0.0)
         self._arrays = None
         self._samples = zeros2(6, 3) if not ENABLED else _np_zeros((6, 3))
+        self._step_system = None
+        self._step_out = (_np_zeros(8), _np_zeros(8)) if ENABLED else (zeros2(2, 8))
         r = self.readings
         stall_angle = p["fin.stall_angle"]
         flag = float
@@ -373,8 +375,6 @@ class FishModel:
         ``actuation(t)`` is asked for the six stage times of the step, then the step runs
         compiled (core.py); past the tail polynomial's range (a theta1 beyond the fitted
         amplitude) it runs in Python on the exact linkage."""
-        from . import core
-
         samples = self._samples
         limit = self._tail.limit
         for stage, node in enumerate(NODES):  # the stage times of integrator._step
@@ -382,11 +382,17 @@ class FishModel:
             if not abs(theta1) <= limit:
                 new, _ = rkf45_step(lambda tt, yy: self.derivatives(yy, actuation(tt)), t, list(state), dt)
                 return new
-            samples[stage][0], samples[stage][1], samples[stage][2] = theta1, rate, accel
+            row = samples[stage]
+            row[0], row[1], row[2] = theta1, rate, accel
+        if self._step_system is None:
+            from . import core
+
+            self._step_system = (core.fish._one_step, self.system(samples=samples))
+        one_step, system = self._step_system
         y = _as_buffer(state)
-        y5, err = _as_buffer(state), _as_buffer(state)
-        core.fish._one_step(self.system(samples=samples), t, y, dt, y5, err)
-        return list(y5) if not ENABLED else y5.tolist()
+        y5, err = self._step_out
+        one_step(system, t, y, dt, y5, err)
+        return y5.tolist() if ENABLED else list(y5)
 
     def kinematics(self, state: Sequence[float], sample: Sequence[float]) -> Kinematics:
         """Positions of M, O, C, F, G and the fin's forces for a state and actuation sample."""

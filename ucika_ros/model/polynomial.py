@@ -58,6 +58,10 @@ def tail_angles(coefficients, limit, theta1, rate, accel):
 _odd_polynomial = uncompiled(odd_polynomial)
 
 
+# (linkage lengths, solution, amplitude) -> a verified fit
+_FITS: dict = {}
+
+
 class OddPolynomialLinkage:
     """theta3 = sum_k c_k theta1^(2k+1) on |theta1| <= limit, exact solution beyond."""
 
@@ -71,7 +75,25 @@ class OddPolynomialLinkage:
 
     @classmethod
     def fit(cls, linkage: TailLinkage, amplitude: float) -> "OddPolynomialLinkage":
-        """The lowest degree (up to 31) that meets the tolerances over 1.02 x the amplitude."""
+        """The lowest degree (up to 31) that meets the tolerances over 1.02 x the amplitude.
+
+        The fit (~100 exact solutions) depends only on the linkage's lengths and the
+        amplitude: it is remembered for those, so that a sweep or a fit that builds a model
+        per run does not redo it."""
+        key = (linkage.ob, linkage.oc, linkage.de, linkage.ec, linkage.cf, linkage.mo, linkage.solution,
+               float(amplitude))
+        known = _FITS.get(key)
+        if known is None:
+            known = _FITS[key] = cls._fit(linkage, amplitude)
+            if len(_FITS) > 256:
+                _FITS.pop(next(iter(_FITS)))
+        fitted = cls(linkage, known.limit, known.coefficients)
+        if hasattr(known, "max_error"):
+            fitted.max_error = known.max_error
+        return fitted
+
+    @classmethod
+    def _fit(cls, linkage: TailLinkage, amplitude: float) -> "OddPolynomialLinkage":
         if linkage.solution == "linear" or amplitude <= 0.0:
             return cls(linkage, math.inf, (linkage.lam,))
         # A little margin past the amplitude, inside the closing range.

@@ -29,6 +29,10 @@ from dataclasses import asdict, dataclass
 
 import numpy as np
 
+from .dynamics import fish_accelerations
+from .jit import jit, uncompiled
+from .polynomial import tail_angles
+
 __all__ = ["PowerSeries", "PowerSummary", "PowerSample", "POWER_FIELDS", "power_sample", "power_series",
            "summarize_power", "GRAVITY"]
 
@@ -99,18 +103,17 @@ class PowerSample:
     angle_of_attack: float
 
 
-def power_sample(model, state, sample) -> PowerSample:
-    """The power budget of ``state`` (world frame, see STATE_NAMES) under the tail actuation
-    ``sample`` = (theta1, theta1_rate, theta1_accel), for ``model`` (a FishModel). What
-    power_series computes at each sample; cheap enough for every publish tick of fish_sim."""
-    k = model.coefficients
+@jit
+def power_terms(k, yaw, fin, vx, vy, wyaw, wfin, theta1, w1, forces, theta3, w3):
+    """The budget of one state, plain floats: the fields of PowerSample, in POWER_FIELDS order.
+
+    ``k`` is FishModel.coefficients, ``forces`` the tuple of dynamics.fish_accelerations for
+    the state and theta3, w3 the tail's angle and rate (FishModel.forces)."""
     m_surge, m_sway, j_yaw, i_c = k[4], k[5], k[6], k[7]
     oc, cf = k[1], k[2]
     stiffness, damping = k[8], k[9]
-    x, y, yaw, fin, vx, vy, wyaw, wfin = state
     (ax, ay, yaw_acc, fin_acc, rgx, rgy, vgx, vgy, normal, nx, ny, v_n, v_t, tau,
-     d_surge, d_sway, d_yaw, a_surge, a_sway, theta3, w3) = model.forces(state, sample)
-    theta1, w1 = float(sample[0]), float(sample[1])
+     d_surge, d_sway, d_yaw, a_surge, a_sway) = forces
     fx, fy = normal * nx, normal * ny
     # velocity of F relative to the body, in the world frame
     s1, c1 = math.sin(yaw + theta1), math.cos(yaw + theta1)
@@ -131,25 +134,57 @@ def power_sample(model, state, sample) -> PowerSample:
     # d/dt in base_link: u' = a_surge + r v, v' = a_sway - r u
     rate = (m_surge * surge * (a_surge + wyaw * sway) + m_sway * sway * (a_sway - wyaw * surge)
             + j_yaw * wyaw * yaw_acc + i_c * w4 * (yaw_acc + fin_acc) + stiffness * twist * twist_rate)
-    alpha = math.atan2(-v_n, v_t) if (v_n or v_t) else 0.0
+    alpha = math.atan2(-v_n, v_t) if (v_n != 0.0 or v_t != 0.0) else 0.0
     if alpha > math.pi / 2:
         alpha -= math.pi
     elif alpha <= -math.pi / 2:
         alpha += math.pi
-    return PowerSample(mechanical_power=p_m, wake_power=p_wake, drag_power=p_drag, damper_power=p_damper,
-                       energy=energy, energy_rate=rate,
-                       energy_residual=p_m - rate - p_wake - p_drag - p_damper,
-                       thrust=fx * cb + fy * sb, lateral_force=-fx * sb + fy * cb, angle_of_attack=alpha)
+    return (p_m, p_wake, p_drag, p_damper, energy, rate, p_m - rate - p_wake - p_drag - p_damper,
+            fx * cb + fy * sb, -fx * sb + fy * cb, alpha)
+
+
+_power_terms = uncompiled(power_terms)
+
+
+def power_sample(model, state, sample) -> PowerSample:
+    """The power budget of ``state`` (world frame, see STATE_NAMES) under the tail actuation
+    ``sample`` = (theta1, theta1_rate, theta1_accel), for ``model`` (a FishModel). What
+    power_series computes at each sample; cheap enough for every publish tick of fish_sim."""
+    x, y, yaw, fin, vx, vy, wyaw, wfin = (float(v) for v in state)
+    forces = model.forces(state, sample)
+    return PowerSample(*_power_terms(model.coefficients, yaw, fin, vx, vy, wyaw, wfin, float(sample[0]),
+                                     float(sample[1]), forces[:19], forces[19], forces[20]))
+
+
+@jit
+def _power_rows(k, tail, limit, states, samples, out):
+    """power_terms at every row of states (n x 8) and samples (n x 3) into out (n x 10)."""
+    for i in range(len(states)):
+        s = states[i]
+        theta1, w1, a1 = samples[i][0], samples[i][1], samples[i][2]
+        theta3, w3, a3 = tail_angles(tail, limit, theta1, w1, a1)
+        forces = fish_accelerations(k, s[2], s[3], s[4], s[5], s[6], s[7], theta1, w1, a1, theta3, w3, a3)
+        row = power_terms(k, s[2], s[3], s[4], s[5], s[6], s[7], theta1, w1, forces, theta3, w3)
+        for j in range(len(row)):
+            out[i][j] = row[j]
 
 
 def power_series(result) -> PowerSeries:
-    """The power budget at every sample of ``result`` (a SimResult): power_sample per sample."""
+    """The power budget at every sample of ``result`` (a SimResult): power_sample per sample
+    (in one compiled call when numba is enabled and the tail stays in its fitted range)."""
     from .dynamics import FishModel
+    from .jit import ENABLED
 
     model = FishModel(result.params, result.readings)
     n = result.t.size
-    out = {name: np.empty(n) for name in POWER_FIELDS}
     states = result.states
+    samples = np.column_stack([result.theta1, result.theta1_rate, result.theta1_accel])
+    k, tail, limit = model.system()[:3]
+    if ENABLED and np.all(np.abs(samples[:, 0]) <= limit):
+        rows = np.empty((n, len(POWER_FIELDS)))
+        _power_rows(k, tail, limit, np.ascontiguousarray(states), samples, rows)
+        return PowerSeries(t=result.t, **{name: rows[:, j] for j, name in enumerate(POWER_FIELDS)})
+    out = {name: np.empty(n) for name in POWER_FIELDS}
     for i in range(n):
         one = power_sample(model, states[i], result.actuation(i))
         for name in POWER_FIELDS:

@@ -34,6 +34,7 @@ from std_msgs.msg import Float64
 from ucika_ros.bridge.dds import configure_dds
 from ucika_ros.bridge.messages import body_velocity, stamp_to_ns
 from ucika_ros.model.parameters import PROFILE_PARAMETER, default_config_path, load_parameters
+from ucika_ros.nodes.drain import take_waiting
 from ucika_ros.nodes.fish_sim import FishSim
 from ucika_ros.nodes.motor_driver import MotorDriver
 
@@ -104,13 +105,25 @@ class OdomMonitor(Node):
         super().__init__(node_name, **kwargs)
         self.rows: list[tuple] = []
         self.joints: dict[int, tuple] = {}
-        self.create_subscription(Odometry, topic, self._on_odom, 1000)
-        self.create_subscription(JointState, "joint_states", self._on_joints, 1000)
+        self._odom_sub = self.create_subscription(Odometry, topic, self._on_odom, 1000)
+        self._joints_sub = self.create_subscription(JointState, "joint_states", self._on_joints, 1000)
 
+    # Each callback also takes what is already queued (nodes/drain.py): fish_sim publishes
+    # many ticks per executor cycle.
     def _on_joints(self, msg):
-        self.joints[stamp_to_ns(msg.header.stamp)] = tuple(msg.position)
+        self._joint(msg)
+        for msg, _ in take_waiting(self._joints_sub, 1000):
+            self._joint(msg)
 
     def _on_odom(self, msg):
+        self._odom(msg)
+        for msg, _ in take_waiting(self._odom_sub, 1000):
+            self._odom(msg)
+
+    def _joint(self, msg):
+        self.joints[stamp_to_ns(msg.header.stamp)] = tuple(msg.position)
+
+    def _odom(self, msg):
         q = msg.pose.pose.orientation
         yaw = 2.0 * math.atan2(q.z, q.w)
         self.rows.append((stamp_to_ns(msg.header.stamp), msg.pose.pose.position.x,

@@ -47,6 +47,7 @@ from ucika_ros.bag.writer import DEFAULT_CHUNK_SIZE, BagWriter, QosProfile
 from ucika_ros.bridge.ros_parameters import (declare_model_parameters, make_validator, model_declarations,
                                              node_descriptor, parameters_from_node)
 from ucika_ros.model.parameters import PARAMETER_SPECS, ParameterError
+from ucika_ros.nodes.drain import take_waiting
 from ucika_ros.nodes.runner import run_node
 
 __all__ = ["Recorder", "make_recorder", "DEFAULT_TOPICS", "main"]
@@ -282,8 +283,20 @@ class Recorder(Node):
         self.subs[topic] = self.create_subscription(cls, topic, callback, qos, raw=True)
         self.get_logger().info(f"recording '{topic}' ({type_name})")
 
+    #: Messages already queued on a topic that one callback writes (bounded callback time).
+    DRAIN_LIMIT = 200
+
     def _on_message(self, topic: str, type_name: str, gaps: GridGaps | None, data: bytes,
                     info: Any) -> None:
+        self._write(topic, type_name, gaps, data, info)
+        # And whatever else is already queued on the topic: one executor wait per burst of
+        # a fast publisher, not one per message (nodes/drain.py).
+        sub = self.subs.get(topic)
+        if sub is not None:
+            for data, info in take_waiting(sub, self.DRAIN_LIMIT):
+                self._write(topic, type_name, gaps, data, info)
+
+    def _write(self, topic: str, type_name: str, gaps: GridGaps | None, data: bytes, info: Any) -> None:
         # The hot path of a recording: kept to the bare steps (benchmarks/bench_bag_write.py).
         writer = self.writer
         if writer.closed:
