@@ -75,3 +75,14 @@ def test_unwritable_json_is_one_line(tmp_path, capsys):
     assert main(["reproduce", "--profile", "paper", "--json", str(tmp_path / "no" / "r.json")]) == 2
     err = capsys.readouterr().err.strip().splitlines()
     assert len(err) == 1 and "cannot write" in err[0]
+
+
+def test_json_is_strict_even_for_non_finite_values():
+    from ucika_ros.analysis.reproduce import Quantity, as_json
+
+    table = [Quantity("cruise_speed", 0.29, float("nan"), "m/s", ""),
+             Quantity("mechanical_power", None, float("inf"), "W", "")]
+    text = json.dumps(as_json(table, "paper"), allow_nan=False)
+    data = json.loads(text)
+    assert data["cruise_speed"]["model"] == "nan" and data["mechanical_power"] == {
+        "paper": None, "model": "inf", "unit": "W"}

@@ -144,10 +144,13 @@ def _graph_power(power: dict, window: tuple[float, float]) -> dict:
 
 def as_json(table: list[Quantity], profile: str | None = None) -> dict:
     """``{"profile": NAME, quantity: {"paper", "model", "unit"}, ...}``; paper null where the
-    paper gives no value, model null where the run allows none."""
+    paper gives no value, model null where the run allows none (strict JSON: a non-finite
+    value is written as the string "nan" or "inf")."""
+    from .compare import json_safe
+
     out: dict = {"profile": profile}
     out.update({q.name: {"paper": q.paper, "model": q.model, "unit": q.unit} for q in table})
-    return out
+    return json_safe(out)  # a non-finite value (a run that blew up) as a string, never NaN
 
 
 def _cell(value: float | None, fmt: str = ".6g") -> str:

@@ -50,7 +50,8 @@ def run(args) -> int:
         print(format_side_by_side(tables))
     if args.json:
         try:
-            Path(args.json).write_text(json.dumps(as_json(tables[own.profile], own.profile), indent=2) + "\n")
+            Path(args.json).write_text(json.dumps(as_json(tables[own.profile], own.profile), indent=2,
+                                                  allow_nan=False) + "\n")
         except OSError as err:
             raise UserError(f"cannot write '{args.json}': {err.strerror}") from None
         print(f"wrote {args.json} (profile {own.profile})", file=sys.stderr)
