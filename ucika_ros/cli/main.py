@@ -11,7 +11,7 @@ import argparse
 import importlib
 import sys
 
-from ucika_ros.cli.errors import UserError  # re-exported for the subcommands
+from ucika_ros.cli.errors import UserError, one_line  # UserError: re-exported for the subcommands
 
 # Subcommand modules, in the order `ucika --help` lists them.
 SUBCOMMANDS = (
@@ -42,7 +42,7 @@ def main(argv: list[str] | None = None) -> int:
     try:
         return int(args.func(args) or 0)
     except (UserError, ParameterError) as err:
-        print(f"ucika {args.command}: error: {err}", file=sys.stderr)
+        print(f"ucika {args.command}: error: {one_line(err)}", file=sys.stderr)
         return 2
     except KeyboardInterrupt:
         print(f"ucika {args.command}: interrupted", file=sys.stderr)

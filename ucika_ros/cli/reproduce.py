@@ -28,6 +28,11 @@ def add_parser(subparsers) -> None:
 
 
 def run(args) -> int:
+    # The outputs are checked before the runs (seconds), not after them.
+    if args.json:
+        _check_writable_file(args.json, "--json")
+    if args.figures:
+        _check_writable_dir(args.figures, "--figures")
     from ..analysis.reproduce import as_json, format_side_by_side, format_table, reproduce
     from ..model import PROFILE_NAMES, load_parameters, simulate
     from ..model.integrator import IntegrationError
@@ -58,6 +63,44 @@ def run(args) -> int:
     if args.figures:
         from ..analysis.figures import write_paper_figures
 
-        paths = write_paper_figures(results[own.profile], Path(args.figures))
+        try:
+            paths = write_paper_figures(results[own.profile], Path(args.figures))
+        except OSError as err:
+            raise UserError(f"--figures: cannot write into '{args.figures}': "
+                            f"{err.strerror or err}") from None
         print(f"wrote {len(paths)} figures of profile {own.profile} to {args.figures}", file=sys.stderr)
     return 0
+
+
+def _check_writable_file(path: str, option: str) -> None:
+    import os
+
+    target = Path(path)
+    parent = target.parent if str(target.parent) else Path(".")
+    if target.is_dir():
+        raise UserError(f"{option} '{path}' is a directory; give a file name")
+    if not parent.is_dir():
+        raise UserError(f"{option} '{path}': the directory '{parent}' does not exist")
+    try:  # opened, not only os.access: root passes every access check, /proc still refuses
+        if target.exists():
+            with open(target, "r+b"):
+                pass
+        else:
+            with open(target, "xb"):
+                pass
+            target.unlink()
+    except OSError as err:
+        raise UserError(f"{option} '{path}': not writable: {err.strerror or err}") from None
+
+
+def _check_writable_dir(path: str, option: str) -> None:
+    import os
+
+    target = Path(path)
+    try:
+        target.mkdir(parents=True, exist_ok=True)
+    except OSError as err:
+        raise UserError(f"{option} '{path}': cannot create the directory: "
+                        f"{err.strerror or err}") from None
+    if not os.access(target, os.W_OK):
+        raise UserError(f"{option} '{path}': not writable")

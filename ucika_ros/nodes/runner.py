@@ -87,6 +87,7 @@ def run_node(name: str, make_node: Callable[[], object], args=None,
 
     from ucika_ros.bag.errors import BagError
     from ucika_ros.bridge.dds import DdsConfigError, configure_dds
+    from ucika_ros.cli.errors import one_line
     from ucika_ros.model.parameters import ParameterError
 
     files = params_files(argv)
@@ -95,7 +96,7 @@ def run_node(name: str, make_node: Callable[[], object], args=None,
             check_params_file(path)
         dds = configure_dds()
     except (ParameterError, DdsConfigError) as err:
-        print(f"{name}: error: {err}", file=sys.stderr)
+        print(f"{name}: error: {one_line(err)}", file=sys.stderr)
         return 2
 
     import rclpy
@@ -129,7 +130,7 @@ def run_node(name: str, make_node: Callable[[], object], args=None,
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
     except (ParameterError, BagError, InvalidParameterValueException, InvalidParameterTypeException) as err:
-        print(f"{name}: error: {err}", file=sys.stderr)
+        print(f"{name}: error: {one_line(err)}", file=sys.stderr)
         status = 2
     finally:
         try:
