@@ -58,6 +58,10 @@ EXTRAS_REQUIRE = {
     "dask": [
         "dask[distributed]>=2024.1",
     ],
+    # benchmarks/fuzz_bag.py's coverage-guided engine (docs/faults.md, "Fuzzing").
+    "fuzz": [
+        "atheris>=2.3",
+    ],
     "test": [
         "pytest>=7",
         "hypothesis>=6",

@@ -18,7 +18,7 @@ __all__ = ["MAX_DEPTH", "MAX_TEXT_BYTES", "load"]
 
 #: Deepest nesting of collections accepted (rosbag2's metadata.yaml needs 5).
 MAX_DEPTH = 64
-#: Largest text accepted [bytes] (a metadata.yaml of 10 000 topics is ~5 MB).
+#: Largest text accepted [bytes].
 MAX_TEXT_BYTES = 64 << 20
 
 
@@ -30,6 +30,14 @@ class _Loader(yaml.SafeLoader):
     def __init__(self, stream):
         super().__init__(stream)
         self._depth = 0
+
+    def fetch_flow_collection_start(self, token_class):
+        # Checked in the scanner: it scans a flow collection whole before the composer sees
+        # it, in time quadratic in its depth ("[" * 100000 takes minutes).
+        if self.flow_level >= MAX_DEPTH:
+            raise BoundedYamlError(f"nested more than {MAX_DEPTH} deep "
+                                   f"(line {self.get_mark().line + 1})")
+        super().fetch_flow_collection_start(token_class)
 
     def compose_node(self, parent, index):
         if self.check_event(yaml.AliasEvent):
@@ -47,12 +55,31 @@ class _Loader(yaml.SafeLoader):
             self._depth -= 1
 
 
+def _check_events(text: str | bytes) -> None:
+    """With libyaml: one pass over the events (in C) for aliases and depth."""
+    depth = 0
+    for event in yaml.parse(text, Loader=yaml.CSafeLoader):
+        if isinstance(event, (yaml.SequenceStartEvent, yaml.MappingStartEvent)):
+            depth += 1
+            if depth > MAX_DEPTH:
+                raise BoundedYamlError(f"nested more than {MAX_DEPTH} deep "
+                                       f"(line {event.start_mark.line + 1})")
+        elif isinstance(event, (yaml.SequenceEndEvent, yaml.MappingEndEvent)):
+            depth -= 1
+        elif isinstance(event, yaml.AliasEvent):
+            raise BoundedYamlError(f"YAML aliases (*{event.anchor}) are not accepted "
+                                   f"(line {event.start_mark.line + 1})")
+
+
 def load(text: str | bytes) -> Any:
     """``yaml.safe_load`` without aliases, nested at most MAX_DEPTH, at most MAX_TEXT_BYTES."""
     if len(text) > MAX_TEXT_BYTES:
         raise BoundedYamlError(f"{len(text)} bytes of YAML, more than the {MAX_TEXT_BYTES >> 20} "
                                f"MiB accepted")
     try:
+        if getattr(yaml, "__with_libyaml__", False):  # ~10x faster than the Python loader
+            _check_events(text)
+            return yaml.load(text, Loader=yaml.CSafeLoader)  # noqa: S506 - safe, checked
         return yaml.load(text, Loader=_Loader)  # noqa: S506 - a SafeLoader subclass
     except RecursionError:
         raise BoundedYamlError("nested too deep") from None
