@@ -37,3 +37,28 @@ def test_point_f_at_zero_angles(short_run):
     assert xf[0] == pytest.approx(p["linkage.mo"] + p["linkage.oc"] + p["linkage.cf"])
     assert yf[0] == pytest.approx(0.0, abs=1e-12)
     assert np.all(xf <= xf[0] + 1e-12)
+
+
+def test_vector_formats_names_and_paper_values(short_run, tmp_path):
+    from ucika_ros.analysis.errors import AnalysisError
+
+    paths = write_paper_figures(short_run, tmp_path / "svg", fmt="svg")
+    assert [p.suffix for p in paths] == [".svg"] * 8
+    fig7 = paths[0].read_text()
+    # theta1/theta3 by name in the legends (matplotlib keeps each text as a comment in SVG),
+    # the paper's amplitudes drawn as labelled lines.
+    assert r"$\theta_1$: amplitude" in fig7 and "link 1:" not in fig7
+    assert r"paper $\theta_3$: $\pm$16.177" in fig7
+    assert "paper" in paths[-1].read_text()                   # Fig. 14 has its legend
+    pdf = write_paper_figures(short_run, tmp_path / "pdf", fmt="pdf")[0]
+    assert pdf.read_bytes()[:5] == b"%PDF-"
+    from ucika_ros.analysis.plotting import new_figure, save_figure
+
+    sizes = []
+    for dpi in (60, 300):
+        fig, axes = new_figure(1, 1, (4, 3))
+        axes[0, 0].plot([0, 1], [0, 1])
+        sizes.append(save_figure(fig, tmp_path / f"d{dpi}", "png", dpi).stat().st_size)
+    assert sizes[1] > 3 * sizes[0]
+    with pytest.raises(AnalysisError, match="figure format"):
+        write_paper_figures(short_run, tmp_path, fmt="gif")

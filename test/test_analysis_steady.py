@@ -60,7 +60,10 @@ def test_a_mid_swim_clip_against_the_model_at_its_frequency(trial, params, tmp_p
     assert comp.settings["tank"]["scale_m_per_px"] == pytest.approx(0.0005, rel=3e-3)
     paths = write_report(comp, tmp_path / "rep", fmt="svg", dpi=100)
     names = {p.name for p in paths}
-    assert {"path.svg", "cycles.svg", "speed.svg", "spectrum.svg", "metrics.json"} <= names
+    assert {"path.svg", "cycles.svg", "speed.svg", "spectrum.svg", "power.svg", "metrics.json"} <= names
+    # The model's power budget over the compared window (ucika_ros.model.power).
+    assert comp.power["window"][0] == pytest.approx(run_window[0], abs=0.05)
+    assert comp.power["mechanical_power"] > 0 and 0 < comp.power["froude_efficiency"] < 1
     assert "series.svg" not in names          # no time overlay without a common start
     data = json.loads((tmp_path / "rep" / "metrics.json").read_text())
     assert {"run", "tank", "comparison", "units"} <= set(data) and "metrics" in data["run"]

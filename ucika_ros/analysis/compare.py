@@ -121,6 +121,7 @@ class Comparison:
     power: dict[str, Any] | None = None
     run_full: Trajectory | None = None
     tank_full: Trajectory | None = None
+    power_trace: dict[str, np.ndarray] | None = None     # the model run's power over its window
 
     @property
     def ok(self) -> bool:
@@ -357,15 +358,14 @@ def compare(run: Any, tank: Any, tolerances: str | Mapping[str, float] | None = 
                              "torque": torque, "duration": duration}
         if run_window is None and window is None:
             run_window = _steady_window(run_rec, freq, steady_periods)
-        try:
-            from ucika_ros.model.power import summarize_power
+        from ucika_ros.model.power import power_series, summarize_power
 
-            summary = summarize_power(result, window=run_window)
-            comp_power = summary.to_dict() if hasattr(summary, "to_dict") else dict(vars(summary))
-        except ImportError:
-            comp_power = None
+        series = power_series(result)
+        comp_power = summarize_power(result, window=run_window, series=series).to_dict()
+        w = (series.t >= run_window[0] - 1e-9) & (series.t <= run_window[1] + 1e-9)
+        power_trace = {k: getattr(series, k)[w] for k in ("t", "mechanical_power", "wake_power", "drag_power")}
     else:
-        comp_power = None
+        comp_power = power_trace = None
         if mid_swim and run_window is None and window is None:
             try:
                 f_run = compute_metrics(run_rec, periods=periods).tail_beat_frequency
@@ -450,7 +450,7 @@ def compare(run: Any, tank: Any, tolerances: str | Mapping[str, float] | None = 
                       alignment=alignment, tolerances=tol, failures=failures, notes=notes,
                       run_traj=ra if ra is not None else run_course, tank_traj=rb if rb is not None else tank_course,
                       mode=mode, settings=settings, warnings=warnings, cycles=cycles, power=comp_power,
-                      run_full=run_course, tank_full=tank_course)
+                      run_full=run_course, tank_full=tank_course, power_trace=power_trace)
 
 
 # --------------------------------------------------------------------------- report
@@ -552,6 +552,8 @@ def _figures(comp: Comparison, outdir: Path, fmt: str = "png", dpi: float = 150)
         paths.append(save_figure(fig, outdir / "cycles", fmt, dpi))
     if tank_full is not None:
         paths.append(_spectrum_figure(comp, outdir, fmt, dpi))
+    if comp.power_trace is not None:
+        paths.append(_power_figure(comp, outdir, fmt, dpi))
     # Metric differences in % of the tank value, clipped at +-100 % with the value written.
     names = [r["quantity"] for r in comp.rows if r["percent"] is not None and math.isfinite(r["percent"])]
     if names:
@@ -571,6 +573,29 @@ def _figures(comp: Comparison, outdir: Path, fmt: str = "png", dpi: float = 150)
         ax.set_xlabel("run - tank [% of the tank value] (bars clipped at +-100 %)")
         paths.append(save_figure(fig, outdir / "metrics", fmt, dpi))
     return paths
+
+
+def _power_figure(comp: Comparison, outdir: Path, fmt: str, dpi: float) -> Path:
+    """The simulated model's power budget over its compared window, with the window means."""
+    from .plotting import legend_below, new_figure, save_figure
+
+    tr, pw = comp.power_trace, comp.power
+    fig, axes = new_figure(1, 1, (8, 3.8))
+    ax = axes[0, 0]
+    for key, label, short, colour in (("mechanical_power", "mechanical power $P_m$ (tail linkage to fin)", "$P_m$", "C0"),
+                                      ("wake_power", "wake power $P_{wake}$ (fin to water)", "$P_{wake}$", "C1"),
+                                      ("drag_power", "body drag power $P_{drag}$", "$P_{drag}$", "C2")):
+        ax.plot(tr["t"], tr[key], color=colour, lw=0.9, label=label)
+        ax.axhline(pw[key], color=colour, ls=":", lw=0.9, label=f"{short} window mean {pw[key]:.3g} W")
+    eta, cot = pw.get("froude_efficiency"), pw.get("cost_of_transport")
+    ax.set_title(f"Model at the trial's frequency: Froude efficiency "
+                 f"{'-' if eta is None else f'{eta:.3g}'}, cost of transport {'-' if cot is None else f'{cot:.3g}'}, "
+                 f"mean speed {pw['mean_speed']:.3g} m/s", fontsize=9)
+    ax.set_xlabel("model time [s]")
+    ax.set_ylabel("power [W]")
+    ax.grid(True, alpha=0.3)
+    legend_below(ax, ncol=2)
+    return save_figure(fig, outdir / "power", fmt, dpi)
 
 
 def _spectrum_figure(comp: Comparison, outdir: Path, fmt: str, dpi: float) -> Path:
@@ -657,8 +682,15 @@ def write_report(comp: Comparison, outdir: str | Path, fmt: str = "png", dpi: fl
             shown = f"{math.degrees(value):.4g} deg" if key in ("yaw", "fin_angle") else f"{value:.4g} m"
             lines.append(f"| {key} | {shown} |")
     if comp.power:
-        lines += ["", "## Power of the simulated model", "", "| quantity | value |", "| --- | --- |"]
-        lines += [f"| {k} | {v:.4g} |" if isinstance(v, float) else f"| {k} | {v} |" for k, v in comp.power.items()]
+        lines += ["", "## Power of the simulated model (over its compared window; ucika_ros.model.power)", "",
+                  "| quantity | value |", "| --- | --- |"]
+        for k, v in comp.power.items():
+            unit = _POWER_UNITS.get(k, "W")
+            if isinstance(v, (list, tuple)):
+                shown = "-".join(f"{x:.4g}" for x in v) + " s"
+            else:
+                shown = _unitfmt(v, unit) if isinstance(v, (int, float)) else "-"
+            lines.append(f"| {k} | {shown} |")
     if comp.failures:
         lines += ["", "## Failed checks", ""] + [f"- {f}" for f in comp.failures]
     if comp.notes:
@@ -674,10 +706,14 @@ def write_report(comp: Comparison, outdir: str | Path, fmt: str = "png", dpi: fl
     return [report, data, *comp.figures]
 
 
+_POWER_UNITS = {"mean_speed": "m/s", "thrust": "N", "froude_efficiency": "", "cost_of_transport": "",
+                "max_angle_of_attack": "rad", "fin_joint_amplitude": "rad"}
+
+
 def _unitfmt(value: float, unit: str) -> str:
     if unit == "rad":
         return f"{math.degrees(value):.4g} deg"
-    return f"{value:.4g} {unit}"
+    return f"{value:.4g} {unit}".rstrip()
 
 
 def _json_default(obj):

@@ -44,7 +44,8 @@ def _canvas(size=(7.0, 4.0)):
     from matplotlib.backends.backend_agg import FigureCanvasAgg
     from matplotlib.figure import Figure
 
-    fig = Figure(figsize=size)
+    # Constrained layout keeps titles and legends outside the axes inside the figure.
+    fig = Figure(figsize=size, layout="constrained")
     FigureCanvasAgg(fig)
     return fig
 
@@ -54,10 +55,26 @@ def _figure(nrows=1, ncols=1, size=(7.0, 4.0)):
     return fig, fig.subplots(nrows, ncols, squeeze=False)
 
 
+_OUTPUT = {"format": "png", "dpi": 200}
+
+
 def _save(fig, path: Path) -> Path:
-    fig.tight_layout()
-    fig.savefig(path, dpi=110)
-    return path
+    from .plotting import save_figure
+
+    return save_figure(fig, path, _OUTPUT["format"], _OUTPUT["dpi"])
+
+
+def _paper_line(ax, value, label, color="k"):
+    """A horizontal line at the paper's value (and at minus it), labelled in the legend."""
+    ax.axhline(value, color=color, ls=":", lw=1.0, label=label)
+    ax.axhline(-value, color=color, ls=":", lw=1.0)
+
+
+def _legend_right(ax):
+    """A legend beside the axes, off the data."""
+    handles, labels = ax.get_legend_handles_labels()
+    if handles:
+        ax.legend(handles, labels, loc="upper left", bbox_to_anchor=(1.01, 1.0), fontsize=8, frameon=False)
 
 
 def point_f(result) -> tuple[np.ndarray, np.ndarray]:
@@ -78,33 +95,51 @@ def _zoom(t: np.ndarray) -> tuple[float, float]:
     return max(float(t[0]), float(t[-1]) - 2.0), float(t[-1])
 
 
-def _two_panel(result, values, label, title, paper_text, path, measured_text=""):
+def _two_panel(result, values, label, title, paper_text, path, measured_text="", paper=None,
+               paper_offset: float = 0.0):
+    """(a) the whole run, (b) the zoom; ``paper``: (value, label) drawn as +-value about ``paper_offset``
+    in (b) (an amplitude), or as a level in both panels with ``paper_offset=None``."""
     t = result.t
     z0, z1 = _zoom(t)
-    fig, axes = _figure(2, 1, (7.5, 5.5))
+    fig, axes = _figure(2, 1, (8.5, 5.8))
     a, b = axes[0, 0], axes[1, 0]
-    a.plot(t, values, lw=0.8)
+    a.plot(t, values, lw=0.8, label="model")
     a.set_xlabel("time [s]")
     a.set_ylabel(label)
     a.set_title(f"(a) {title}", fontsize=10)
     sel = (t >= z0 - 1e-9) & (t <= z1 + 1e-9)
-    b.plot(t[sel], values[sel], lw=1.0)
+    b.plot(t[sel], values[sel], lw=1.0, label="model")
     b.set_xlabel("time [s]")
     b.set_ylabel(label)
     b.set_title(f"(b) between {z0:g} and {z1:g} s", fontsize=10)
+    if paper is not None:
+        value, text = paper
+        if paper_offset is None:
+            for ax in (a, b):
+                ax.axhline(value, color="k", ls=":", lw=1.0, label=text)
+        else:
+            b.axhline(paper_offset + value, color="k", ls=":", lw=1.0, label=text)
+            b.axhline(paper_offset - value, color="k", ls=":", lw=1.0)
     for ax in (a, b):
         ax.grid(True, alpha=0.3)
+        _legend_right(ax)
     note = "; ".join(s for s in (measured_text, paper_text) if s)
     if note:
         fig.suptitle(note, fontsize=9)
     return _save(fig, path)
 
 
-def write_paper_figures(result, outdir: str | Path) -> list[Path]:
-    """Draw Figures 7-14 of the paper from ``result`` (a SimResult) into ``outdir``."""
+def write_paper_figures(result, outdir: str | Path, fmt: str = "png", dpi: float = 200) -> list[Path]:
+    """Draw Figures 7-14 of the paper from ``result`` (a SimResult) into ``outdir``.
+
+    ``fmt``: png, pdf or svg (vector, for a paper); ``dpi``: resolution of raster output.
+    """
     from .metrics import compute_metrics
+    from .plotting import check_figure_options
     from .trajectory import from_sim_result
 
+    check_figure_options(fmt, dpi)
+    _OUTPUT.update(format=fmt, dpi=dpi)
     outdir = Path(outdir)
     outdir.mkdir(parents=True, exist_ok=True)
     t = np.asarray(result.t, float)
@@ -129,19 +164,22 @@ def write_paper_figures(result, outdir: str | Path) -> list[Path]:
              "theta3_rate_amplitude_deg_s"),
             ("acceleration [deg/s$^2$]", result.theta1_accel, th3_accel, "theta1_accel_amplitude_deg_s2",
              "theta3_accel_amplitude_deg_s2")]
-    fig, axes = _figure(3, 1, (7.5, 8.0))
+    fig, axes = _figure(3, 1, (9.0, 8.5))
     for ax, (label, v1, v3, k1, k3) in zip(axes[:, 0], rows):
         v1 = np.asarray(v1, float)[cycles] * _DEG
         v3 = np.asarray(v3, float)[cycles] * _DEG
-        ax.plot(tc, v1, label=f"link 1: amplitude {_half_ptp(v1):.4g} (paper {PAPER_VALUES[k1]:g})")
-        ax.plot(tc, v3, label=f"link 3: amplitude {_half_ptp(v3):.4g} (paper {PAPER_VALUES[k3]:g})")
+        ax.plot(tc, v1, color="C0", label=f"$\\theta_1$: amplitude {_half_ptp(v1):.4g}")
+        ax.plot(tc, v3, color="C1", label=f"$\\theta_3$: amplitude {_half_ptp(v3):.4g}")
+        _paper_line(ax, PAPER_VALUES[k1], f"paper $\\theta_1$: $\\pm${PAPER_VALUES[k1]:g}", "C0")
+        _paper_line(ax, PAPER_VALUES[k3], f"paper $\\theta_3$: $\\pm${PAPER_VALUES[k3]:g}", "C1")
         ax.set_ylabel(label)
         ax.grid(True, alpha=0.3)
-        ax.legend(fontsize=8, loc="upper right")
+        _legend_right(ax)
     axes[-1, 0].set_xlabel("time [s]")
     lam = _half_ptp(np.asarray(result.theta3)[cycles]) / max(_half_ptp(np.asarray(result.theta1)[cycles]), 1e-12)
-    fig.suptitle(f"Fig. 7: angular motion of link 1 and link 3; amplitude ratio theta3/theta1 = {lam:.4g} "
-                 "(paper: lambda = 2.146, while 16.177/7.5 = 2.157)", fontsize=10)
+    fig.suptitle(f"Fig. 7: angular motion of link 1 ($\\theta_1$) and link 3 ($\\theta_3$); "
+                 f"amplitude ratio $\\theta_3/\\theta_1$ = {lam:.4g}\n"
+                 "(paper: $\\lambda$ = 2.146, while its amplitudes give 16.177/7.5 = 2.157)", fontsize=10)
     paths.append(_save(fig, outdir / "fig07_link_angles.png"))
 
     # Fig. 8: point F (eq. 6).
@@ -163,51 +201,64 @@ def write_paper_figures(result, outdir: str | Path) -> list[Path]:
     paths.append(_save(fig, outdir / "fig08_point_f.png"))
 
     # Fig. 9: X(t).
-    fig, axes = _figure(1, 1, (7.0, 4.0))
+    fig, axes = _figure(1, 1, (8.5, 4.0))
     ax = axes[0, 0]
-    ax.plot(t, result.x)
+    ax.plot(t, result.x, label="model")
     ax.set_xlabel("time [s]")
     ax.set_ylabel("X [m]")
     ax.grid(True, alpha=0.3)
+    if metrics:
+        # The paper's cruise speed as a slope through the run's position at the window's end.
+        te = metrics.cruise_window_end
+        xe = float(np.interp(te, t, result.x))
+        ax.plot(t, xe + PAPER_VALUES["cruise_speed_m_s"] * (t - te), "k:", lw=1.0,
+                label="paper: slope 0.29 m/s (through the run's end)")
+        _legend_right(ax)
     speed = f"cruise speed {metrics.cruise_speed:.3g} m/s (paper 0.29 m/s)" if metrics else ""
     ax.set_title(f"Fig. 9: translational motion along X; {speed}", fontsize=10)
     paths.append(_save(fig, outdir / "fig09_x.png"))
 
     m = metrics
+    z0, z1 = _zoom(t)
+    zsel = (t >= z0 - 1e-9) & (t <= z1 + 1e-9)
+    y = np.asarray(result.y, float)
     paths.append(_two_panel(
-        result, np.asarray(result.y, float), "Y [m]", "lateral motion",
+        result, y, "Y [m]", "lateral motion",
         "paper: amplitude 0.025 m", outdir / "fig10_y.png",
-        f"Fig. 10: lateral amplitude {m.lateral_amplitude:.3g} m" if m else "Fig. 10"))
+        f"Fig. 10: lateral amplitude {m.lateral_amplitude:.3g} m" if m else "Fig. 10",
+        paper=(PAPER_VALUES["lateral_amplitude_m"], "paper: $\\pm$0.025 m about the mean"),
+        paper_offset=float(np.mean(y[zsel]))))
     transient = f", transient {m.transient_time:.3g} s" if m and m.transient_time is not None else ""
     paths.append(_two_panel(
         result, np.asarray(result.x_rate, float), "speed along X [m/s]", "speed along X",
         "paper: 0.29 m/s after a 30 s transient", outdir / "fig11_speed_x.png",
-        f"Fig. 11: cruise speed {m.cruise_speed:.3g} m/s{transient}" if m else "Fig. 11"))
+        f"Fig. 11: cruise speed {m.cruise_speed:.3g} m/s{transient}" if m else "Fig. 11",
+        paper=(PAPER_VALUES["cruise_speed_m_s"], "paper: cruise 0.29 m/s"), paper_offset=None))
     vy = np.asarray(result.y_rate, float)
-    z0, z1 = _zoom(t)
-    zsel = (t >= z0 - 1e-9) & (t <= z1 + 1e-9)
     paths.append(_two_panel(
         result, vy, "speed along Y [m/s]", "lateral speed", "", outdir / "fig12_speed_y.png",
         f"Fig. 12: lateral speed amplitude {_half_ptp(vy[zsel]):.3g} m/s"))
     paths.append(_two_panel(
         result, np.asarray(result.yaw, float) * _DEG, "swing [deg]", "swing about the centre of mass",
         "paper: 5.56 deg", outdir / "fig13_swing.png",
-        f"Fig. 13: swing amplitude {math.degrees(m.yaw_amplitude):.3g} deg" if m else "Fig. 13"))
+        f"Fig. 13: swing amplitude {math.degrees(m.yaw_amplitude):.3g} deg" if m else "Fig. 13",
+        paper=(PAPER_VALUES["swing_amplitude_deg"], "paper: $\\pm$5.56 deg about the mean"),
+        paper_offset=float(np.mean(np.asarray(result.yaw, float)[zsel]) * _DEG)))
     # Fig. 14: theta4 as eqs. 9-10 use it, the fin's angle to the world X axis (yaw + joint
     # angle; docs/model.md point 2), with the joint angle (relative to the body) dashed.
     theta4 = (np.asarray(result.yaw, float) + np.asarray(result.fin_angle, float)) * _DEG
     joint = np.asarray(result.fin_angle, float) * _DEG
-    z0, z1 = _zoom(t)
-    fig, axes = _figure(2, 1, (7.5, 5.5))
+    fig, axes = _figure(2, 1, (8.5, 5.8))
     for ax, sel, title in ((axes[0, 0], np.ones_like(t, dtype=bool), "(a) the envelope of oscillation of the caudal fin"),
                            (axes[1, 0], zsel, f"(b) between {z0:g} and {z1:g} s")):
-        ax.plot(t[sel], theta4[sel], lw=0.9, label="theta4 (to the world X axis)")
+        ax.plot(t[sel], theta4[sel], lw=0.9, label="$\\theta_4$ (to the world X axis)")
         ax.plot(t[sel], joint[sel], "--", lw=0.7, label="fin joint angle (to the body)")
+        _paper_line(ax, PAPER_VALUES["fin_amplitude_deg"], "paper: $\\pm$18.7 deg")
         ax.set_xlabel("time [s]")
         ax.set_ylabel("fin angle [deg]")
         ax.set_title(title, fontsize=10)
         ax.grid(True, alpha=0.3)
-    axes[1, 0].legend(fontsize=8, loc="upper right")
+        _legend_right(ax)
     if m is not None:
         from .metrics import oscillation_amplitude
 

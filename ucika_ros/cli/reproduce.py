@@ -23,7 +23,10 @@ def add_parser(subparsers) -> None:
                    help="also write the table as JSON ({\"profile\": NAME, quantity: {paper, model, "
                         "unit}}); without --profile, of the params file's profile")
     p.add_argument("--figures", metavar="DIR",
-                   help="also write the paper's Figures 7-14 as PNG into DIR (of the same profile as --json)")
+                   help="also write the paper's Figures 7-14 into DIR (of the same profile as --json)")
+    p.add_argument("--format", dest="figure_format", choices=("png", "pdf", "svg"), default="png",
+                   help="format of the figures (default png; pdf and svg are vector)")
+    p.add_argument("--dpi", type=float, default=200, metavar="N", help="resolution of PNG figures (default 200)")
     p.set_defaults(func=run)
 
 
@@ -63,8 +66,13 @@ def run(args) -> int:
     if args.figures:
         from ..analysis.figures import write_paper_figures
 
+        from ..analysis.errors import AnalysisError
+
         try:
-            paths = write_paper_figures(results[own.profile], Path(args.figures))
+            paths = write_paper_figures(results[own.profile], Path(args.figures), fmt=args.figure_format,
+                                        dpi=args.dpi)
+        except AnalysisError as err:
+            raise UserError(str(err)) from None
         except OSError as err:
             raise UserError(f"--figures: cannot write into '{args.figures}': "
                             f"{err.strerror or err}") from None
