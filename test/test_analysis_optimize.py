@@ -21,7 +21,7 @@ from ucika_ros.model.parameters import ParameterError
 
 ROOT = Path(__file__).resolve().parents[1]
 # Short real-model runs: at 1.8-2.5 Hz the speed is within 5 % of its limit after 8-16 s.
-FAST = EvalSettings(duration=8.0, max_duration=16.0, drift_tolerance=0.05)
+FAST = EvalSettings(duration=8.0, max_duration=16.0, drift_tolerance=0.05, output_rate=50.0)
 
 
 # ------------------------------------------------------------------ synthetic problems (known optima)
@@ -201,7 +201,7 @@ def test_a_real_single_variable_optimum_matches_a_dense_scan():
 def _cli_args(out, ckpt, budget=20):
     return ["optimize", "--var", "frequency=1.8:2.5", "--var", "fin.spring_stiffness=0.5:4", "--objective", "speed",
             "--budget", str(budget), "--popsize", "4", "--duration", "8", "--max-duration", "16",
-            "--drift-tolerance", "0.05", "--workers", "2",
+            "--drift-tolerance", "0.05", "--output-rate", "50", "--workers", "2",
             "--checkpoint", str(ckpt), "--out", str(out), "--no-progress", "--slice-points", "3"]
 
 

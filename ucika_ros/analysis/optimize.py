@@ -235,7 +235,7 @@ class EvalSettings:
     max_duration: float = 160.0      # s, the run is doubled up to this
     drift_tolerance: float = 0.005   # relative change of the cruise speed over the window
     periods: float = 5.0             # cruising window, tail-beat periods
-    output_rate: float = 50.0        # Hz
+    output_rate: float = 200.0       # Hz: the window means of P_m need it (docs/optimize.md)
     limits: Limits = Limits()
 
     def validate(self) -> "EvalSettings":
@@ -245,6 +245,8 @@ class EvalSettings:
             raise AnalysisError(f"--max-duration {self.max_duration!r}: give at least --duration")
         if not (math.isfinite(self.drift_tolerance) and self.drift_tolerance > 0):
             raise AnalysisError(f"drift tolerance {self.drift_tolerance!r}: give a positive number")
+        if not (math.isfinite(self.output_rate) and self.output_rate > 0):
+            raise AnalysisError(f"--output-rate {self.output_rate!r}: give a positive number of Hz")
         if not (math.isfinite(self.periods) and self.periods >= 1):
             raise AnalysisError(f"--periods {self.periods!r}: give at least 1")
         self.limits.validate()
@@ -771,7 +773,8 @@ def _search(problem: Problem, ev: _Evaluator, objective: Objective, budget_end: 
         def stop(intermediate_result=None):
             nonlocal generations
             generations += 1
-            return ev.count + members > de_end
+            # Without a feasible design there is nothing to polish: DE may use the polish's share.
+            return ev.count + members > (de_end if state["best"] is not None else budget_end)
 
         res = differential_evolution(
             de_energy, [(0.0, 1.0)] * n, constraints=[NonlinearConstraint(de_constraints, 0.0, np.inf)],
@@ -896,7 +899,7 @@ _HARD = {"linkage": "the linkage does not close beyond it: no design exists ther
 
 
 def _constraint_costs(problem: Problem, ev: _Evaluator, best: dict, objective: Objective, polish_budget: int,
-                      seed: int, relax: float = 0.1, active: float = 0.02) -> list[dict]:
+                      seed: int, relax: float = 0.1, active: float = 0.05) -> list[dict]:
     """What each constraint costs at the optimum: the objective when the constraint's margin is
     relaxed by ``relax`` (Lagrange-style: a finite-difference shadow price) and when it is dropped,
     each from a local re-optimisation (COBYQA from the optimum, ``polish_budget`` evaluations)."""
@@ -911,6 +914,11 @@ def _constraint_costs(problem: Problem, ev: _Evaluator, best: dict, objective: O
                  "shadow_price": None, "note": ""}
         if c in _HARD:
             entry["note"] = _HARD[c]
+        elif not entry["active"]:
+            # Complementary slackness: a constraint with slack has a zero multiplier.
+            entry["relaxed"] = entry["dropped"] = f0
+            entry["shadow_price"] = 0.0
+            entry["note"] = f"inactive (margin > {active:g}): a small change of its limit changes nothing"
         else:
             for key, extra in (("relaxed", lambda r, c=c: {c: float(r[f"margin_{c}"]) + relax}),
                                ("dropped", lambda r, c=c: {c: 1.0})):
@@ -1016,8 +1024,9 @@ def optimize(problem: Problem, budget: int = 400, popsize: int = 8, polish_fract
             slices = _slices(problem, ev, best, slice_points)
             if constraint_costs:
                 ref = first.best if two else best
-                costs = _constraint_costs(problem, ev, ref, o1, max(2 * len(problem.variables) + 4,
-                                                                     int(round(polish_fraction * share))), seed)
+                n = len(problem.variables)
+                local = max(2 * n + 4, min(8 * n, int(round(polish_fraction * share))))
+                costs = _constraint_costs(problem, ev, ref, o1, local, seed)
     finally:
         bar.close()
         backend.close()

@@ -57,6 +57,9 @@ def add_parser(subparsers) -> argparse.ArgumentParser:
     parser.add_argument("--drift-tolerance", type=float, default=ev.drift_tolerance, metavar="F",
                         help=f"steady when the cruise speed changes by less than this fraction over the window "
                              f"(default {ev.drift_tolerance:g})")
+    parser.add_argument("--output-rate", type=float, default=ev.output_rate, metavar="HZ",
+                        help=f"samples per second of each run (default {ev.output_rate:g}; the power means "
+                             "over the window need it)")
     parser.add_argument("--periods", type=float, default=ev.periods, metavar="N",
                         help=f"cruising window: the last N tail-beat periods (default {ev.periods:g})")
     parser.add_argument("--stall-angle", type=float, default=lim.stall_angle, metavar="DEG",
@@ -94,7 +97,7 @@ def run(args) -> int:
     source = f"profile '{base.profile}'" + (f", file {args.params}" if args.params else "")
     try:
         settings = EvalSettings(duration=args.duration, max_duration=args.max_duration, periods=args.periods,
-                                drift_tolerance=args.drift_tolerance,
+                                drift_tolerance=args.drift_tolerance, output_rate=args.output_rate,
                                 limits=Limits(stall_angle=args.stall_angle, stall_fraction=args.stall_fraction,
                                               max_fin_joint=args.max_fin_joint, max_theta3=args.max_theta3))
         problem = model_problem(args.var, args.objective, base=base, settings=settings,
