@@ -20,6 +20,9 @@ def test_a_bad_initial_pose_is_one_line_naming_the_option(tmp_path, capsys, text
     err = capsys.readouterr().err.strip().splitlines()
     assert len(err) == 1 and "--initial-pose" in err[0] and "X,Y,YAW" in err[0], err
     assert not (tmp_path / "b").exists()
+    assert main(["run", "--duration", "1", "--no-bag", f"--initial-pose={text}"]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and "ucika run: error: --initial-pose" in err[0], err
 
 
 @pytest.mark.ros
