@@ -19,9 +19,11 @@ electrical_power_estimate
 
 Grid axes are ``NAME=START:STOP:N`` (N values, ends included, numpy.linspace) of model
 parameters; the pseudo-parameter ``frequency`` (Hz) sets ``scenario.torque`` through the
-inverse of the motor curve (eq. 22). The points run on all local cores
-(``concurrent.futures.ProcessPoolExecutor``), in this process (``workers=1``), or on a
-Dask cluster (``scheduler=ADDRESS``, ``dask.distributed.Client``).
+inverse of the motor curve (eq. 22). Locally the points run in batches, each integrated in
+one compiled call (``run_points``, ``ucika_ros.model.simulate_batch``): in this process
+(``workers=1`` or a small grid) or on a pool of one process per core
+(``concurrent.futures.ProcessPoolExecutor``); or one by one on a Dask cluster
+(``scheduler=ADDRESS``, ``dask.distributed.Client``).
 """
 
 from __future__ import annotations
@@ -40,7 +42,7 @@ import numpy as np
 
 from .errors import AnalysisError
 
-__all__ = ["SweepAxis", "SweepResult", "parse_axis", "grid_points", "run_point", "sweep",
+__all__ = ["SweepAxis", "SweepResult", "parse_axis", "grid_points", "run_point", "run_points", "sweep",
            "write_sweep_csv", "write_sweep_plots", "RESULT_COLUMNS", "PSEUDO_PARAMETERS"]
 
 PSEUDO_PARAMETERS = ("frequency",)
@@ -111,12 +113,44 @@ def _point_params(base_flat: Mapping[str, Any], point: Mapping[str, float]):
     return params
 
 
+def run_points(points: Sequence[Mapping[str, float]], base_flat: Mapping[str, Any],
+               duration: float | None = None, periods: float = 5,
+               output_rate: float = 50.0) -> list[dict[str, Any]]:
+    """Grid points as one batch: every run integrated in one compiled call
+    (``simulate_batch``, parallel over the cores), then each point's metrics and powers as
+    in :func:`run_point`. Rows in the order of ``points``."""
+    from ucika_ros.model import simulate_batch
+
+    started = time.perf_counter()
+    params, failed = [], {}
+    for i, point in enumerate(points):
+        try:
+            params.append(_point_params(base_flat, point))
+        except Exception as err:  # reported in the row, as run_point does
+            failed[i] = err
+            params.append(None)
+    good = [i for i, p in enumerate(params) if p is not None]
+    runs = simulate_batch([params[i] for i in good], duration=duration,
+                          torques=[float(params[i]["scenario.torque"]) for i in good],
+                          output_rate=output_rate, errors="return")
+    results = dict(zip(good, runs))
+    share = (time.perf_counter() - started) / max(1, len(points))  # the batch's wall time per run
+    rows = []
+    for i, point in enumerate(points):
+        row = run_point(point, base_flat, duration, periods, output_rate, result=results.get(i, failed.get(i)))
+        row["wall_time"] += share
+        rows.append(row)
+    return rows
+
+
 def run_point(point: Mapping[str, float], base_flat: Mapping[str, Any], duration: float | None = None,
-              periods: float = 5, output_rate: float = 50.0) -> dict[str, Any]:
+              periods: float = 5, output_rate: float = 50.0, result: Any = None) -> dict[str, Any]:
     """One grid point: simulate, then the metrics and powers (see the module docstring).
 
     A top-level function of plain data in and out, so that process pools and Dask workers
     can run it. Errors of one point are reported in its ``error`` column, not raised.
+    ``result``: the point's run (a SimResult) or its error, when already integrated
+    (:func:`run_points`).
     """
     from ucika_ros.model import simulate
 
@@ -130,7 +164,10 @@ def run_point(point: Mapping[str, float], base_flat: Mapping[str, Any], duration
         params = _point_params(base_flat, point)
         torque = float(params["scenario.torque"])
         row["torque"] = torque
-        result = simulate(params, duration=duration, torque=torque, output_rate=output_rate)
+        if isinstance(result, Exception):
+            raise result
+        if result is None:
+            result = simulate(params, duration=duration, torque=torque, output_rate=output_rate)
         freq = float(np.median(result.frequency))
         if not freq > 0:
             raise AnalysisError("the tail does not beat (frequency 0: torque at or past stall)")
@@ -182,8 +219,9 @@ def sweep(axes: Sequence[SweepAxis | str], base_params=None, duration: float | N
     """Run every grid point and collect the rows in grid order.
 
     ``scheduler``: a Dask scheduler address (``tcp://127.0.0.1:8786``) or a
-    ``dask.distributed.Client``; otherwise a local process pool of ``workers`` processes
-    (default: all cores; 1 runs in this process).
+    ``dask.distributed.Client``; otherwise local, in compiled batches: on a pool of
+    ``workers`` processes (default: one per core for a grid of POOL_MIN_POINTS points or
+    more) or in this process (``workers=1``, or a smaller grid by default).
     """
     from ucika_ros.model.parameters import load_parameters
 
@@ -210,23 +248,35 @@ def sweep(axes: Sequence[SweepAxis | str], base_params=None, duration: float | N
     try:
         if scheduler is not None:
             backend = _run_dask(points, args, scheduler, done, connect_timeout)
-        elif (workers or os.cpu_count() or 1) <= 1 or len(points) == 1:
-            backend = "serial"
-            for i, p in enumerate(points):
-                done(i, run_point(p, *args))
         else:
-            import multiprocessing
-            from concurrent.futures import ProcessPoolExecutor, as_completed
-
+            # Local: batches of runs, each integrated in one compiled call (run_points). The
+            # metrics of each run are Python, so a large grid (or workers > 1) also spreads the
+            # batches over a pool of single-threaded processes, one per core.
             n = min(workers or os.cpu_count() or 1, len(points))
-            backend = f"process pool ({n} workers)"
-            # spawn, not fork: the progress bar (and a caller's threads) may hold locks that a
-            # forked child would inherit; spawned children get this process's sys.path.
-            context = multiprocessing.get_context("spawn")
-            with ProcessPoolExecutor(max_workers=n, mp_context=context) as pool:
-                futures = {pool.submit(run_point, p, *args): i for i, p in enumerate(points)}
-                for fut in as_completed(futures):
-                    done(futures[fut], fut.result())
+            pool = n > 1 and (workers is not None or len(points) >= POOL_MIN_POINTS)
+            size = _batch_size(len(points), n) if pool else _batch_size(len(points), 1)
+            if pool:
+                size = min(size, -(-len(points) // n))  # at least one batch per worker
+            batches = [list(range(i, min(i + size, len(points)))) for i in range(0, len(points), size)]
+            if not pool:
+                backend = "serial"
+                for batch in batches:
+                    for i, row in zip(batch, run_points([points[i] for i in batch], *args)):
+                        done(i, row)
+            else:
+                import multiprocessing
+                from concurrent.futures import ProcessPoolExecutor, as_completed
+
+                backend = f"process pool ({n} workers, compiled batches of {size})"
+                # spawn, not fork: the progress bar (and a caller's threads) may hold locks that a
+                # forked child would inherit; spawned children get this process's sys.path.
+                context = multiprocessing.get_context("spawn")
+                with ProcessPoolExecutor(max_workers=n, mp_context=context, initializer=_one_thread) as pool:
+                    futures = {pool.submit(run_points, [points[i] for i in batch], *args): batch
+                               for batch in batches}
+                    for fut in as_completed(futures):
+                        for i, row in zip(futures[fut], fut.result()):
+                            done(i, row)
     finally:
         bar.close()
     result = SweepResult(axes=list(axes), rows=[r for r in rows if r is not None], duration=duration,
@@ -235,6 +285,26 @@ def sweep(axes: Sequence[SweepAxis | str], base_params=None, duration: float | N
     if failed:
         result.notes.append(f"{len(failed)} of {len(result.rows)} runs failed; see the error column")
     return result
+
+
+#: Without an explicit ``workers``, grids smaller than this run in this process (a worker
+#: process takes ~1 s to start and load the compiled code).
+POOL_MIN_POINTS = 64
+
+
+def _batch_size(points: int, workers: int) -> int:
+    """Runs per compiled batch: a few batches per worker (progress, balance), 8 to 256 runs."""
+    return max(8, min(256, -(-points // (4 * max(1, workers)))))
+
+
+def _one_thread() -> None:
+    """Pool initializer: one compiled thread per worker process (the pool has one per core)."""
+    try:
+        import numba
+
+        numba.set_num_threads(1)
+    except ImportError:
+        pass
 
 
 def _run_dask(points, args, scheduler, done, connect_timeout: float = 10.0) -> str:
