@@ -297,7 +297,8 @@ def test_optimize_on_a_dask_local_cluster():
     problem = model_problem(["frequency=1.8:2.5"], "speed", base=base, settings=FAST, constraints=("model",))
     kwargs = dict(budget=12, popsize=6, progress=False, slice_points=0, constraint_costs=False)
     local = optimize(problem, workers=1, **kwargs)
-    with distributed.LocalCluster(host="127.0.0.1", dashboard_address=None, n_workers=2, threads_per_worker=1,
+    with distributed.LocalCluster(host="127.0.0.1", dashboard_address="127.0.0.1:0",
+                                  scheduler_kwargs={"dashboard": False}, n_workers=2, threads_per_worker=1,
                                   processes=True) as cluster:
         remote = optimize(problem, scheduler=cluster.scheduler_address, **kwargs)
     assert remote.backend.startswith("dask")

@@ -102,7 +102,8 @@ def test_a_failing_point_is_reported_not_raised():
 def test_sweep_on_a_dask_local_cluster(tmp_path):
     distributed = pytest.importorskip("dask.distributed")
     base = load_parameters()
-    with distributed.LocalCluster(host="127.0.0.1", dashboard_address=None, n_workers=2, threads_per_worker=1,
+    with distributed.LocalCluster(host="127.0.0.1", dashboard_address="127.0.0.1:0",
+                                  scheduler_kwargs={"dashboard": False}, n_workers=2, threads_per_worker=1,
                                   processes=True) as cluster:
         assert cluster.scheduler_address.startswith("tcp://127.0.0.1:")
         result = sweep(AXES[:1], duration=DURATION, scheduler=cluster.scheduler_address, progress=False)

@@ -436,8 +436,10 @@ class BagWriter:
             return
         info = self.metadata()
         # rosbag2's MCAP storage keeps a copy of the bag metadata in the file itself.
-        serialized = yaml.dump(info, Dumper=_IndentedDumper, sort_keys=False,
-                               default_flow_style=False, width=1 << 20)
+        # (libyaml's emitter when there is one: the copy is read back by YAML parsers only,
+        # and the Python emitter was most of a small bag's close)
+        serialized = yaml.dump(info, Dumper=getattr(yaml, "CSafeDumper", _IndentedDumper),
+                               sort_keys=False, default_flow_style=False, width=1 << 20)
         self._guard(self._writer.add_metadata, "rosbag2", {"serialized_metadata": serialized})
         self._guard(self._writer.finish)
         self.closed = True
