@@ -130,3 +130,31 @@ def test_cli_sweep(tmp_path, capsys):
     assert main(["sweep", "--param", "drag.cx=1:2:2", "--out", str(out), "--scheduler",
                  "tcp://127.0.0.1:1", "--scheduler-timeout", "1", "--duration", "2"]) == 2
     assert "cannot reach the Dask scheduler" in capsys.readouterr().err
+
+
+def test_cli_sweep_with_tank_trials_over_frequency(tmp_path, capsys):
+    """`ucika sweep --tank`: the trials' points over the model's curves against frequency."""
+    from ucika_ros.analysis.batch import measure_trials, measured_points
+    from ucika_ros.analysis.synthetic import synthetic_trajectory
+    from ucika_ros.analysis.tank import write_tank_csv
+
+    trials = tmp_path / "trials"
+    trials.mkdir()
+    for f, u in ((0.8, 0.15), (1.2, 0.22)):
+        write_tank_csv(synthetic_trajectory(duration=8, rate=50, frequency=f, speed=u, tau=0.0),
+                       trials / f"t{f}.csv")
+    (trials / "empty.csv").write_text("")
+    rows = measure_trials([trials / "t0.8.csv", trials / "t1.2.csv", trials / "empty.csv"])
+    pts = measured_points(rows)
+    assert np.allclose(pts["frequency"], [0.8, 1.2], rtol=2e-3) and np.allclose(pts["cruise_speed"], [0.15, 0.22],
+                                                                                rtol=5e-3)
+    assert "no header row" in rows[2]["error"]
+    out = tmp_path / "sw"
+    assert main(["sweep", "--param", "frequency=0.8:1.2:2", "--duration", "8", "--workers", "1", "--out", str(out),
+                 "--tank", str(trials)]) == 0
+    err = capsys.readouterr().err
+    assert "empty.csv" in err
+    assert (out / "cruise_speed.png").is_file()
+    assert main(["sweep", "--param", "drag.cx=0.3:0.4:2", "--duration", "8", "--workers", "1", "--out",
+                 str(tmp_path / "s2"), "--tank", str(trials / "t0.8.csv")]) == 0
+    assert "only against a first axis 'frequency'" in capsys.readouterr().err

@@ -22,7 +22,7 @@ import numpy as np
 from .errors import AnalysisError
 
 __all__ = ["BatchResult", "tank_files", "compare_batch", "model_curve", "write_batch_report", "BATCH_QUANTITIES",
-           "measured_points"]
+           "measured_points", "measure_trials"]
 
 #: (name, axis label) of the quantities plotted against frequency.
 BATCH_QUANTITIES = (("cruise_speed", "cruise speed [m/s]"), ("body_lengths_per_second", "speed [body lengths/s]"),
@@ -131,6 +131,38 @@ def compare_batch(model: Any, files: Sequence[str | Path], tank_options: Mapping
                        rows=rows, curve=curve, comparisons=comps, warnings=warnings, failures=failures,
                        settings={"periods": periods, "duration": duration, "tank_options": dict(tank_options or {}),
                                  "body_length": length})
+
+
+def measure_trials(files: Sequence[str | Path], tank_options: Mapping[str, Any] | None = None, periods: float = 5,
+                   body_length: float | None = None, accept_implausible: bool = False) -> list[dict[str, Any]]:
+    """Each trial's frequency and quantities (rows as in :class:`BatchResult`, no model side)."""
+    from .compare import MIN_PERIODS, _body_length, load_record
+    from .metrics import compute_metrics
+    from .plausibility import check_plausible
+    from .tank import TankSummary
+
+    length = _body_length(body_length, None)
+    rows = []
+    for path in files:
+        name = Path(path).name
+        try:
+            rec = load_record(path, "tank", **dict(tank_options or {}))
+            if isinstance(rec, TankSummary):
+                values = rec.values()
+                if values.get("cruise_speed") is not None:
+                    values["body_lengths_per_second"] = values["cruise_speed"] / length
+            else:
+                values = compute_metrics(rec, periods=periods, body_length=length, min_periods=MIN_PERIODS).quantities()
+            check_plausible(values, length, name, accept=accept_implausible)
+        except AnalysisError as err:
+            rows.append({"file": name, "error": str(err)})
+            continue
+        if not values.get("tail_beat_frequency"):
+            rows.append({"file": name, "error": "no tail-beat frequency"})
+            continue
+        rows.append({"file": name, "frequency": values["tail_beat_frequency"],
+                     "tank": {k: values.get(k) for k, _ in BATCH_QUANTITIES}})
+    return rows
 
 
 def measured_points(rows: Sequence[Mapping[str, Any]]) -> dict[str, np.ndarray]:

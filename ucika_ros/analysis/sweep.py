@@ -358,8 +358,13 @@ _PLOTTED = (("cruise_speed", "cruise speed [m/s]"), ("strouhal", "Strouhal numbe
             ("mechanical_power", "mechanical power P_m [W]"))
 
 
-def write_sweep_plots(result: SweepResult, outdir: str | Path) -> list[Path]:
-    """One PNG per result quantity against the first axis; one curve per value of the others."""
+def write_sweep_plots(result: SweepResult, outdir: str | Path,
+                      measured: Mapping[str, np.ndarray] | None = None) -> list[Path]:
+    """One PNG per result quantity against the first axis; one curve per value of the others.
+
+    ``measured`` (``batch.measured_points``: frequency and quantities of tank trials) is drawn
+    as points over the curves when the first axis is ``frequency``.
+    """
     from matplotlib.backends.backend_agg import FigureCanvasAgg
     from matplotlib.figure import Figure
 
@@ -384,11 +389,16 @@ def write_sweep_plots(result: SweepResult, outdir: str | Path) -> list[Path]:
                 break
             idx = sorted(idx, key=lambda i: xs[i])
             name = ", ".join(f"{a.name}={v:.4g}" for a, v in zip(others, combo)) or None
-            ax.plot(xs[idx], ys[idx], "o-", ms=3, label=name)
-        ax.set_xlabel(first.name)
+            ax.plot(xs[idx], ys[idx], "o-", ms=3, label=name or "model")
+        if measured is not None and first.name == "frequency" and key in measured:
+            ok = np.isfinite(measured[key])
+            if ok.any():
+                ax.plot(measured["frequency"][ok], measured[key][ok], "s", color="k", ms=5, mfc="none",
+                        label=f"tank trials ({int(ok.sum())})")
+        ax.set_xlabel("tail-beat frequency [Hz]" if first.name == "frequency" else first.name)
         ax.set_ylabel(label)
         ax.grid(True, alpha=0.3)
-        if others:
+        if others or measured is not None:
             ax.legend(fontsize=7)
         ax.set_title(f"{label} ({result.duration:g} s runs, last {result.periods:g} periods)", fontsize=9)
         fig.tight_layout()

@@ -3,8 +3,10 @@
 from __future__ import annotations
 
 import argparse
+import sys
 
 from ucika_ros.cli.errors import UserError
+from ucika_ros.cli.tank_options import add_tank_options, tank_options
 from ucika_ros.cli.model_options import add_model_arguments, model_parameters
 
 
@@ -33,6 +35,10 @@ def add_parser(subparsers) -> argparse.ArgumentParser:
                         help="cruising window: the last N tail-beat periods (default 5)")
     parser.add_argument("--progress", action=argparse.BooleanOptionalAction, default=None,
                         help="progress bar on stderr (default: when stderr is a terminal)")
+    parser.add_argument("--tank", action="append", metavar="DIR_OR_FILE",
+                        help="tank trials to draw over the curves of a 'frequency' axis (a directory or "
+                             "files; repeat the option); read with the options below")
+    add_tank_options(parser)
     parser.set_defaults(func=run)
     return parser
 
@@ -55,9 +61,25 @@ def run(args) -> int:
         raise UserError(str(err)) from None
     except OSError as err:
         raise UserError(f"cannot reach the Dask scheduler '{args.scheduler}': {err}") from None
+    measured = None
+    if args.tank:
+        from ucika_ros.analysis.batch import measure_trials, measured_points, tank_files
+
+        try:
+            rows = measure_trials(tank_files(args.tank), tank_options(args), periods=args.periods,
+                                  body_length=args.body_length, accept_implausible=args.accept_implausible)
+        except AnalysisError as err:
+            raise UserError(str(err)) from None
+        for row in rows:
+            if row.get("error"):
+                print(f"ucika sweep: warning: {row['file']}: {row['error']}", file=sys.stderr)
+        measured = measured_points(rows)
+        if result.axes[0].name != "frequency":
+            print("ucika sweep: warning: the tank trials are drawn only against a first axis 'frequency' "
+                  "(--param frequency=START:STOP:N first)", file=sys.stderr)
     try:
         csv_path = write_sweep_csv(result, f"{args.out}/sweep.csv")
-        pngs = write_sweep_plots(result, args.out)
+        pngs = write_sweep_plots(result, args.out, measured=measured)
     except OSError as err:
         raise UserError(f"cannot write into '{args.out}': {err}") from None
     print(f"{len(result.rows)} runs on {result.backend} in {result.wall_time:.1f} s")
