@@ -443,3 +443,37 @@ def test_an_export_line_echoes_no_huge_name(bag, tmp_path):
                               "--csv", str(tmp_path / "o.csv")])
     assert status == 2
     assert len(one_error_line(err)) < 2000
+
+
+def test_a_chunk_in_the_summary_section_is_not_inflated(tmp_path):
+    """Found by the fuzzer (benchmarks/fuzz_bag.py): the mcap library's summary reader
+    breaks up a chunk met in the summary section, decompressing it without bound (a case
+    over 5 s). No summary holds a chunk: such a summary is not used."""
+    from mcap.records import Chunk, DataEnd
+
+    path = bomb_mcap(tmp_path / "b.mcap", "zstd", 64 << 20, summary=False)
+    records = records_of_cut(path)
+    chunk = next(r for r in records if isinstance(r, Chunk))
+    records = [r for r in records if not isinstance(r, Chunk)]
+    records.insert(records.index(next(r for r in records if isinstance(r, DataEnd))) + 1, chunk)
+    write_records(path, records)
+    start = time.perf_counter()
+    try:
+        open_bag(path)
+    except BagError:
+        pass
+    assert time.perf_counter() - start < 2.0
+
+
+def records_of_cut(path: Path) -> list:
+    """The records of a file without footer (as the stream reader gives them until EOF)."""
+    from mcap.stream_reader import StreamReader
+
+    out = []
+    with open(path, "rb") as stream:
+        try:
+            for record in StreamReader(stream, emit_chunks=True).records:
+                out.append(record)
+        except Exception:  # noqa: BLE001 - the end of a file without footer
+            pass
+    return out

@@ -17,7 +17,6 @@ from typing import Any, Iterable, Iterator
 
 import yaml
 from mcap.exceptions import McapError
-from mcap.reader import make_reader
 from mcap.records import Attachment, Channel, Chunk, DataEnd, Footer, Message, Metadata, Schema
 from mcap.stream_reader import StreamReader, breakup_chunk
 
@@ -242,15 +241,80 @@ def _scan_indexed(path: Path, summary, limits: BagLimits) -> _Scan:
                 out.bad_chunks += 1
                 continue
             _take_chunk(out, chunk)
-        for kind, indexes in ((Metadata, summary.metadata_indexes),
-                              (Attachment, summary.attachment_indexes)):
+    _read_indexed_records(path, summary, out)
+    return out
+
+
+def _read_indexed_records(path: Path, summary, out: _Scan) -> None:
+    """The metadata and attachment records the summary's indexes point to (a damaged one
+    is counted in ``out.bad_records``)."""
+    from mcap.data_stream import ReadDataStream
+
+    with open(path, "rb") as stream:
+        for kind, opcode, indexes in ((Metadata, 0x0C, summary.metadata_indexes),
+                                      (Attachment, 0x09, summary.attachment_indexes)):
             for index in indexes:
                 try:
+                    stream.seek(index.offset)
+                    if stream.read(1) != bytes([opcode]):
+                        raise ValueError("not the record its index names")
                     stream.seek(index.offset + 1 + 8)
                     _take(out, kind.read(ReadDataStream(stream)))
                 except _READ_ERRORS:
                     out.bad_records += 1
-    return out
+
+
+def _header_library(path: Path) -> str:
+    from mcap.data_stream import ReadDataStream
+    from mcap.records import Header
+
+    with open(path, "rb") as stream:
+        stream.seek(len(_MAGIC))
+        if stream.read(1) != b"\x01":
+            return ""
+        stream.read(8)
+        return Header.read(ReadDataStream(stream)).library
+
+
+def _summary_of(path: Path, size: int):
+    """The summary section, read with the mcap library's records but not its reader: that
+    one breaks up a chunk found in the summary (no summary holds one; a hostile file may),
+    decompressing it without bound. None when the file has no (usable) summary."""
+    from mcap.records import AttachmentIndex, ChunkIndex, MetadataIndex, Statistics
+    from mcap.summary import Summary
+
+    footer_size = 1 + 8 + 8 + 8 + 4
+    with open(path, "rb") as stream:
+        if size < 2 * len(_MAGIC) + footer_size:
+            return None
+        stream.seek(size - len(_MAGIC) - footer_size)
+        footer = stream.read(footer_size)
+        if footer[0] != 0x02 or stream.read(len(_MAGIC)) != _MAGIC:
+            return None
+        summary_start, = struct.unpack_from("<Q", footer, 9)
+        if summary_start == 0 or summary_start > size - len(_MAGIC) - footer_size:
+            return None
+        stream.seek(summary_start)
+        summary = Summary()
+        reader = StreamReader(stream, skip_magic=True, emit_chunks=True, record_size_limit=size)
+        for record in reader.records:
+            if isinstance(record, Statistics):
+                summary.statistics = record
+            elif isinstance(record, Schema):
+                summary.schemas[record.id] = record
+            elif isinstance(record, Channel):
+                summary.channels[record.id] = record
+            elif isinstance(record, AttachmentIndex):
+                summary.attachment_indexes.append(record)
+            elif isinstance(record, ChunkIndex):
+                summary.chunk_indexes.append(record)
+            elif isinstance(record, MetadataIndex):
+                summary.metadata_indexes.append(record)
+            elif isinstance(record, (Chunk, Message)):
+                return None
+            elif isinstance(record, Footer):
+                break
+    return summary
 
 
 def _load_metadata_yaml(path: Path) -> dict[str, Any]:
@@ -312,10 +376,8 @@ class _File:
 
     def _read_summary(self):
         try:
-            with open(self.path, "rb") as stream:
-                reader = make_reader(stream, validate_crcs=True)
-                summary = reader.get_summary()
-                self.header_library = reader.get_header().library
+            self.header_library = _header_library(self.path)
+            summary = _summary_of(self.path, self.size)
         except Exception:  # a cut or damaged end of file: fall back to the scan
             return None
         if summary is None or summary.statistics is None:
@@ -399,15 +461,10 @@ class _File:
         self.compression = {c.compression for c in summary.chunk_indexes if c.compression}
         self.chunk_count = len(summary.chunk_indexes)
         self._check_chunk_indexes(summary)
-        self.metadata, self.attachments = [], []
-        try:
-            with open(self.path, "rb") as stream:
-                reader = make_reader(stream)
-                self.metadata = list(reader.iter_metadata())
-                self.attachments = list(reader.iter_attachments())
-        except Exception:
-            extra = _scan_indexed(self.path, summary, self.limits)
-            self.metadata, self.attachments = extra.metadata, extra.attachments
+        extra = _Scan(complete=True, limits=self.limits, path=self.path)
+        _read_indexed_records(self.path, summary, extra)
+        self.metadata, self.attachments = extra.metadata, extra.attachments
+        if extra.bad_records:
             self.notes.append(f"'{self.path.name}': {extra.bad_records} metadata or attachment "
                               f"record(s) are damaged and were skipped")
 
