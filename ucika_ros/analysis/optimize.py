@@ -1123,6 +1123,30 @@ def _figure(width=6.5, height=4.2, rows=1, cols=1):
     return fig, axes
 
 
+def _variable_panels(variables: Sequence[DesignVariable]):
+    """One panel per design variable, three to a row."""
+    n = len(variables)
+    cols = min(3, n)
+    rows = math.ceil(n / cols)
+    fig, axes = _figure(3.3 * cols, 2.8 * rows + 0.4, rows, cols)
+    for j in range(n, rows * cols):
+        axes[j // cols, j % cols].set_visible(False)
+    return fig, [axes[i // cols, i % cols] for i in range(n)]
+
+
+def _save_panels(fig, panels, variables, objective: Objective, path: Path, title: str) -> Path:
+    for ax, v in zip(panels, variables):
+        ax.set_xlabel(f"{v.name} [{v.unit}]" if v.unit else v.name, fontsize=8)
+        ax.set_ylabel(_axis_label(objective), fontsize=8)
+        ax.tick_params(labelsize=7)
+        ax.grid(True, alpha=0.3)
+    panels[0].legend(fontsize=6)
+    fig.suptitle(title, fontsize=9)
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    return path
+
+
 def _axis_label(o: Objective) -> str:
     return f"{o.label} [{o.unit}]" if o.unit else o.label
 
@@ -1184,12 +1208,8 @@ def write_plots(result: OptimizationResult, outdir: str | Path) -> list[Path]:
         fig.savefig(paths[-1], dpi=110)
     else:
         o = p.objectives[0]
-        n = len(p.variables)
-        cols = min(3, n)
-        rows_ = math.ceil(n / cols)
-        fig, axes = _figure(3.3 * cols, 2.8 * rows_ + 0.4, rows_, cols)
-        for i, v in enumerate(p.variables):
-            ax = axes[i // cols, i % cols]
+        fig, panels = _variable_panels(p.variables)
+        for ax, v in zip(panels, p.variables):
             if infeas:
                 ax.plot([r["values"][v.name] for r in infeas], [r[o.column] for r in infeas], "x",
                         color="0.75", ms=3, label="infeasible")
@@ -1200,26 +1220,13 @@ def write_plots(result: OptimizationResult, outdir: str | Path) -> list[Path]:
             b = result.baseline
             if b is not None and b.get(o.column) is not None:
                 ax.plot(b["values"][v.name], b[o.column], "*", color="k", ms=11, label="baseline")
-            ax.set_xlabel(f"{v.name} [{v.unit}]" if v.unit else v.name, fontsize=8)
-            ax.set_ylabel(_axis_label(o), fontsize=8)
-            ax.tick_params(labelsize=7)
-            ax.grid(True, alpha=0.3)
-        for j in range(n, rows_ * cols):
-            axes[j // cols, j % cols].set_visible(False)
-        axes[0, 0].legend(fontsize=6)
-        fig.suptitle(f"every evaluation: {o.label} against each design variable", fontsize=9)
-        fig.tight_layout()
-        paths.append(outdir / "design_space.png")
-        fig.savefig(paths[-1], dpi=110)
+        paths.append(_save_panels(fig, panels, p.variables, o, outdir / "design_space.png",
+                                  f"every evaluation: {o.label} against each design variable"))
 
     if result.slices:
         o = p.objectives[0]
-        n = len(p.variables)
-        cols = min(3, n)
-        rows_ = math.ceil(n / cols)
-        fig, axes = _figure(3.3 * cols, 2.8 * rows_ + 0.4, rows_, cols)
-        for i, v in enumerate(p.variables):
-            ax = axes[i // cols, i % cols]
+        fig, panels = _variable_panels(p.variables)
+        for ax, v in zip(panels, p.variables):
             line = result.slices.get(v.name, [])
             xs = np.array([r["values"][v.name] for r in line])
             ys = np.array([np.nan if r.get(o.column) is None else float(r[o.column]) for r in line])
@@ -1230,17 +1237,8 @@ def write_plots(result: OptimizationResult, outdir: str | Path) -> list[Path]:
             ax.plot(result.best["values"][v.name], result.best[o.column], "D", color="tab:red", label="optimum")
             if p.baseline is not None:
                 ax.axvline(p.baseline[v.name], color="k", ls=":", lw=1, label="baseline value")
-            ax.set_xlabel(f"{v.name} [{v.unit}]" if v.unit else v.name, fontsize=8)
-            ax.set_ylabel(_axis_label(o), fontsize=8)
-            ax.tick_params(labelsize=7)
-            ax.grid(True, alpha=0.3)
-        for j in range(n, rows_ * cols):
-            axes[j // cols, j % cols].set_visible(False)
-        axes[0, 0].legend(fontsize=6)
-        fig.suptitle("sensitivity: one variable at a time through the optimum", fontsize=9)
-        fig.tight_layout()
-        paths.append(outdir / "sensitivity.png")
-        fig.savefig(paths[-1], dpi=110)
+        paths.append(_save_panels(fig, panels, p.variables, o, outdir / "sensitivity.png",
+                                  "sensitivity: one variable at a time through the optimum"))
 
     if result.best is not None:
         cons = list(p.constraints)
@@ -1337,16 +1335,19 @@ def write_report(result: OptimizationResult, path: str | Path, files: Sequence[P
         lines.append(f"| {run.label} | {run.evaluations} | {run.generations} | {run.polish_evaluations} | {run.message} |")
     if result.sensitivity:
         lines += ["", "## Sensitivity at the " + ("optimum" if len(objs) == 1 else "knee"), "",
-                  "Central differences over 1 % of each variable's range (one-sided at a bound).", "",
-                  "| variable | value | bound | " + " | ".join(
+                  "Central differences over 1 % of each variable's range (one-sided at a bound). On an active "
+                  "constraint one neighbour may violate it: the derivative then says what the constraint holds back.",
+                  "",
+                  "| variable | value | bound | neighbours feasible | " + " | ".join(
                       f"d {o.name} per 1 % of range | elasticity" for o in objs) + " |",
-                  "|---|---|---" + "|---|---" * len(objs) + "|"]
+                  "|---|---|---|---" + "|---|---" * len(objs) + "|"]
         for s in result.sensitivity:
             cells = []
             for ob in objs:
                 d = s.get(ob.name)
                 cells += ["n/a", "n/a"] if d is None else [f"{d['per_percent_of_range']:+.3g}", _fmt(d["elasticity"], 3)]
-            lines.append(f"| {s['variable']} | {_fmt(s['value'], 5)} | {s['at_bound']} | " + " | ".join(cells) + " |")
+            lines.append(f"| {s['variable']} | {_fmt(s['value'], 5)} | {s['at_bound']} | "
+                         f"{'yes' if s['feasible_around'] else 'no'} | " + " | ".join(cells) + " |")
     if result.constraint_costs:
         o1 = objs[0]
         lines += ["", f"## What each constraint costs ({o1.label})", "",
