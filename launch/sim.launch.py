@@ -1,12 +1,13 @@
-"""fish_sim + motor_driver with the package's parameter file, DDS kept on loopback.
+"""fish_sim + motor_driver with the package's parameter file.
 
     ros2 launch ucika_ros sim.launch.py
     ros2 launch ucika_ros sim.launch.py params_file:=/path/to/params.yaml motor_driver:=false
 
 Arguments: ``params_file`` (default ``share/ucika_ros/config/ucika1.yaml``), ``motor_driver``
 (start the motor driver, default true), ``namespace`` (default empty), ``use_sim_time``
-(default false). ``FASTRTPS_DEFAULT_PROFILES_FILE`` is set to the package's loopback-only
-profile unless the environment already sets one.
+(default false), ``dds`` (``UCIKA_DDS`` for the nodes: empty, the default, leaves the
+choice to the nodes' rule: your DDS setup when you configured one, else the package's
+loopback-only profile; ``loopback`` or ``system`` force either; docs/nodes.md).
 """
 
 import os
@@ -46,13 +47,13 @@ def generate_launch_description():
             DeclareLaunchArgument(
                 "use_sim_time", default_value="false", description="nodes follow /clock"
             ),
-            SetEnvironmentVariable(
-                "FASTRTPS_DEFAULT_PROFILES_FILE",
-                EnvironmentVariable(
-                    "FASTRTPS_DEFAULT_PROFILES_FILE",
-                    default_value=os.path.join(share, "config", "fastdds_loopback.xml"),
-                ),
+            DeclareLaunchArgument(
+                "dds",
+                default_value=EnvironmentVariable("UCIKA_DDS", default_value=""),
+                description="UCIKA_DDS for the nodes: '' (your DDS setup if any, else "
+                "loopback), 'loopback' or 'system'",
             ),
+            SetEnvironmentVariable("UCIKA_DDS", LaunchConfiguration("dds")),
             Node(executable="fish_sim", name="fish_sim", **common),
             Node(
                 executable="motor_driver",

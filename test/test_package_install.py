@@ -532,6 +532,8 @@ def test_launch_file_against_stub_launch_and_the_installed_share(venv, monkeypat
     }
     assert Path(defaults["params_file"]) == venv / "share" / PACKAGE / "config" / "ucika1.yaml"
     assert Path(defaults["params_file"]).is_file()
+    # The launch file leaves DDS to the nodes' rule (a profile variable set here would read
+    # as the user's setup); its `dds` argument is UCIKA_DDS, by default the environment's.
     (env_action,) = [e for e in entities if type(e).__name__ == "SetEnvironmentVariable"]
-    assert env_action.args[0] == "FASTRTPS_DEFAULT_PROFILES_FILE"
-    assert Path(env_action.args[1].kwargs["default_value"]).is_file()
+    assert env_action.args[0] == "UCIKA_DDS" and env_action.args[1].args == ("dds",)
+    assert defaults["dds"].args == ("UCIKA_DDS",) and defaults["dds"].kwargs == {"default_value": ""}
