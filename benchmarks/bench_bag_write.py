@@ -114,11 +114,15 @@ def write_recorder(path: Path, messages, context) -> None:
         for topic, type_name in TOPICS:
             node.writer.add_topic(topic, type_name, None)
         on_message = node._on_message
+        # As the recorder's subscriptions do: the stamped topics count their grid gaps.
+        from ucika_ros.bag.gaps import STAMPED_TYPES, GridGaps
+
+        gaps = {topic: GridGaps() for topic, type_name in TOPICS if type_name in STAMPED_TYPES}
         for topic, type_name, data, t_ns in messages:
             # what rclpy hands a raw subscription callback with two free arguments
             info = {"source_timestamp": t_ns + 1, "received_timestamp": t_ns + 2,
                     "publication_sequence_number": 0, "reception_sequence_number": 0}
-            on_message(topic, type_name, data, info)
+            on_message(topic, type_name, gaps.get(topic), data, info)
     finally:
         node.destroy_node()  # closes the bag (summary, metadata.yaml)
 

@@ -7,7 +7,7 @@
   probes maxInitialPeersRange participants of the initial peer; its default of 4 hid the
   fifth process on).
 * A DEFAULT_FASTRTPS_PROFILES.xml in the working directory does not win: a node started
-  there opens UDP sockets on 127.0.0.1 only, and none of the decoy profile's.
+  there (motor_driver) opens UDP sockets on 127.0.0.1 only, and none of the decoy profile's.
 """
 
 from __future__ import annotations
@@ -238,8 +238,8 @@ def test_a_profile_in_the_working_directory_does_not_win(mode, repo_root, tmp_pa
         # The control: the user's setup (our profile by variable, no skip) lets the decoy win,
         # so the check below can see a profile that wins.
         env["UCIKA_DDS"] = "system"
-    sockets, err, code = _sockets_of_fish_sim(tmp_path, env)
-    assert sockets, "fish_sim opened no UDP socket"
+    sockets, err, code = _sockets_of_a_node(tmp_path, env)
+    assert sockets, "the node opened no UDP socket"
     assert {addr for addr, _ in sockets} == {"127.0.0.1"}, sockets
     assert code == 0 and f"DDS {mode}" in err, err
     if mode == "loopback":
@@ -248,8 +248,9 @@ def test_a_profile_in_the_working_directory_does_not_win(mode, repo_root, tmp_pa
         assert DECOY_PORT in {port for _, port in sockets}, sockets
 
 
-def _sockets_of_fish_sim(cwd, env):
-    proc = subprocess.Popen([sys.executable, "-m", "ucika_ros.nodes.fish_sim"], cwd=cwd,
+def _sockets_of_a_node(cwd, env):
+    # motor_driver: a node's main like any other, and quicker to start than fish_sim.
+    proc = subprocess.Popen([sys.executable, "-m", "ucika_ros.nodes.motor_driver"], cwd=cwd,
                             env=env, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
     try:
         sockets: set = set()

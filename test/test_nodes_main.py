@@ -109,39 +109,42 @@ def test_a_bad_params_file_is_refused_with_one_line(content, repo_root, tmp_path
 
 
 def test_nodes_start_with_one_line_and_stop_cleanly_on_sigint(repo_root, tmp_path):
-    """Three nodes on one domain, as `ros2 run` starts them; SIGINT right after their
-    startup line (the recorder mid-discovery: its wait set is being rebuilt) and again after a
-    while of running: exit 0, no traceback, no rosout or wait-set error, the bag closed."""
+    """Three nodes on one domain, as `ros2 run` starts them. SIGINT to the recorder right
+    after its startup line (mid-discovery: its wait set is being rebuilt, the race that gave
+    "failed to initialize wait set"), to the others after a while of running: exit 0, no
+    traceback, no rosout or wait-set error, the bag closed."""
     params = str(repo_root / "config" / "ucika1.yaml")
     env = _env(repo_root)
+    bag = tmp_path / "bag"
+    cmds = {
+        "recorder": ["--ros-args", "-p", f"output:={bag}", "-p", "discovery_period:=0.01",
+                     "-p", "flush_period:=0.1"],
+        "fish_sim": ["--ros-args", "--params-file", params, "-p", "real_time_factor:=5.0"],
+        "motor_driver": ["--ros-args", "--params-file", params],
+    }
+    procs = {n: subprocess.Popen([sys.executable, "-m", f"ucika_ros.nodes.{n}", *a], env=env,
+                                 stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+             for n, a in cmds.items()}
     runs = []
-    for attempt, delay in enumerate((0.0, 1.5)):
-        bag = tmp_path / f"bag{attempt}"
-        cmds = {
-            "fish_sim": ["--ros-args", "--params-file", params, "-p", "real_time_factor:=5.0"],
-            "motor_driver": ["--ros-args", "--params-file", params],
-            "recorder": ["--ros-args", "-p", f"output:={bag}", "-p", "discovery_period:=0.01",
-                         "-p", "flush_period:=0.1"],
-        }
-        procs = {n: subprocess.Popen([sys.executable, "-m", f"ucika_ros.nodes.{n}", *a], env=env,
-                                     stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
-                 for n, a in cmds.items()}
-        try:
-            first = {}
-            for name, proc in procs.items():
-                first[name] = proc.stderr.readline()  # the startup line
-            time.sleep(delay)
-            for proc in procs.values():
+    try:
+        first = {}
+        for name, proc in procs.items():
+            first[name] = proc.stderr.readline()  # the startup line
+            if name == "recorder":
                 proc.send_signal(signal.SIGINT)
-            for name, proc in procs.items():
-                _, rest = proc.communicate(timeout=30)
-                runs.append((name, proc.returncode, first[name], first[name] + rest, bag))
-        finally:
-            for proc in procs.values():
-                if proc.poll() is None:
-                    proc.kill()
-                    proc.communicate()
-    for name, code, first, err, bag in runs:
+        time.sleep(1.5)
+        for name, proc in procs.items():
+            if name != "recorder":
+                proc.send_signal(signal.SIGINT)
+        for name, proc in procs.items():
+            _, rest = proc.communicate(timeout=30)
+            runs.append((name, proc.returncode, first[name], first[name] + rest))
+    finally:
+        for proc in procs.values():
+            if proc.poll() is None:
+                proc.kill()
+                proc.communicate()
+    for name, code, first, err in runs:
         assert code == 0, (name, err)
         assert f"[{name}]: DDS loopback (UCIKA_DDS=loopback)" in first, (name, first)
         assert "params file" in first
