@@ -184,6 +184,7 @@ def test_cache_is_keyed_on_every_model_source(tmp_path):
     locator = ModelCacheLocator.from_function(core.fish._adaptive.py_func, core.fish._adaptive.py_func.__code__.co_filename)
     assert locator is not None
     assert locator.get_source_stamp() == source_fingerprint()
+    assert locator.get_cache_path().endswith(source_fingerprint()[:16])  # one directory per version
     assert os.access(locator.get_cache_path(), os.W_OK)
     index = [p.name for p in os.scandir(locator.get_cache_path()) if p.name.startswith("integrator.fish___adaptive")]
     assert index, "the compiled adaptive driver is not in the disk cache"

@@ -378,7 +378,8 @@ def sim_messages(stamp_ns: int, state: Sequence[float], kinematics: Any,
     else:
         theta1 = float(_get(kinematics, "theta1"))
         theta1_rate = float(_get(kinematics, "theta1_rate", "rate1"))
-    link = _get(kinematics, "linkage", default=kinematics)  # dynamics.Kinematics.linkage
+    link = kinematics if _get(kinematics, "theta3") is not None else _get(  # dynamics.Kinematics
+        kinematics, "linkage", default=kinematics)
     theta3 = float(_get(link, "theta3"))
     theta3_rate = float(_get(link, "theta3_rate", "rate3"))
     out: list[tuple[str, Any]] = [
@@ -424,7 +425,8 @@ class SimMessageCache:
         else:
             theta1 = float(_get(kinematics, "theta1"))
             theta1_rate = float(_get(kinematics, "theta1_rate", "rate1"))
-        link = _get(kinematics, "linkage", default=kinematics)
+        link = kinematics if _get(kinematics, "theta3") is not None else _get(
+            kinematics, "linkage", default=kinematics)
         theta3 = float(_get(link, "theta3"))
         theta3_rate = float(_get(link, "theta3_rate", "rate3"))
         _check("joint state", theta1, theta1_rate, theta3, theta3_rate)

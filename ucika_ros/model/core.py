@@ -54,9 +54,10 @@ def fish_rhs(m, t, stage, y, out):
 @jit
 def batch_select(batch, r):
     """System r of a batch: (coefficients, tail, limits, amplitudes, starts, phases, omegas),
-    one row (or value) per run."""
-    k, tail, limits, amplitudes, starts, phases, omegas = batch
-    return (k[r], tail[r], limits[r], amplitudes[r], starts[r], phases[r], omegas[r], NO_SAMPLES)
+    one row (or value) per run, and the (empty) samples all share. (An argument, not the
+    global NO_SAMPLES: numba types a global array as read-only, a second specialisation.)"""
+    k, tail, limits, amplitudes, starts, phases, omegas, samples = batch
+    return (k[r], tail[r], limits[r], amplitudes[r], starts[r], phases[r], omegas[r], samples)
 
 
 #: The RKF45 drivers on the fish model: compiled when numba is enabled.

@@ -19,7 +19,7 @@ would dominate (see benchmarks/bench_model.py).
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from typing import Callable, Sequence
 
 from .hydro import ellipsoid_added_mass, elliptic_plate_added_mass_ratio, helmbold_lift_factor
@@ -68,13 +68,25 @@ class Readings:
 class Kinematics:
     """Where the robot's parts are at one instant (world frame, m, rad)."""
 
-    linkage: LinkageState
     points: dict[str, tuple[float, float]]  # M, O, C, F, G
     fin_point_velocity: tuple[float, float]  # velocity of G (eq. 13's U is its norm)
     angle_of_attack: float  # eq. 19 [rad]
     fin_normal_force: float  # F_L + F_I along the fin's normal [N] (eqs. 17-21)
     thrust: float  # fin force along the body x axis [N]
     lateral_force: float  # fin force along the body y axis [N]
+    theta3: float  # link 3's angle (the tail polynomial, exact to 1e-12 rad) [rad]
+    theta3_rate: float  # [rad/s]
+    _exact: Callable[[], LinkageState] = field(repr=False, compare=False, default=None)
+
+    @property
+    def linkage(self) -> LinkageState:
+        """The exact solution of eqs. 2-8 at this instant (solved when first asked: it costs
+        more than the rest of this object, and a publish tick needs only theta3)."""
+        cached = self.__dict__.get("_linkage")
+        if cached is None:
+            cached = self._exact()
+            object.__setattr__(self, "_linkage", cached)
+        return cached
 
 
 
@@ -398,7 +410,6 @@ class FishModel:
         """Positions of M, O, C, F, G and the fin's forces for a state and actuation sample."""
         x, y, yaw, fin, vx, vy, wyaw, wfin = (float(v) for v in state)
         theta1, w1, a1 = (float(v) for v in sample)
-        link = self.linkage.solve(theta1, w1, a1)
         theta3, w3, a3 = self._tail.evaluate(theta1, w1, a1)
         out = _fish_accelerations(self.coefficients, yaw, fin, vx, vy, wyaw, wfin, theta1, w1, a1, theta3, w3, a3)
         rgx, rgy, vgx, vgy, normal, nx, ny, v_n, v_t = out[4:13]
@@ -415,7 +426,7 @@ class FishModel:
         elif alpha <= -math.pi / 2:
             alpha += math.pi
         return Kinematics(
-            linkage=link,
+            theta3=theta3, theta3_rate=w3, _exact=lambda: self.linkage.solve(theta1, w1, a1),
             points={"M": (x, y), "O": o, "C": c, "F": f, "G": g},
             fin_point_velocity=(vgx, vgy),
             angle_of_attack=alpha,

@@ -10,7 +10,8 @@ and everything runs as plain Python. The Python function stays reachable as ``.p
 Compiled code is cached on disk (numba's ``cache=True``). numba checks only the source
 file of the function it loads, not the files of the functions it calls, so the cache
 here is keyed on all of ``ucika_ros/model/*.py`` at once: editing any of them recompiles
-everything (:class:`ModelCacheLocator`). The cache lives in, the first writable of:
+everything (:class:`ModelCacheLocator`), into a directory of its own per version of the
+sources (a hash of them). The cache lives under the first writable of:
 ``$NUMBA_CACHE_DIR/ucika_ros``, ``$UCIKA_CACHE_DIR``, ``$XDG_CACHE_HOME/ucika_ros/numba``
 (default ``~/.cache/ucika_ros/numba``), the system's temporary directory.
 """
@@ -92,7 +93,10 @@ if ENABLED:
         def __init__(self, py_func, py_file):
             self._py_file = py_file
             self._lineno = py_func.__code__.co_firstlineno
-            self._cache_path = str(cache_dir())
+            # One directory per version of the sources: checkouts of different versions
+            # (worktrees, an install next to a development tree) never overwrite each
+            # other's index files.
+            self._cache_path = str(cache_dir() / source_fingerprint()[:16])
 
         def get_cache_path(self):
             return self._cache_path

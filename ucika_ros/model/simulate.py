@@ -205,11 +205,11 @@ def _stack_systems(systems):
         omegas[r, :len(s[6])] = s[6]
     limits = np.array([s[2] for s in systems], dtype=float)
     amplitudes = np.array([s[3] for s in systems], dtype=float)
-    return (k, tail, limits, amplitudes, starts, phases, omegas)
+    return (k, tail, limits, amplitudes, starts, phases, omegas, np.zeros((0, 3)))
 
 
 def _as_lists(batch):
-    return tuple(a.tolist() for a in batch)
+    return tuple(a.tolist() for a in batch[:-1]) + ((),)
 
 
 class _Run:
