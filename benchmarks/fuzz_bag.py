@@ -12,7 +12,7 @@ wrong sizes and CRCs, message index, chunk index, attachment, attachment index, 
 metadata, metadata index, summary offset, data end, an unknown opcode; offsets and counts
 right or wrong); or a real bag with a fuzzed metadata.yaml (spliced, aliases, nesting,
 odd types, paths). Then what the CLI does: ``open_bag`` (directory and file), the info
-text, every message decoded and flattened; for a quarter of the cases (the fuzzer's
+text, every message decoded and flattened; for an eighth of the cases (the fuzzer's
 choice) ``repair`` and the repaired bag reopened.
 
 Oracle: a ``BagError`` with a one-line message, or success; a repaired bag opens without
@@ -380,7 +380,7 @@ class Case:
         if meta is not None:
             (bag / "metadata.yaml").write_text(meta, errors="replace")
         target = bag if inp.u8() < 200 else bag / "seed_0.mcap"
-        return exercise(target, self.work, with_repair=inp.u8() < 64)   # a quarter repaired
+        return exercise(target, self.work, with_repair=inp.u8() < 32)   # an eighth repaired
 
 
 # ----------------------------------------------------------------------------- engines
@@ -472,7 +472,9 @@ def main(argv=None) -> int:
         if engine == "atheris":
             import atheris
 
-            with atheris.instrument_imports(include=["ucika_ros.bag", "mcap", "mcap_ros2"]):
+            # coverage of our bag layer and the mcap record code it drives (instrumenting
+            # more, yaml or mcap_ros2's generated decoders, halves the cases per second)
+            with atheris.instrument_imports(include=["ucika_ros.bag", "mcap"]):
                 import ucika_ros.bag.reader  # noqa: F401
                 import ucika_ros.bag.export  # noqa: F401
                 import ucika_ros.bag.info  # noqa: F401

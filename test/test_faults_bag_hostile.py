@@ -11,7 +11,6 @@ import contextlib
 import errno
 import io
 import os
-import resource
 import shutil
 import struct
 import subprocess
@@ -247,11 +246,12 @@ def test_decompression_bomb_is_refused_fast_and_small(tmp_path, compression, dec
     path = bomb_mcap(tmp_path / "b.mcap", compression, 256 << 20,
                      declared=None if declared == "true" else 1024)
     assert path.stat().st_size < 2_000_000
-    code = ("import sys, resource; from ucika_ros.cli.main import main; status = main(sys.argv[1:]);"
-            "print(resource.getrusage(resource.RUSAGE_SELF).ru_maxrss); sys.exit(status)")
-    base = subprocess.run([sys.executable, "-c", "import resource, ucika_ros.cli.main, ucika_ros.bag.reader;"
-                           "print(resource.getrusage(resource.RUSAGE_SELF).ru_maxrss)"],
-                          capture_output=True, text=True, cwd=REPO, timeout=60)
+    # VmHWM (this process's own peak RSS [kB]); ru_maxrss would carry the parent's over exec
+    peak = "print([l.split()[1] for l in open('/proc/self/status') if l.startswith('VmHWM')][0])"
+    code = ("import sys; from ucika_ros.cli.main import main; status = main(sys.argv[1:]);"
+            f"{peak}; sys.exit(status)")
+    base = subprocess.run([sys.executable, "-c", code, "bag", "info", str(tmp_path / "none")],
+                          capture_output=True, text=True, cwd=REPO, timeout=60)  # the imports
     for action in (["info", str(path)], ["export", str(path), "--topic", "/x", "--csv",
                                          str(tmp_path / "x.csv")]):
         start = time.perf_counter()
@@ -261,7 +261,9 @@ def test_decompression_bomb_is_refused_fast_and_small(tmp_path, compression, dec
         line = one_error_line(proc.stderr)
         assert proc.returncode == 2 and "max-chunk-mib" in line, proc.stderr
         grown_mb = (int(proc.stdout.split()[-1]) - int(base.stdout.split()[-1])) / 1024
-        assert grown_mb < 100, grown_mb
+        print(f"{compression}, declared {declared}: {' '.join(action[:1])} {wall:.2f} s, "
+              f"peak RSS {grown_mb:+.0f} MB over the imports")
+        assert grown_mb < 64 + 40, grown_mb   # the default chunk limit, 64 MiB, and a margin
         assert wall < 15, wall   # the subprocess's imports are most of it
 
 

@@ -134,7 +134,7 @@ def _take(out: _Scan, record) -> None:
         out.attachments.append(record)
 
 
-def _inflate(chunk: Chunk, limits: BagLimits, where: str) -> bytes:
+def _inflate(chunk: Chunk, limits: BagLimits, where: str) -> bytes | bytearray:
     """The chunk's records, decompressed at most to the limits (a chunk that would inflate
     beyond them is a BagError: a decompression bomb, or a chunk far larger than rosbag2's)."""
     cap = limits.chunk_cap(len(chunk.data))
@@ -148,15 +148,28 @@ def _inflate(chunk: Chunk, limits: BagLimits, where: str) -> bytes:
 
     if chunk.uncompressed_size > cap:
         raise bomb(f"{chunk.uncompressed_size / _MIB:.1f} MiB (as its header says)")
-    if chunk.compression == "zstd":
-        import zstandard
+    if chunk.compression in ("zstd", "lz4"):
+        # In blocks, so that what is held never exceeds the cap by more than one block.
+        out = bytearray()
+        if chunk.compression == "zstd":
+            import zstandard
 
-        with zstandard.ZstdDecompressor().stream_reader(chunk.data) as stream:
-            data = stream.read(cap + 1)
-    elif chunk.compression == "lz4":
-        import lz4.frame
+            with zstandard.ZstdDecompressor().stream_reader(chunk.data) as stream:
+                while len(out) <= cap:
+                    block = stream.read(_MIB)
+                    if not block:
+                        break
+                    out += block
+        else:
+            import lz4.frame
 
-        data = lz4.frame.LZ4FrameDecompressor().decompress(chunk.data, max_length=cap + 1)
+            inflater = lz4.frame.LZ4FrameDecompressor()
+            block = inflater.decompress(chunk.data, max_length=_MIB)
+            out += block
+            while len(out) <= cap and not inflater.eof and block:
+                block = inflater.decompress(b"", max_length=_MIB)
+                out += block
+        data = out   # (not copied to bytes: at the cap, a copy would double the peak)
     elif chunk.compression == "":
         data = chunk.data
     else:
