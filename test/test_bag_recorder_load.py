@@ -193,3 +193,21 @@ def test_missing_ticks_are_reported(ros_context, ros_executor, spin_until, tmp_p
     assert "/odom: 6 missing in 3 gaps (94 stamps, grid 0.02 s) (recorder)" in text, text
     counted = format_info(open_bag(tmp_path / "gappy"), show_parameters=False, count_gaps=True)
     assert "/odom: 6 missing in 3 gaps (94 stamps, grid 0.02 s) (counted)" in counted, counted
+
+
+@pytest.mark.slow
+def test_a_graph_run_bag_is_on_sim_time_without_gaps(tmp_path, ros_domain_id):
+    """`ucika run`'s bag: log times from /clock (the bag lasts the run's sim time, not its
+    wall time) and not one tick missing on any stamped topic; robot_description in it."""
+    from ucika_ros.nodes.graph import run_graph
+
+    result = run_graph(duration=3.0, bag=tmp_path / "run", domain_id=ros_domain_id, timeout=120)
+    bag = open_bag(tmp_path / "run")
+    assert 2.9e9 <= bag.duration_ns <= 3.0e9 + 1, (bag.duration_ns, result.wall_time)
+    assert bag.start_ns < 1e9  # sim time starts at 0, not at the epoch's wall time
+    counted = bag_gaps(bag)
+    assert {"/odom", "/pose", "/twist", "/joint_states", "/fin_angle"} <= set(counted)
+    for topic, gaps in counted.items():
+        assert gaps.missing == 0 and gaps.period_ns == 20_000_000, (topic, gaps.summary())
+        assert bag.custom_data[GAPS_PREFIX + topic] == gaps.summary()
+    assert bag.topics["/robot_description"].message_count == 1

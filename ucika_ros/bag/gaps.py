@@ -9,7 +9,8 @@ it (``~/reset``) is not a step. More than ``MAX_STEPS`` distinct steps mean the 
 no grid (some other publisher), and nothing is reported for it.
 
 Reading a stamp costs no deserialization: in each of ``STAMPED_TYPES`` the stamp
-(int32 sec, uint32 nanosec) is the first field, right after the 4-byte CDR header.
+(int32 sec, uint32 nanosec) is the first field, right after the 4-byte CDR header (as in
+rosgraph_msgs/Clock).
 """
 
 from __future__ import annotations
@@ -20,10 +21,11 @@ from typing import Iterable
 
 __all__ = ["GAPS_PREFIX", "STAMPED_TYPES", "GridGaps", "cdr_stamp_ns", "bag_gaps", "format_gaps"]
 
-#: The types whose CDR starts with the stamp (std_msgs/Header first, or rosgraph Clock).
+#: The types whose CDR starts with the stamp (std_msgs/Header first). Not /clock's
+#: rosgraph_msgs/Clock (its stamp is first too): fish_sim also publishes it off the grid,
+#: at the step where it starts to wait for tail_actuation, for the driver.
 STAMPED_TYPES = frozenset({"nav_msgs/msg/Odometry", "geometry_msgs/msg/PoseStamped",
-                           "geometry_msgs/msg/TwistStamped", "sensor_msgs/msg/JointState",
-                           "rosgraph_msgs/msg/Clock"})
+                           "geometry_msgs/msg/TwistStamped", "sensor_msgs/msg/JointState"})
 MAX_STEPS = 64
 #: metadata.yaml custom_data key prefix of the recorder's gap summaries.
 GAPS_PREFIX = "ucika_ros.gaps."
