@@ -267,3 +267,19 @@ def _sockets_of_a_node(cwd, env):
         proc.terminate()
         _, err = proc.communicate(timeout=20)
     return sockets, err, proc.returncode
+
+
+@pytest.mark.parametrize("command", [["-m", "ucika_ros.nodes.fish_sim"],
+                                     ["-m", "ucika_ros.cli.main", "run", "--duration", "1", "--no-bag"]],
+                         ids=["fish_sim", "ucika-run"])
+def test_an_unusable_dds_setup_is_refused_in_one_line(command, repo_root, tmp_path):
+    empty = tmp_path / "profile.xml"
+    empty.write_text("")
+    for extra, word in (({"UCIKA_DDS": "system", "FASTRTPS_DEFAULT_PROFILES_FILE": str(empty)}, "empty"),
+                        ({"UCIKA_DDS": "bogus"}, "UCIKA_DDS")):
+        env = _env(repo_root)
+        env.update(extra)
+        proc = subprocess.run([sys.executable, *command], env=env, capture_output=True, text=True,
+                              timeout=120)
+        lines = [line for line in proc.stderr.splitlines() if line.strip()]
+        assert proc.returncode == 2 and len(lines) == 1 and word in lines[0], proc.stderr
