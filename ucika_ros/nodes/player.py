@@ -112,8 +112,11 @@ class Player(Node):
 
                 self.clock_pub = self.create_publisher(Clock, "/clock", 10)
                 self.create_timer(1.0 / clock_rate, self._publish_clock)
-        self.get_logger().info(f"playing '{self.bag.path}': {self.total} messages on "
-                               f"{len(self.pubs)} topics at rate {self.rate:g}")
+
+    def startup_info(self) -> str:
+        """The node's part of the startup line."""
+        return (f"playing '{self.bag.path}': {self.total} messages on {len(self.pubs)} topics "
+                f"at rate {self.rate:g}")
 
     def _rewind(self) -> None:
         self._stream = iter(self.bag.messages(list(self.pubs)))
