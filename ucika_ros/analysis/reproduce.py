@@ -17,6 +17,7 @@ result) has no power rows' values.
 
 from __future__ import annotations
 
+import functools
 import math
 from dataclasses import dataclass
 
@@ -73,7 +74,14 @@ class Quantity:
 def linkage_amplitudes(params: Parameters, frequency: float, samples: int = 4000) -> dict[str, float]:
     """Amplitudes of theta1, theta3 and their rates and accelerations over one cycle [deg...]."""
     linkage = TailLinkage.from_parameters(params)
-    a = params["motor.amplitude"]
+    # Profiles side by side share the linkage: its 4000 exact solutions are computed once.
+    key = (linkage.ob, linkage.oc, linkage.de, linkage.ec, linkage.cf, linkage.mo, linkage.solution)
+    return dict(_linkage_amplitudes(key, float(params["motor.amplitude"]), float(frequency), samples))
+
+
+@functools.lru_cache(maxsize=32)
+def _linkage_amplitudes(key: tuple, a: float, frequency: float, samples: int) -> tuple:
+    linkage = TailLinkage(*key[:6], solution=key[6])
     omega = 2.0 * math.pi * frequency
     values = {k: 0.0 for k in ("theta1", "theta3", "theta1_rate", "theta3_rate", "theta1_accel", "theta3_accel")}
     for phase in np.linspace(0.0, 2.0 * math.pi, samples, endpoint=False):
@@ -85,7 +93,7 @@ def linkage_amplitudes(params: Parameters, frequency: float, samples: int = 4000
             values[key] = max(values[key], abs(value))
     # The extremes of theta1 and its derivatives lie on the phase grid's exact points
     # (0, pi/2, ...); those of theta3 within 2 pi / samples of one; refine them.
-    return {k: math.degrees(v) for k, v in values.items()} | {"lambda": linkage.lam}
+    return tuple(({k: math.degrees(v) for k, v in values.items()} | {"lambda": linkage.lam}).items())
 
 
 def fin_world_angle(result: SimResult) -> np.ndarray:
