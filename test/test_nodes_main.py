@@ -154,3 +154,26 @@ def test_nodes_start_with_one_line_and_stop_cleanly_on_sigint(repo_root, tmp_pat
         if name == "recorder":
             assert (bag / "metadata.yaml").is_file(), err
             assert "messages" in err.splitlines()[-1], err
+
+
+@pytest.mark.parametrize("name", ["fish_sim", "motor_driver", "recorder"])
+def test_help_lists_every_parameter_the_node_declares(name, ros_context, tmp_path):
+    """A parameter declared in the node but not in its declarations list would be missing
+    from --help: the two sets are the same (use_sim_time and start_type_description_service are rclpy's own)."""
+    import importlib
+
+    from rclpy.parameter import Parameter
+
+    module = importlib.import_module(f"ucika_ros.nodes.{name}")
+    cls = {"fish_sim": "FishSim", "motor_driver": "MotorDriver", "recorder": "Recorder"}[name]
+    overrides = [Parameter("output", value=str(tmp_path / "bag"))] if name == "recorder" else []
+    node = getattr(module, cls)(context=ros_context, parameter_overrides=overrides)
+    try:
+        declared = set(node._parameters) - {"use_sim_time", "start_type_description_service"}
+        listed = {pname for pname, _, _ in module.parameter_declarations()}
+        assert declared == listed, (declared - listed, listed - declared)
+        for pname, default, _ in module.parameter_declarations():
+            if pname != "output":
+                assert node.get_parameter(pname).value == default, pname
+    finally:
+        node.destroy_node()
