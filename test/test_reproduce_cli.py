@@ -74,7 +74,7 @@ def test_json_without_profile_is_the_files_profile(tmp_path, capsys):
 def test_unwritable_json_is_one_line(tmp_path, capsys):
     assert main(["reproduce", "--profile", "paper", "--json", str(tmp_path / "no" / "r.json")]) == 2
     err = capsys.readouterr().err.strip().splitlines()
-    assert len(err) == 1 and "cannot write" in err[0]
+    assert len(err) == 1 and "--json" in err[0] and "does not exist" in err[0], err
 
 
 def test_json_is_strict_even_for_non_finite_values():
