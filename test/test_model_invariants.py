@@ -24,7 +24,7 @@ def test_a_run_started_at_yaw_pi_2_is_the_rotated_copy(profile):
     base = simulate(params, duration=5.0, method="rkf45_fixed", output_rate=20.0)
     turned = simulate(params, duration=5.0, method="rkf45_fixed", output_rate=20.0, initial_pose=pose)
     x, y = _rotated_copy(base, pose)
-    assert base.x[-1] > 0.2                                   # it swims (0.30 m in 5 s)
+    assert base.x[-1] > 0.1                                   # it swims (0.18-0.30 m in 5 s)
     assert np.max(np.hypot(turned.x - x, turned.y - y)) < 1e-9   # m (measured 9e-15)
     assert np.max(np.abs(turned.yaw - base.yaw - pose[2])) < 1e-9
     assert np.max(np.abs(turned.fin_angle - base.fin_angle)) < 1e-9
@@ -112,7 +112,8 @@ def test_energy_budget_closes_for_the_profile(profile):
 
 
 def test_calibrated_profile_swims_at_the_tanks_speed(repo_root):
-    """config/profiles/calibrated.yaml: C_Dx fitted to the tank's 0.29 m/s at 1 Hz (its header)."""
+    """config/profiles/calibrated.yaml: C_Dx and I0 fitted to the tank's 0.29 m/s and 5.56 deg at 1 Hz
+    (its header), in the paper's scenario; the budget stays closed."""
     import yaml
 
     from ucika_ros.analysis.reproduce import reproduce
@@ -122,4 +123,5 @@ def test_calibrated_profile_swims_at_the_tanks_speed(repo_root):
     run = simulate(params)
     table = {q.name: q.model for q in reproduce(params, run)}
     assert table["cruise_speed"] == pytest.approx(tank["quantities"]["cruise_speed"]["value"], rel=0.02)
+    assert table["yaw_amplitude"] == pytest.approx(tank["quantities"]["yaw_amplitude"]["value"], rel=0.05)
     assert run.power_summary().energy_residual < 1e-4

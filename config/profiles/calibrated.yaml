@@ -1,14 +1,23 @@
 # UC-Ika 1 model parameters, profile 'calibrated' (ROS 2 params file): the default profile.
-# 'physical' (energy-consistent, every physics option on) with the body drag coefficient
-# C_Dx identified from the tank's cruising speed (config/tank/ucika1_paper.yaml):
-#   ucika fit config/tank/ucika1_paper.yaml --profile physical --params drag.cx \
-#       --metrics cruise_speed --out cx.yaml
-#   drag.cx 0.4 -> 0.187208 (12 model runs); cruise speed 0.2017 -> 0.2900 m/s (tank 0.29).
-# The yaw swing (tank 5.56 deg) cannot identify a coefficient under this physics: it is
-# 2.66 deg here, and fin.spring_stiffness from 0.3 to 200 N m/rad with the stall angle up to
-# 45 deg keeps it between 2.4 and 4.0 deg. Fitting drag.cx and fin.spring_stiffness to both
-# figures (--params drag.cx,fin.spring_stiffness, 30 runs) ends at cx 0.151, k 5.64: 0.323 m/s
-# (+11 %) and 2.81 deg (-50 %), worse on speed and no use on yaw, so k keeps Table 2's value.
+# 'physical' (energy-consistent, every physics option on) with C_Dx and I0 identified from
+# the two figures the tank measured (config/tank/ucika1_paper.yaml: cruise 0.29 m/s, yaw
+# swing 5.56 deg at 1 Hz), over the paper's scenario (40 s from rest, window 30-40 s):
+#   from ucika_ros.analysis.fit import fit_parameters
+#   fit_parameters("config/tank/ucika1_paper.yaml", ["drag.cx", "body.yaw_inertia"],
+#                  bounds="drag.cx=0.02:2,body.yaw_inertia=0.005:1",
+#                  base_params=load_profile("physical"), periods=10)
+#   (`ucika fit` does the same with its default 5-period window, 35-40 s: cx 0.0625, I0 0.0501)
+# 22 model runs, cost 0.21 -> 3e-12: cruise 0.2016 -> 0.2900 m/s, yaw 2.37 -> 5.56 deg;
+# transient (95 %) 14.5 -> 30.7 s (the paper: about 30 s); the speed still grows after 40 s
+# (0.329 m/s at 60-70 s, 0.334 m/s at 110-120 s; fitted to 110-120 s of a 120 s run instead:
+# cx 0.0807, I0 0.0500).
+# Why these two: C_Dx = 0.4 (Table 2) is a bluff body's; 0.057 on the frontal area is that of
+# a streamlined body of fineness ratio 3-4 (Hoerner, Fluid-Dynamic Drag, 1965: 0.04-0.1).
+# Table 2's I0 = 0.299 kg m^2 is a radius of gyration of 0.27 m about M, more than the
+# 0.213 m from M to the nose; the solid ellipsoid of the body's semi-axes and mass has
+# 0.040 kg m^2, and the fit lands at 0.050. No other coefficient reaches the tank's yaw
+# swing: with I0 = 0.299, C_Dx alone gives 0.29 m/s but 2.66 deg, and the fin spring from
+# 0.3 to 200 N m/rad with the stall angle up to 45 deg keeps it between 2.4 and 4.0 deg.
 # docs/model.md ("Profiles") has the figures of every profile.
 # One file per profile; every value is set, so the file is complete on its own.
 # Sources: Int. J. Adv. Robotic Systems 2015, DOI 10.5772/60059, Tables 1-2, eq. 22.
@@ -29,7 +38,7 @@
       solution: exact   # exact: eqs. 2-5 solved; linear: eq. 12 theta3 = lambda theta1
     body:               # Table 2
       mass: 4.12                  # kg, M0
-      yaw_inertia: 0.299          # kg m^2, I0
+      yaw_inertia: 0.05023441595880984  # kg m^2, I0, fitted (header); Table 2: 0.299
       semi_axis_vertical: 0.075   # m, a
       semi_axis_horizontal: 0.06  # m, b
       semi_axis_length: 0.213     # m, body ellipsoid along x (= L0; physics.body_added_mass)
@@ -52,7 +61,7 @@
     fluid:
       density: 998.0              # kg/m^3
     drag:               # Table 2
-      cx: 0.18720756618740242   # fitted (header); Table 2: 0.4
+      cx: 0.0568947518448322   # fitted (header); Table 2: 0.4
       cy: 0.85
       cyaw: 0.85
     interpretation:     # readings of ambiguous equations (docs/model.md)

@@ -49,7 +49,9 @@ VARIANTS = (
     ("physical without eq. 18's inertial force", {**RIGID, **ALL_PHYSICS}, 0.0),
     ("rigid body without eq. 18's inertial force", RIGID, 0.0),
     ("physical, body mass x 2", {**RIGID, **ALL_PHYSICS, "body.mass": 8.24}, None),
-    ("calibrated profile (physical, C_Dx = 0.187)", {**RIGID, **ALL_PHYSICS, "drag.cx": "calibrated"}, None),
+    ("physical, C_Dx fitted alone (0.187, Table 2's I0)", {**RIGID, **ALL_PHYSICS, "drag.cx": 0.18720756618740242}, None),
+    ("calibrated profile (physical, C_Dx and I0 fitted)", {**RIGID, **ALL_PHYSICS, "drag.cx": "calibrated",
+                                                          "body.yaw_inertia": "calibrated"}, None),
 )
 
 #: columns after the paper's: fin limits and the power budget (power.py), 30-40 s
@@ -66,8 +68,9 @@ def run_variants(base: Parameters | None = None):
         changes = dict(changes)
         if changes.get("scenario.torque") == "1.5Hz":
             changes["scenario.torque"] = MotorCurve.from_parameters(base).torque_for_frequency(1.5)
-        if changes.get("drag.cx") == "calibrated":
-            changes["drag.cx"] = load_profile("calibrated")["drag.cx"]
+        for name, value in changes.items():
+            if value == "calibrated":
+                changes[name] = load_profile("calibrated")[name]
         params = base.replace(changes)
         readings = None if sign is None else Readings.from_parameters(params, inertia_sign=sign)
         try:
