@@ -20,6 +20,21 @@ from ucika_ros.model import load_parameters
 from ucika_ros.model.parameters import ParameterError
 
 ROOT = Path(__file__).resolve().parents[1]
+# The real model these tests were tuned on: the physical profile with C_Dx fitted alone to the
+# tank's speed (0.187; the calibrated default also fits I0 and has a 30 s transient).
+BASE_CX = 0.18720756618740242
+
+
+def _base():
+    return load_parameters(profile="physical").replace({"drag.cx": BASE_CX})
+
+
+def _base_file(directory):
+    path = Path(directory) / "base.yaml"
+    path.write_text(f"/**:\n  ros__parameters:\n    profile: physical\n    drag:\n      cx: {BASE_CX!r}\n")
+    return path
+
+
 # Short real-model runs: at 1.8-2.5 Hz the speed is within 5 % of its limit after 8-16 s.
 FAST = EvalSettings(duration=8.0, max_duration=16.0, drift_tolerance=0.05, output_rate=50.0)
 
@@ -135,7 +150,7 @@ def test_a_checkpoint_resumes_an_interrupted_run(tmp_path):
 
 # ----------------------------------------------------------------------------------- variables
 def test_design_variables_are_parsed_and_validated():
-    base = load_parameters()
+    base = _base()
     v = parse_variable("fin.spring_stiffness=2:20", base)
     assert (v.name, v.low, v.high, v.unit) == ("fin.spring_stiffness", 2.0, 20.0, "N m/rad")
     oc = parse_variable("linkage.oc=20%", base)
@@ -154,7 +169,7 @@ def test_design_variables_are_parsed_and_validated():
 
 
 def test_a_design_that_cannot_be_built_is_reported_not_clipped():
-    base = load_parameters()
+    base = _base()
     limit = model_problem(["motor.amplitude=0.1:1.5"], "speed", base=base)
     row = evaluate_design({"motor.amplitude": 1.2}, base.to_flat(), FAST)
     assert row["margin_linkage"] < 0 and row["margin_model"] < 0 and "linkage" in row["error"]
@@ -168,7 +183,7 @@ def test_a_design_that_cannot_be_built_is_reported_not_clipped():
 
 
 def test_an_evaluation_runs_until_the_limit_cycle():
-    base = load_parameters()
+    base = _base()
     slow = evaluate_design({"frequency": 0.8}, base.to_flat(), EvalSettings(duration=5.0, max_duration=160.0))
     assert slow["duration"] > 5.0 and abs(slow["cruise_drift"]) <= 0.005
     capped_run = evaluate_design({"frequency": 0.8}, base.to_flat(), EvalSettings(duration=5.0, max_duration=16.0))
@@ -179,7 +194,7 @@ def test_an_evaluation_runs_until_the_limit_cycle():
 def _at_2_hz():
     from ucika_ros.model import MotorCurve
 
-    base = load_parameters()
+    base = _base()
     return base.replace({"scenario.torque": MotorCurve.from_parameters(base).torque_for_frequency(2.0)})
 
 
@@ -202,7 +217,8 @@ def _cli_args(out, ckpt, budget=20):
     return ["optimize", "--var", "frequency=1.8:2.5", "--var", "fin.spring_stiffness=0.5:4", "--objective", "speed",
             "--budget", str(budget), "--popsize", "4", "--duration", "8", "--max-duration", "16",
             "--drift-tolerance", "0.05", "--output-rate", "50", "--workers", "2",
-            "--checkpoint", str(ckpt), "--out", str(out), "--no-progress", "--slice-points", "3"]
+            "--checkpoint", str(ckpt), "--out", str(out), "--no-progress", "--slice-points", "3",
+            "--params", str(_base_file(Path(ckpt).parent))]
 
 
 def test_cli_optimize_writes_a_params_file_that_reproduces_the_objective(tmp_path, capsys):
@@ -268,7 +284,7 @@ def test_cli_optimize_killed_mid_run_resumes_from_its_checkpoint(tmp_path):
 
 
 def test_a_two_objective_front_on_the_real_model(tmp_path):
-    base = load_parameters()
+    base = _base()
     problem = model_problem(["frequency=1.8:2.5", "fin.spring_stiffness=0.5:4"], "speed,efficiency", base=base,
                             settings=FAST, constraints=("model", "linkage", "motor_torque"))
     result = optimize(problem, budget=60, popsize=4, front_points=3, workers=2, progress=False, slice_points=0,
@@ -293,7 +309,7 @@ def test_a_two_objective_front_on_the_real_model(tmp_path):
 @pytest.mark.slow
 def test_optimize_on_a_dask_local_cluster():
     distributed = pytest.importorskip("dask.distributed")
-    base = load_parameters()
+    base = _base()
     problem = model_problem(["frequency=1.8:2.5"], "speed", base=base, settings=FAST, constraints=("model",))
     kwargs = dict(budget=12, popsize=6, progress=False, slice_points=0, constraint_costs=False)
     local = optimize(problem, workers=1, **kwargs)

@@ -37,9 +37,13 @@ def test_profiles_differ_where_expected():
     assert physical["interpretation.fin_moment_arm"] == "fin_joint"
     assert paper != physical
     # the tables are the same: only readings and fitted coefficients may differ
-    for name in ("body.mass", "body.yaw_inertia", "linkage.oc", "fin.span", "motor.amplitude"):
+    for name in ("body.mass", "linkage.oc", "fin.span", "motor.amplitude"):
         for profile in PROFILE_NAMES:
             assert load_profile(profile)[name] == paper[name], (profile, name)
+    # calibrated is physical with the two coefficients fitted to the tank (its header)
+    calibrated = load_profile("calibrated")
+    fitted = {k for k, v in calibrated.to_flat().items() if physical[k] != v}
+    assert fitted == {"drag.cx", "body.yaw_inertia"}
 
 
 @pytest.mark.parametrize("bad", ["rigid_body", "Paper", "", "calibrated ", "x" * 100_000])
