@@ -20,7 +20,9 @@ def trials(tmp_path_factory):
     """Clips (5 s, cut at 30 s) of the model at three frequencies, as raw marker tracks, plus a bad file."""
     from ucika_ros.model import MotorCurve, load_parameters, simulate
 
-    params = load_parameters()
+    # physical: at its limit cycle by 30 s at these frequencies (the calibrated default, with its
+    # low fitted drag, still accelerates there)
+    params = load_parameters(profile="physical")
     where = tmp_path_factory.mktemp("trials")
     for f in FREQS:
         torque = MotorCurve.from_parameters(params).torque_for_frequency(f)
