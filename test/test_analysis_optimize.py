@@ -213,11 +213,11 @@ def test_a_real_single_variable_optimum_matches_a_dense_scan():
     assert abs(result.best["values"]["fin.spring_stiffness"] - grid[i]) <= grid[1] - grid[0]
 
 
-def _cli_args(out, ckpt, budget=20):
+def _cli_args(out, ckpt, budget=20, report=("--slice-points", "3")):
     return ["optimize", "--var", "frequency=1.8:2.5", "--var", "fin.spring_stiffness=0.5:4", "--objective", "speed",
             "--budget", str(budget), "--popsize", "4", "--duration", "8", "--max-duration", "16",
             "--drift-tolerance", "0.05", "--output-rate", "50", "--workers", "2",
-            "--checkpoint", str(ckpt), "--out", str(out), "--no-progress", "--slice-points", "3",
+            "--checkpoint", str(ckpt), "--out", str(out), "--no-progress", *report,
             "--params", str(_base_file(Path(ckpt).parent))]
 
 
@@ -256,11 +256,13 @@ def test_cli_optimize_writes_a_params_file_that_reproduces_the_objective(tmp_pat
 
 def test_cli_optimize_killed_mid_run_resumes_from_its_checkpoint(tmp_path):
     whole = tmp_path / "whole"
-    assert main(_cli_args(whole, tmp_path / "whole.jsonl")) == 0
+    quick = ("--slice-points", "0", "--no-constraint-costs")
+    assert main(_cli_args(whole, tmp_path / "whole.jsonl", report=quick)) == 0
     ckpt = tmp_path / "killed.jsonl"
     env = dict(os.environ, PYTHONPATH=str(ROOT) + os.pathsep + os.environ.get("PYTHONPATH", ""))
-    proc = subprocess.Popen([sys.executable, "-m", "ucika_ros.cli.main", *_cli_args(tmp_path / "k", ckpt)],
-                            env=env, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL, start_new_session=True)
+    command = [sys.executable, "-m", "ucika_ros.cli.main", *_cli_args(tmp_path / "k", ckpt, report=quick)]
+    proc = subprocess.Popen(command, env=env, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL,
+                            start_new_session=True)
     try:
         deadline = time.monotonic() + 120
         while time.monotonic() < deadline and proc.poll() is None:
@@ -276,7 +278,7 @@ def test_cli_optimize_killed_mid_run_resumes_from_its_checkpoint(tmp_path):
     kept = len(ckpt.read_text().splitlines()) - 1
     assert 8 <= kept < 20
     resumed = tmp_path / "resumed"
-    assert main(_cli_args(resumed, ckpt)) == 0
+    assert main(_cli_args(resumed, ckpt, report=quick)) == 0
     a = json.loads((whole / "result.json").read_text())
     b = json.loads((resumed / "result.json").read_text())
     assert b["replayed_from_checkpoint"] >= 8

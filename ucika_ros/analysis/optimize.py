@@ -974,11 +974,14 @@ def optimize(problem: Problem, budget: int = 400, popsize: int = 8, polish_fract
         def search(objective: Objective, k: int, label: str, epsilon=None) -> SearchRun:
             end = budget if k == searches else share * k
             polish = int(round(polish_fraction * share))
-            # Later searches of a front start from the non-dominated designs found so far.
+            # Later searches of a front start from the non-dominated designs found so far (or,
+            # while none is feasible, from the least infeasible ones).
             seeds = []
             if k > 1:
-                feasible = [_with_x(problem, key, ev.cache[key]) for key in ev.order if problem.feasible(ev.cache[key])]
-                seeds = [r["x"] for r in _nondominated(feasible, problem.objectives)]
+                known = [_with_x(problem, key, ev.cache[key]) for key in ev.order]
+                feasible = [r for r in known if r["feasible"]]
+                seeds = [r["x"] for r in (_nondominated(feasible, problem.objectives) if feasible else
+                                          sorted(known, key=lambda r: r["violation"])[:max(1, popsize)])]
             run = _search(problem, ev, objective, end, popsize, polish, seed, label, epsilon,
                           seeds=[[v.unscale(xi) for v, xi in zip(problem.variables, x)] for x in seeds])
             runs.append(run)
@@ -989,25 +992,32 @@ def optimize(problem: Problem, budget: int = 400, popsize: int = 8, polish_fract
         best, front, nondominated = first.best, [], []
         if two:
             o2 = problem.objectives[1]
-            second = search(o2, 2, f"{'max' if o2.maximise else 'min'} {o2.name}")
-            if first.best is None or second.best is None:
-                notes.append("no feasible design for one of the objectives: no front")
+            search(o2, 2, f"{'max' if o2.maximise else 'min'} {o2.name}")
+
+            def feasible_rows() -> list[dict]:
+                return [_with_x(problem, k, ev.cache[k]) for k in ev.order if problem.feasible(ev.cache[k])]
+
+            def best_of(rows: list[dict], o: Objective) -> dict:
+                return min(rows, key=lambda r: o.energy(float(r[o.column])))
+
+            feasible = feasible_rows()
+            if not feasible:
+                notes.append("no feasible design in the searches for the two ends: no front")
             else:
-                a, b = float(first.best[o2.column]), float(second.best[o2.column])
+                # eps runs between the ends: the best feasible design of each objective so far.
+                a, b = (float(best_of(feasible, o)[o2.column]) for o in (o1, o2))
                 scale = abs(b - a) or 1.0
                 for j in range(1, front_points - 1):
                     eps = a + (b - a) * j / (front_points - 1)
                     search(o1, 2 + j, f"{o1.name} with {o2.name} {'>=' if o2.maximise else '<='} {eps:.4g}",
                            (o2, eps, scale))
+                feasible = feasible_rows()
                 optima = [r.best for r in runs if r.best is not None]
-                # The ends: the best design of each objective over every search of the run.
-                feasible = [_with_x(problem, k, ev.cache[k]) for k in ev.order if problem.feasible(ev.cache[k])]
-                ends = [max(feasible, key=lambda r, o=o: -o.energy(float(r[o.column]))) for o in problem.objectives]
-                front = _nondominated(optima + ends, problem.objectives)
+                # The front's ends: the best design of each objective over every search of the run.
+                front = _nondominated(optima + [best_of(feasible, o) for o in (o1, o2)], problem.objectives)
                 if len(front) < len(optima):
                     notes.append(f"{len(optima) - len(front)} of the {len(optima)} epsilon-constraint optima are "
                                  "dominated by another (a larger --budget would refine them); the front keeps the rest")
-            feasible = [_with_x(problem, k, ev.cache[k]) for k in ev.order if problem.feasible(ev.cache[k])]
             nondominated = _nondominated(feasible, problem.objectives)
             best = _knee(front, problem.objectives) if front else None
         search_count = ev.count
@@ -1191,7 +1201,7 @@ def write_plots(result: OptimizationResult, outdir: str | Path) -> list[Path]:
             ax.plot(*pts(result.nondominated), "-", color="tab:blue", lw=1, label="non-dominated evaluations")
         if result.front:
             ax.plot(*pts(result.front), "o", color="tab:red", ms=7, mfc="none", mew=2,
-                    label="front (epsilon-constraint optima)")
+                    label="front (epsilon-constraint optima and the best of each objective)")
         if result.best is not None:
             ax.plot(*pts([result.best]), "D", color="tab:red", ms=6, label="knee (best.yaml)")
         b = result.baseline
