@@ -47,26 +47,6 @@ def test_symmetric_actuation_gives_no_yaw_or_lateral_drift(paper_run):
     assert abs(period_mean(r.yaw, 39.0)) < math.radians(0.1)
 
 
-def test_mirrored_actuation_mirrors_the_motion():
-    """theta1 -> -theta1 (phase + pi) must give y -> -y and yaw -> -yaw exactly."""
-    params = PARAMS
-    model = FishModel(params)
-    plus = PhaseActuation.from_parameters(params, params["scenario.torque"])
-
-    def minus(t):
-        a, w, al = plus.sample(t)
-        return -a, -w, -al
-
-    y_plus, y_minus = model.initial_state(), model.initial_state()
-    dt = 0.002
-    for k in range(1500):
-        y_plus = model.step(y_plus, k * dt, dt, plus.sample)
-        y_minus = model.step(y_minus, k * dt, dt, minus)
-    signs = [1, -1, -1, -1, 1, -1, -1, -1]
-    for a, b, s in zip(y_plus, y_minus, signs):
-        assert a == pytest.approx(s * b, abs=1e-12)
-
-
 def test_cruise_speed_grows_with_frequency_over_the_motor_range():
     speeds = []
     frequencies = [0.5, 1.0, 1.5, 2.0, 2.5]

@@ -16,6 +16,11 @@ from .parameters import ParameterError, Parameters
 __all__ = ["SimResult", "simulate"]
 
 
+def _power_field(name: str, doc: str) -> property:
+    """A SimResult property reading one array of its power budget (SimResult.power)."""
+    return property(lambda self: getattr(self.power, name), doc=doc)
+
+
 @dataclass
 class SimResult:
     """Time series of one run, world frame ``odom`` (REP-103), SI units, sampled uniformly."""
@@ -50,30 +55,11 @@ class SimResult:
             self.extra["power"] = power_series(self)
         return self.extra["power"]
 
-    @property
-    def mechanical_power(self) -> np.ndarray:
-        """P_m [W], the power the linkage delivers (power.py)."""
-        return self.power.mechanical_power
-
-    @property
-    def wake_power(self) -> np.ndarray:
-        """P_wake [W], the power the fin gives the water (power.py)."""
-        return self.power.wake_power
-
-    @property
-    def drag_power(self) -> np.ndarray:
-        """P_drag [W], the power of the body drag (power.py)."""
-        return self.power.drag_power
-
-    @property
-    def thrust(self) -> np.ndarray:
-        """Fin force along the body x axis [N] (power.py)."""
-        return self.power.thrust
-
-    @property
-    def energy_residual(self) -> np.ndarray:
-        """P_m - dE/dt - P_wake - P_drag - P_damper [W] (power.py)."""
-        return self.power.energy_residual
+    mechanical_power = _power_field("mechanical_power", "P_m [W], the power the linkage delivers (power.py).")
+    wake_power = _power_field("wake_power", "P_wake [W], the power the fin gives the water (power.py).")
+    drag_power = _power_field("drag_power", "P_drag [W], the power of the body drag (power.py).")
+    thrust = _power_field("thrust", "Fin force along the body x axis [N] (power.py).")
+    energy_residual = _power_field("energy_residual", "P_m - dE/dt - P_wake - P_drag - P_damper [W] (power.py).")
 
     def power_summary(self, window: tuple[float, float] | None = None):
         """power.summarize_power over ``window`` (default: the last 10 s)."""
