@@ -159,7 +159,8 @@ def test_nodes_start_with_one_line_and_stop_cleanly_on_sigint(repo_root, tmp_pat
 @pytest.mark.parametrize("name", ["fish_sim", "motor_driver", "recorder"])
 def test_help_lists_every_parameter_the_node_declares(name, ros_context, tmp_path):
     """A parameter declared in the node but not in its declarations list would be missing
-    from --help: the two sets are the same (use_sim_time and start_type_description_service are rclpy's own)."""
+    from --help: the two sets are the same (use_sim_time and start_type_description_service
+    are rclpy's own)."""
     import importlib
 
     from rclpy.parameter import Parameter
