@@ -5,8 +5,9 @@
   Default: fish_sim's and motor_driver's topics (docs/CONTRACTS.md). ``all_topics`` records
   every topic seen.
 * Topics are subscribed as they appear (checked every ``discovery_period`` s), raw (the CDR
-  bytes as DDS delivers them) and with a QoS compatible with every publisher (reliable/transient_local only when all offer it, as rosbag2 adapts); the
-  publishers' offered profiles are stored in the bag. Depth 1000 per topic: a recorder that
+  bytes as DDS delivers them) and with a QoS compatible with every publisher
+  (reliable/transient_local only when all offer it, as rosbag2 adapts); the publishers'
+  offered profiles are stored in the bag. Depth 1000 per topic: a recorder that
   keeps up loses nothing.
 * Types: a topic of the graph's contract (``CONTRACT_TYPES``: odom is nav_msgs/Odometry, ...)
   is recorded with its contract type only; publishers of another type on it are warned
