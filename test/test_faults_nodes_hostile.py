@@ -317,3 +317,54 @@ def test_a_huge_actuation_message_is_refused_cheaply(ros_context, ros_executor, 
     assert took < ACCEPTED, took
     assert grown < 150, grown
     assert not sim.driver_seen
+
+
+# ============================================================ found by the node fuzzer
+def test_a_negative_clock_does_not_break_the_driver(ros_context):
+    """test_faults_nodes_fuzz.py found it: a /clock with a negative stamp, then a torque:
+    ValueError ('stamp ... is negative') out of the callback, which ends rclpy.spin."""
+    from rosgraph_msgs.msg import Clock
+
+    driver = MotorDriver(context=ros_context)
+    try:
+        log = count_logs(driver)
+        clock = Clock()
+        clock.clock.sec = -1
+        driver.on_clock(clock)
+        driver.on_torque(Float64(data=4.5546))
+        driver.on_clock(clock)
+        assert driver.sent_end_ns is None
+        assert any("/clock" in w for w in log.calls["warning"])
+        driver.on_clock(messages.clock(0))
+        driver.on_clock(messages.clock(0))
+        assert driver.sent_end_ns is not None and driver.sent_end_ns > 0
+    finally:
+        driver.destroy_node()
+
+
+def test_a_burst_in_a_bag_keeps_the_player_within_the_budget(ros_context, tmp_path):
+    """The callback budget for the player: 50 000 messages at one log time were published
+    in one timer callback."""
+    from ucika_ros.bag import BagWriter
+    from ucika_ros.bag.codec import encode
+    from ucika_ros.nodes.player import Player
+
+    data = encode("std_msgs/msg/Float64", {"data": 1.0})
+    with BagWriter(tmp_path / "burst") as bag:
+        for _ in range(50_000):
+            bag.write("/burst", "std_msgs/msg/Float64", data, 1_000, 1_000)
+    player = Player(context=ros_context, parameter_overrides=[Parameter("bag", value=str(tmp_path / "burst"))])
+    try:
+        timer = CallbackTimer(player)
+        tick = next(t for t in player.timers if t.timer_period_ns == 2_000_000)
+        time.sleep(0.01)
+        tick.callback()
+        assert 0 < player.published < 50_000
+        name, took = timer.worst()
+        assert took < ACCEPTED, (name, took)
+        while not player.finished:
+            tick.callback()
+        assert player.published == 50_000
+        assert timer.worst()[1] < ACCEPTED
+    finally:
+        player.destroy_node()

@@ -41,9 +41,9 @@ def _env_int(name: str, default: int) -> int:
 class BagLimits:
     """What one MCAP file may make the reader hold, against decompression bombs.
 
-    A chunk may inflate to at most ``max_chunk_bytes`` and to at most ``max_inflation``
-    times its compressed size (whichever is smaller); a file may hold at most
-    ``max_messages`` messages. rosbag2 writes 768 KiB chunks (zstd: 3-20x); defaults from
+    A chunk may inflate to at most ``max_chunk_bytes``, and beyond 1 MiB to at most
+    ``max_inflation`` times its compressed size; a file may hold at most ``max_messages``
+    messages. rosbag2 writes 768 KiB chunks (zstd: 3-20x); defaults from
     ``UCIKA_BAG_MAX_CHUNK_MIB``, ``UCIKA_BAG_MAX_INFLATION`` and ``UCIKA_BAG_MAX_MESSAGES``,
     else 64 MiB, 1000x and 20 million. Exceeding one is a BagError that names the option.
     """
@@ -58,8 +58,13 @@ class BagLimits:
                    max_inflation=_env_int("UCIKA_BAG_MAX_INFLATION", 1000),
                    max_messages=_env_int("UCIKA_BAG_MAX_MESSAGES", 20_000_000))
 
+    #: A chunk up to this size may inflate at any ratio (rosbag2 writes 768 KiB chunks; one of
+    #: identical small messages compresses ~1500x).
+    ANY_RATIO_BYTES = 1 << 20
+
     def chunk_cap(self, compressed: int) -> int:
-        return min(self.max_chunk_bytes, max(compressed, 1) * self.max_inflation)
+        return min(self.max_chunk_bytes,
+                   max(compressed * self.max_inflation, self.ANY_RATIO_BYTES))
 
     def too_many(self, path: Path) -> BagError:
         return BagError(f"'{path}' holds more than {self.max_messages} messages, the limit per "

@@ -238,6 +238,11 @@ class MotorDriver(Node):
 
     def on_clock(self, msg: Clock) -> None:
         t = messages.stamp_to_ns(msg.clock)
+        if t < 0:
+            # Sim time starts at 0 (a negative stamp is a stray publisher's): a trajectory
+            # from it could not even be stamped.
+            self._warn("clock", f"ignoring /clock at {t * 1e-9:.9f} s: negative")
+            return
         now = time.monotonic()
         self.clock_msgs += 1
         if not self.clock_seen:

@@ -61,6 +61,9 @@ NODE_PARAMETERS = (
 
 
 class Player(Node):
+    #: Wall seconds one timer callback may publish for (then ~/pause and the rest are served).
+    CALLBACK_BUDGET = 0.025
+
     def __init__(self, node_name: str = "player", **kwargs):
         super().__init__(node_name, **kwargs)
         self.declare_parameters("", NODE_PARAMETERS)
@@ -132,12 +135,15 @@ class Player(Node):
         if self.paused or self.finished:
             return
         now = self._bag_now()
+        deadline = time.perf_counter() + self.CALLBACK_BUDGET
         try:
             while self._next is not None and self._next.log_time <= now:
                 message = self._next
                 self.pubs[message.topic].publish(message.data)
                 self.published += 1
                 self._next = next(self._stream, None)
+                if not self.published & 63 and time.perf_counter() > deadline:
+                    break  # a burst (many messages at one log time): the rest next tick
         except BagError as err:  # a damaged chunk met while playing: stop cleanly, say so
             self.get_logger().error(f"stopped after {self.published} messages: {err}")
             self.finished = True
