@@ -9,8 +9,11 @@ path, and the benchmarks (benchmarks/bench_model.py, benchmarks/run_all.py) time
 ``scipy.integrate.solve_ivp(method="RK45")`` on it. It lives with the tests, not in the
 installed package: ``from reference_model import ReferenceModel`` (test/ on sys.path).
 
-Same readings as the model's default parameters (world-frame drag, eq. 26's lever arm
-from M, absolute fin inertia); docs/model.md.
+Every reading and physics option of docs/model.md except the linear linkage (eq. 12),
+written in the world frame: the body's momentum with its added mass is R M_b R^T v and the
+moment equation carries -v x P, where dynamics.py writes Kirchhoff's equations in the body
+frame and eliminates the mass matrix by hand. The added-mass and finite-span coefficients
+come from hydro.py (checked against Lamb's and Newman's values in test_model_hydro.py).
 """
 
 from __future__ import annotations
@@ -18,6 +21,7 @@ from __future__ import annotations
 import numpy as np
 from scipy.optimize import fsolve
 
+from ucika_ros.model.hydro import ellipsoid_added_mass, elliptic_plate_added_mass_ratio, helmbold_lift_factor
 from ucika_ros.model.parameters import Parameters
 
 __all__ = ["ReferenceModel"]
@@ -34,9 +38,8 @@ def _perp(angle):
 class ReferenceModel:
     def __init__(self, params: Parameters):
         p = params
-        if (p["interpretation.drag_frame"], p["interpretation.fin_moment_arm"], p["interpretation.fin_inertia"]) != (
-                "world", "centre_of_mass", "absolute"):
-            raise ValueError("the reference transcription implements the default readings only")
+        if p["linkage.solution"] != "exact":
+            raise ValueError("the reference transcription solves the exact linkage only")
         self.p = p
         self.lengths = np.array([p["linkage.mo"], p["linkage.oc"], p["linkage.cf"], p["linkage.fg"]])
         rho = p["fluid.density"]
@@ -46,6 +49,21 @@ class ReferenceModel:
         self.kyaw = p["drag.cyaw"] * rho * ((l0 - l1) ** 4 / l1 + l1 ** 3) * p["body.area_y"] / 8.0
         self.lift = 2 * np.pi * rho * p["fin.span"] * p["fin.half_chord"]
         self.added = np.pi * rho * p["fin.span"] * p["fin.half_chord"] ** 2
+        if p["physics.fin_aspect_ratio"]:
+            self.lift *= helmbold_lift_factor(p["fin.span"] / (2 * p["fin.half_chord"]))
+            self.added *= elliptic_plate_added_mass_ratio(p["fin.span"], 2 * p["fin.half_chord"])
+        # body mass matrix in base_link (surge, sway) and yaw inertia, with the ellipsoid's added mass
+        added = (ellipsoid_added_mass(p["body.semi_axis_length"], p["body.semi_axis_horizontal"],
+                                      p["body.semi_axis_vertical"], rho)
+                 if p["physics.body_added_mass"] else (0.0, 0.0, 0.0))
+        self.body_mass = np.diag([p["body.mass"] + added[0], p["body.mass"] + added[1]])
+        self.yaw_inertia = p["body.yaw_inertia"] + added[2]
+        self.stall = np.sin(p["fin.stall_angle"]) * np.cos(p["fin.stall_angle"]) if p["physics.lift_stall"] else None
+        self.world_drag = p["interpretation.drag_frame"] == "world"
+        self.lever_from_joint = p["interpretation.fin_moment_arm"] == "fin_joint"
+        self.absolute = p["interpretation.fin_inertia"] == "absolute"
+        self.implicit = p["interpretation.fin_added_mass"] == "implicit"
+        self.transmitted = p["interpretation.body_yaw_moment"] == "transmitted"
         self._guess = np.array([0.162, 0.08, 0.0, 0.0])
 
     # eqs. 2-5 and their first and second time derivatives
@@ -77,7 +95,7 @@ class ReferenceModel:
         qdd = np.linalg.solve(jac, -(d_theta1 * a1 + quad))
         return t3, w3, qdd[3]
 
-    # eqs. 9-26
+    # eqs. 9-26, in the world frame: the body's momentum (with added mass) is R M_b R^T v
     def derivatives(self, state, sample):
         x, y, yaw, fin, vx, vy, wyaw, wfin = state
         t1, w1, a1 = sample
@@ -89,30 +107,53 @@ class ReferenceModel:
         e = np.array([_e(a) for a in angles])
         ep = np.array([_perp(a) for a in angles])
         r_mg = -(self.lengths[:, None] * e).sum(axis=0)
+        r_mf = -(self.lengths[:3, None] * e[:3]).sum(axis=0)
         # G = (x, y) + r_mg; Jacobian of G in q = (x, y, yaw, fin)
         jac = np.zeros((2, 4))
         jac[:, 0] = [1.0, 0.0]
         jac[:, 1] = [0.0, 1.0]
         jac[:, 2] = -(self.lengths[:, None] * ep).sum(axis=0)
         jac[:, 3] = -fg * ep[3]
-        v_g = np.array([vx, vy]) - (self.lengths[:, None] * rates[:, None] * ep).sum(axis=0)
+        v = np.array([vx, vy])
+        v_g = v - (self.lengths[:, None] * rates[:, None] * ep).sum(axis=0)
         a_g0 = (self.lengths[:, None] * (rates[:, None] ** 2 * e - tail_acc[:, None] * ep)).sum(axis=0)
         t_fin, n_fin = e[3], ep[3]
         u_sin = -v_g @ n_fin          # U sin(alpha)
         u_cos = v_g @ t_fin           # U cos(alpha)
         f_lift = self.lift * u_sin * u_cos                              # eq. 17
+        if self.stall is not None and (u_sin or u_cos):
+            s = u_sin * u_cos / (u_sin ** 2 + u_cos ** 2)               # sin(alpha) cos(alpha)
+            f_lift *= (1.0 + (s / self.stall) ** 4) ** -0.25
         f_inertia0 = self.added * (rates[3] * u_cos - a_g0 @ n_fin)     # eq. 18, known part
-        inertia_row = -self.added * (n_fin @ jac)                       # eq. 18, times q''
-        # eqs. 14-16 (world-frame velocities, opposing the motion)
-        drag = np.array([self.kx * vx * abs(vx), self.ky * vy * abs(vy), self.kyaw * wyaw * abs(wyaw)])
-        lever = r_mg[0] * n_fin[1] - r_mg[1] * n_fin[0]
-        w = np.array([n_fin[0], n_fin[1], lever, lever])
-        mass = np.array([[self.p["body.mass"], 0, 0, 0],
-                         [0, self.p["body.mass"], 0, 0],
-                         [0, 0, self.p["body.yaw_inertia"], 0],
-                         [0, 0, self.p["fin.inertia"], self.p["fin.inertia"]]], dtype=float)
+        inertia_row = -self.added * (n_fin @ jac) * self.implicit       # eq. 18, times q''
+        # body frame: R, the body's velocity, the momentum and its turning terms
+        rot = np.array([[np.cos(yaw), -np.sin(yaw)], [np.sin(yaw), np.cos(yaw)]])
+        m_world = rot @ self.body_mass @ rot.T
+        skew = np.array([[0.0, -1.0], [1.0, 0.0]])
+        rot_rate = wyaw * rot @ skew                                    # dR/dt
+        momentum_rate = (rot_rate @ self.body_mass @ rot.T + rot @ self.body_mass @ rot_rate.T) @ v
+        momentum = m_world @ v
+        munk = v[0] * momentum[1] - v[1] * momentum[0]                  # v x P
+        # eqs. 14-16 opposing the motion
+        if self.world_drag:
+            drag = np.array([self.kx * vx * abs(vx), self.ky * vy * abs(vy)])
+        else:
+            nu = rot.T @ v
+            drag = rot @ np.array([self.kx * nu[0] * abs(nu[0]), self.ky * nu[1] * abs(nu[1])])
+        drag_yaw = self.kyaw * wyaw * abs(wyaw)
+        cross = lambda a, b: a[0] * b[1] - a[1] * b[0]  # noqa: E731
         spring = self.p["fin.spring_stiffness"] * (fin - t3) + self.p["fin.damping"] * (wfin - w3)
-        rhs = (f_lift + f_inertia0) * w - np.array([drag[0], drag[1], drag[2], spring])
+        lever_body = cross(r_mf, n_fin) if self.transmitted else cross(r_mg, n_fin)
+        lever_fin = -fg if self.lever_from_joint else cross(r_mg, n_fin)
+        w = np.array([n_fin[0], n_fin[1], lever_body, lever_fin])
+        mass = np.zeros((4, 4))
+        mass[:2, :2] = m_world
+        mass[2, 2] = self.yaw_inertia
+        mass[3, 2] = self.p["fin.inertia"] if self.absolute else 0.0
+        mass[3, 3] = self.p["fin.inertia"]
+        rhs = (f_lift + f_inertia0) * w - np.array([
+            drag[0] + momentum_rate[0], drag[1] + momentum_rate[1],
+            drag_yaw + munk - (spring if self.transmitted else 0.0), spring])
         matrix = mass - np.outer(w, inertia_row)
         acc = np.linalg.solve(matrix, rhs)
         return np.concatenate([[vx, vy, wyaw, wfin], acc])

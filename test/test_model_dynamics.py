@@ -136,19 +136,37 @@ def test_bad_run_arguments():
         simulate(PARAMS, duration=1.0, torque=float("nan"))
 
 
-def test_fast_right_hand_side_matches_the_direct_numpy_transcription():
-    """dynamics.py (hand-eliminated, plain floats) against test/reference_model.py (arrays, fsolve,
-    4x4 solve)."""
+_RIGID = {"interpretation.drag_frame": "body", "interpretation.fin_moment_arm": "fin_joint",
+          "interpretation.body_yaw_moment": "transmitted"}
+TRANSCRIBED = {
+    "paper": {},
+    "physical": {**_RIGID, "physics.body_added_mass": True, "physics.fin_aspect_ratio": True,
+                 "physics.lift_stall": True},
+    "body added mass, world-frame drag, printed levers": {"physics.body_added_mass": True},
+    "stall, kinematic eq. 18, relative fin inertia, damper": {
+        "physics.lift_stall": True, "interpretation.fin_added_mass": "kinematic",
+        "interpretation.fin_inertia": "relative", "fin.damping": 0.03},
+    "calibrated coefficients, transmitted eq. 25 with the lever from M": {
+        "interpretation.body_yaw_moment": "transmitted", "physics.body_added_mass": True,
+        "drag.cx": 0.0569, "body.yaw_inertia": 0.0502},
+}
+
+
+@pytest.mark.parametrize("label", list(TRANSCRIBED))
+def test_fast_right_hand_side_matches_the_direct_numpy_transcription(label):
+    """dynamics.py (body frame, hand-eliminated, plain floats) against test/reference_model.py
+    (world frame, arrays, fsolve, 4x4 solve), for the readings and physics options."""
     from reference_model import ReferenceModel
 
-    model, reference = FishModel(PARAMS), ReferenceModel(PARAMS)
+    params = PARAMS.replace(TRANSCRIBED[label])
+    model, reference = FishModel(params), ReferenceModel(params)
     rng = np.random.default_rng(7)
-    for _ in range(50):
+    for _ in range(30):
         state = rng.normal(size=8) * [1, 1, 0.3, 0.2, 0.3, 0.1, 0.5, 1]
         sample = (rng.uniform(-0.13, 0.13), rng.normal() * 0.8, rng.normal() * 5)
         fast = np.array(model.derivatives(list(state), sample))
         slow = reference.derivatives(state, sample)
-        assert np.allclose(fast, slow, rtol=1e-9, atol=1e-12)
+        assert np.allclose(fast, slow, rtol=1e-9, atol=1e-12), label
 
 
 def test_physical_profile_differs_from_the_paper_only_in_readings_and_physics_options(repo_root):
