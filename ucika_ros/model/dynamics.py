@@ -171,7 +171,7 @@ def fish_accelerations(k, yaw, fin, vx, vy, wyaw, wfin, theta1, w1, a1, theta3, 
     lift = -lift_gain * v_n * v_t
     if stall > 0.5:
         # Smooth saturation of sin(a) cos(a) at its stall value s_max: s / (1 + (s/s_max)^4)^(1/4)
-        # (C-infinity, so the integrator keeps its order; 1.5 % below eq. 17 at half the stall angle).
+        # (C-infinity, so the integrator keeps its order; 1.7 % below eq. 17 at half the stall angle).
         u2 = v_n * v_n + v_t * v_t
         if u2 > 0.0:
             r4 = (lift / (lift_gain * u2 * s_max)) ** 4
