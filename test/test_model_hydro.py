@@ -18,7 +18,7 @@ def test_sphere_has_half_its_displaced_mass_and_no_added_yaw_inertia():
 
 
 def test_prolate_spheroid_matches_the_closed_form_and_lambs_table():
-    # Prolate spheroid, eccentricity e (Lamb sec. 115; Newman sec. 4.13):
+    # Prolate spheroid, eccentricity e (Lamb sec. 115; Newman ch. 4):
     # alpha0 = 2 (1 - e^2) / e^3 (artanh(e) - e), beta0 = 1 / e^2 - (1 - e^2) / e^3 artanh(e).
     a, b = 5.0, 1.0
     e = math.sqrt(1 - (b / a) ** 2)
@@ -43,7 +43,7 @@ def test_thin_ellipsoid_tends_to_the_elliptic_disk():
     a, b, c = 0.085, 0.028, 1e-7
     _, _, gamma0 = lamb_integrals(a, b, c)
     volume = 4 / 3 * math.pi * a * b * c
-    disk = 4 / 3 * math.pi * a * b * b / ellipe(1 - (b / a) ** 2)   # Newman, sec. 4.13
+    disk = 4 / 3 * math.pi * a * b * b / ellipe(1 - (b / a) ** 2)   # Newman, ch. 4
     assert gamma0 / (2 - gamma0) * volume == pytest.approx(disk, rel=1e-5)
     assert elliptic_plate_added_mass_ratio(2 * a, 2 * b) == pytest.approx(1 / ellipe(1 - (b / a) ** 2), rel=1e-12)
 

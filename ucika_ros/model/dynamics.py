@@ -215,7 +215,7 @@ def fish_accelerations(k, yaw, fin, vx, vy, wyaw, wfin, theta1, w1, a1, theta3, 
         lever_b = lever_m
         yaw0 = 0.0
 
-    # Body (Kirchhoff's equations in base_link, Lamb sec. 124): with the added masses the
+    # Body (Kirchhoff's equations in base_link, Lamb ch. VI): with the added masses the
     # momentum is (m_surge u, m_sway v); d/dt of it in the turning frame leaves
     # (m_sway - m_surge) v r and (m_sway - m_surge) u r in the translational equations and
     # the Munk moment -(m_sway - m_surge) u v in yaw. All vanish when m_surge = m_sway.

@@ -6,13 +6,13 @@ Computed once per parameter set (scipy), never in the right-hand side.
   in an ideal fluid. Lamb, *Hydrodynamics* (6th ed., 1932), sec. 114-115, gives the
   integrals alpha0, beta0, gamma0 and from them the added masses for translation along each
   axis, k_i rho V with k_1 = alpha0 / (2 - alpha0), and the added moment of inertia for
-  rotation about each axis (Newman, *Marine Hydrodynamics*, 1977, sec. 4.13, tabulates the
+  rotation about each axis (Newman, *Marine Hydrodynamics*, 1977, ch. 4, tabulates the
   same for spheroids). The integrals are written with Carlson's symmetric integral R_D:
   integral_0^inf dl / ((a^2 + l)^(3/2) (b^2 + l)^(1/2) (c^2 + l)^(1/2)) = (2/3) R_D(b^2, c^2, a^2).
 * Fin, finite span: the lift slope of a wing of aspect ratio AR by Helmbold's formula
   (Helmbold 1942; the low-aspect-ratio extension of Prandtl's lifting line),
   dC_L/dalpha = 2 pi AR / (2 + sqrt(AR^2 + 4)); and the added mass of a flat plate moving
-  normal to itself, exact for the elliptic plate (Newman 1977, sec. 4.13: elliptic disk,
+  normal to itself, exact for the elliptic plate (Newman 1977, ch. 4: elliptic disk,
   4/3 pi rho a b^2 / E(e)), as a ratio to strip theory (the 2-D plate section pi rho (c/2)^2
   integrated over the span, which is what eq. 18 is).
 """

@@ -206,11 +206,11 @@ PARAMETER_SPECS: tuple[ParameterSpec, ...] = (
     _spec("physics.body_added_mass", False, "",
           "added mass of the body ellipsoid in surge, sway and yaw (Lamb, Hydrodynamics, sec. 114-115) and "
           "Kirchhoff's equations of the body in the body frame (the Munk moment)",
-          "Lamb (1932) sec. 114-115; Newman, Marine Hydrodynamics (1977) sec. 4.13"),
+          "Lamb (1932) sec. 114-115; Newman, Marine Hydrodynamics (1977) ch. 4"),
     _spec("physics.fin_aspect_ratio", False, "",
           "finite span of the fin: lift slope 2 pi AR / (2 + sqrt(AR^2 + 4)) (Helmbold) and the strip-theory added "
           "mass times 1/E(e) (the elliptic plate of the fin's span and chord), AR = S / (2 Cc)",
-          "Helmbold (1942); Newman (1977) sec. 4.13 (elliptic disk)"),
+          "Helmbold (1942); Newman (1977) ch. 4 (elliptic disk)"),
     _spec("physics.lift_stall", False, "",
           "lift saturates smoothly past fin.stall_angle instead of following eq. 17 at any angle of attack",
           "this project (quasi-steady stall model)"),
