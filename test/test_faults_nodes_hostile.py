@@ -368,3 +368,57 @@ def test_a_burst_in_a_bag_keeps_the_player_within_the_budget(ros_context, tmp_pa
         assert timer.worst()[1] < ACCEPTED
     finally:
         player.destroy_node()
+
+
+def test_driver_ranges_that_do_not_work_together_are_refused(ros_context):
+    """Defect 1 ("ranges describe values that work") for motor_driver: horizon 10 s and
+    point_period 0.1 ms are each in range, together 100 000 points per message, built in
+    one callback and more than fish_sim accepts. Refused at start, naming both."""
+    from ucika_ros.nodes.motor_driver import MAX_POINTS_PER_HORIZON
+
+    with pytest.raises(ParameterError, match="horizon / point_period"):
+        MotorDriver(context=ros_context, parameter_overrides=[
+            Parameter("horizon", value=10.0), Parameter("point_period", value=0.0001)])
+    assert MAX_POINTS_PER_HORIZON + 3 <= FishSim.MAX_ACTUATION_POINTS
+    driver = MotorDriver(context=ros_context, parameter_overrides=[
+        Parameter("horizon", value=0.5), Parameter("point_period", value=0.0001)])
+    driver.destroy_node()
+
+
+def test_replaying_a_bag_with_tail_actuation_does_not_wedge_fish_sim(ros_context, ros_executor,
+                                                                    spin_until, graph, tmp_path):
+    """Defect 2 as the issue met it: the player replays a recording's tail_actuation (0-1 s)
+    into a fish_sim already past it; then the real driver must drive it."""
+    from rclpy.serialization import serialize_message
+
+    from ucika_ros.bag import BagWriter
+    from ucika_ros.nodes.player import Player
+
+    with BagWriter(tmp_path / "recorded") as bag:
+        for k in range(10):
+            t0 = k * NS // 10
+            msg = _trajectory(t0, t0 + NS // 2)
+            bag.write("/tail_actuation", "trajectory_msgs/msg/JointTrajectory",
+                      serialize_message(msg), t0, t0)
+    sim = FishSim(context=ros_context, parameter_overrides=[Parameter("real_time_factor", value=0.0)])
+    graph(sim)
+    log = count_logs(sim)
+    assert spin_until(ros_executor, lambda: sim.t_ns >= 2 * NS, timeout=10)
+    player = Player(context=ros_context, parameter_overrides=[
+        Parameter("bag", value=str(tmp_path / "recorded")), Parameter("rate", value=5.0)])
+    graph(player)
+    assert spin_until(ros_executor, lambda: player.finished, timeout=10)
+    spin_until(ros_executor, lambda: False, timeout=0.3)
+    assert not sim.driver_seen
+    assert any("tail_actuation" in w for w in log.calls["warning"])
+    driver = MotorDriver(context=ros_context)
+    torque_node = Node("operator", context=ros_context)
+    pub = torque_node.create_publisher(Float64, "/motor_torque", 10)
+    graph(driver, torque_node)
+    t_start = sim.t_ns
+    deadline = time.monotonic() + 10
+    while time.monotonic() < deadline and not (sim.driver_seen and sim.t_ns > t_start + NS):
+        pub.publish(Float64(data=4.5546))
+        spin_until(ros_executor, lambda: False, timeout=0.1)
+    assert sim.driver_seen and sim.t_ns > t_start + NS, \
+        f"stuck at {sim.sim_time} s, held {sim.buffer.start_ns}..{sim.buffer.end_ns}"

@@ -88,6 +88,10 @@ NODE_PARAMETERS = (
 )
 
 
+#: The most trajectory points one message may hold (horizon / point_period).
+MAX_POINTS_PER_HORIZON = 5000
+
+
 def _ceil(t_ns: int, grid_ns: int) -> int:
     return -(-t_ns // grid_ns) * grid_ns
 
@@ -108,6 +112,15 @@ class MotorDriver(Node):
         self.phase = PhaseActuation(params["motor.amplitude"])
         self.grid_ns = max(1, round(self.get_parameter("point_period").value * _NS))
         self.horizon_ns = max(self.grid_ns, round(self.get_parameter("horizon").value * _NS))
+        if self.horizon_ns // self.grid_ns > MAX_POINTS_PER_HORIZON:
+            # Each range alone is fine, not every pair: a message holds horizon / point_period
+            # points, built in one callback, and fish_sim refuses more than 10 000.
+            from ucika_ros.model.parameters import ParameterError
+
+            raise ParameterError(
+                f"horizon / point_period = {self.horizon_ns // self.grid_ns} points per "
+                f"trajectory message; at most {MAX_POINTS_PER_HORIZON} (a longer point_period "
+                f"or a shorter horizon)")
         # extend when less than low_water_ns is left ahead of the clock
         self.low_water_ns = max(0, self.horizon_ns - round(self.get_parameter("refill").value * _NS))
         self.start_lead_ns = round(self.get_parameter("start_lead").value * _NS)
