@@ -1,5 +1,6 @@
 """Design optimisation (ucika_ros.analysis.optimize, `ucika optimize`)."""
 
+import dataclasses
 import json
 import math
 import os
@@ -35,8 +36,8 @@ def _base_file(directory):
     return path
 
 
-# Short real-model runs: at 1.8-2.5 Hz the speed is within 5 % of its limit after 8-16 s.
-FAST = EvalSettings(duration=8.0, max_duration=16.0, drift_tolerance=0.05, output_rate=50.0)
+# Short real-model runs: at 1.8-2.5 Hz speed and efficiency settle to 5 % within 16-32 s.
+FAST = EvalSettings(duration=16.0, max_duration=32.0, drift_tolerance=0.05, output_rate=50.0)
 
 
 # ------------------------------------------------------------------ synthetic problems (known optima)
@@ -177,7 +178,7 @@ def test_a_design_that_cannot_be_built_is_reported_not_clipped():
     ok = evaluate_design({"motor.amplitude": base["motor.amplitude"], "frequency": 2.0}, base.to_flat(), FAST)
     assert ok["error"] is None and ok["margin_linkage"] > 0 and ok["margin_model"] == 1.0
     # A tighter limit turns the same design infeasible on that constraint alone.
-    tight = EvalSettings(duration=8.0, max_duration=32.0, limits=Limits(max_theta3=10.0))
+    tight = dataclasses.replace(FAST, limits=Limits(max_theta3=10.0))
     row = evaluate_design({"frequency": 2.0}, base.to_flat(), tight)
     assert row["margin_theta3"] < 0 and row["max_theta3"] > 10 and row["error"] is None
 
@@ -185,7 +186,7 @@ def test_a_design_that_cannot_be_built_is_reported_not_clipped():
 def test_an_evaluation_runs_until_the_limit_cycle():
     base = _base()
     slow = evaluate_design({"frequency": 0.8}, base.to_flat(), EvalSettings(duration=5.0, max_duration=160.0))
-    assert slow["duration"] > 5.0 and abs(slow["cruise_drift"]) <= 0.005
+    assert slow["duration"] > 12.5 and slow["unsteadiness"] <= 0.005 and slow["error"] is None
     capped_run = evaluate_design({"frequency": 0.8}, base.to_flat(), EvalSettings(duration=5.0, max_duration=16.0))
     assert capped_run["margin_model"] < 0 and "limit cycle" in capped_run["error"]
 
@@ -215,7 +216,7 @@ def test_a_real_single_variable_optimum_matches_a_dense_scan():
 
 def _cli_args(out, ckpt, budget=20, report=("--slice-points", "3")):
     return ["optimize", "--var", "frequency=1.8:2.5", "--var", "fin.spring_stiffness=0.5:4", "--objective", "speed",
-            "--budget", str(budget), "--popsize", "4", "--duration", "8", "--max-duration", "16",
+            "--budget", str(budget), "--popsize", "4", "--duration", "16", "--max-duration", "32",
             "--drift-tolerance", "0.05", "--output-rate", "50", "--workers", "2",
             "--checkpoint", str(ckpt), "--out", str(out), "--no-progress", *report,
             "--params", str(_base_file(Path(ckpt).parent))]

@@ -7,10 +7,11 @@ comes from the base parameter set (a profile or a params file). One objective is
 (or minimised: cost of transport), or two are traded off on a Pareto front.
 
 Evaluation. One design is one run from rest (``ucika_ros.model.simulate``) long enough to reach
-the limit cycle: it starts at ``EvalSettings.duration`` and is doubled until the period-averaged
-speed changes by less than ``drift_tolerance`` over the cruising window (the last ``periods``
-tail-beat periods), up to ``max_duration``. Metrics over that window (``analysis.metrics``),
-powers from the model's power budget (``model.power``; see ``power_metrics``).
+the limit cycle: it starts at ``EvalSettings.duration`` and is doubled until the cruise speed
+and the efficiency over the cruising window (the last ``periods`` tail-beat periods) differ by
+less than ``drift_tolerance`` from those over the same window ending at half the run, up to
+``max_duration``. Metrics over that window (``analysis.metrics``), powers from the model's
+power budget (``model.power``; see ``power_metrics``), sampled at whole samples per period.
 
 Constraints (margins: >= 0 feasible, < 0 violated; every one is computed and reported for
 every design, none is clipped):
@@ -233,7 +234,7 @@ class EvalSettings:
 
     duration: float = 20.0           # s, first try
     max_duration: float = 160.0      # s, the run is doubled up to this
-    drift_tolerance: float = 0.005   # relative change of the cruise speed over the window
+    drift_tolerance: float = 0.005   # relative change of speed and efficiency over the run's second half
     periods: float = 5.0             # cruising window, tail-beat periods
     output_rate: float = 200.0       # Hz: the window means of P_m need it (docs/optimize.md)
     limits: Limits = Limits()
@@ -282,7 +283,7 @@ def power_metrics(params, result, metrics) -> dict[str, Any]:
     torque at f must cover.
     """
     window = (metrics.cruise_window_start, metrics.cruise_window_end)
-    power = result.power_summary(window)
+    power = result.power_summary(_power_window(result, *window))
     p_m = power.mechanical_power
     sel = (result.t >= window[0] - 1e-9) & (result.t <= window[1] + 1e-9)
     freq = float(np.median(result.frequency))
@@ -299,7 +300,33 @@ def power_metrics(params, result, metrics) -> dict[str, Any]:
 _ROW_KEYS = ("cruise_speed", "froude_efficiency", "cost_of_transport", "speed_per_watt", "mechanical_power",
              "wake_power", "energy_residual", "mean_thrust", "torque", "load_torque", "tail_beat_frequency", "strouhal", "yaw_amplitude",
              "fin_amplitude", "transient_time", "cruise_drift", "theta1_max", "stall_fraction_below",
-             "stall_angle", "max_angle_of_attack", "max_fin_joint", "max_theta3", "duration", "error")
+             "stall_angle", "max_angle_of_attack", "max_fin_joint", "max_theta3", "duration", "unsteadiness",
+             "error")
+
+
+def _power_window(result, start: float, end: float) -> tuple[float, float]:
+    """[start, end) on the samples: a mean over whole periods counts each phase once."""
+    dt = float(result.t[1] - result.t[0])
+    return start, end - 0.5 * dt
+
+
+def _unsteadiness(result, traj, metrics, frequency: float, periods: float) -> float:
+    """How far a run is from its limit cycle: the relative change of the cruise speed and of the
+    Froude efficiency between the cruising window at the end of the run and the same window
+    ending at half its duration (for a transient that decays, the change over the second half
+    of a run bounds what is left of it)."""
+    from .metrics import compute_metrics
+
+    half = float(result.t[(result.t.size - 1) // 2])
+    window = (half - periods / frequency, half)
+    early = compute_metrics(traj, window=window, frequency=frequency)
+    change = abs(early.cruise_speed - metrics.cruise_speed) / max(metrics.cruise_speed, 1e-12)
+    late_eta = result.power_summary(_power_window(result, metrics.cruise_window_start,
+                                                  metrics.cruise_window_end)).froude_efficiency
+    early_eta = result.power_summary(_power_window(result, *window)).froude_efficiency
+    if late_eta is not None and early_eta is not None and late_eta > 0:
+        change = max(change, abs(early_eta - late_eta) / late_eta)
+    return float(change)
 
 
 def evaluate_design(values: Mapping[str, float], base_flat: Mapping[str, Any],
@@ -335,14 +362,19 @@ def evaluate_design(values: Mapping[str, float], base_flat: Mapping[str, Any],
         freq = curve.frequency(torque)
         # At least two cruising windows, so that the window starts after some of the transient.
         duration = min(max(settings.duration, 2.0 * settings.periods / freq), settings.max_duration)
+        # A whole number of samples per tail-beat period: window means over whole periods are then
+        # exact for every harmonic the sampling resolves (P_m swings far wider than its mean).
+        rate = freq * math.ceil(settings.output_rate / freq)
         while True:
-            result = simulate(params, duration=duration, torque=torque, output_rate=settings.output_rate)
-            m = compute_metrics(from_sim_result(result), periods=settings.periods, frequency=freq)
-            drift = abs(m.cruise_drift or 0.0)
+            result = simulate(params, duration=duration, torque=torque, output_rate=rate)
+            traj = from_sim_result(result)
+            m = compute_metrics(traj, periods=settings.periods, frequency=freq)
+            drift = _unsteadiness(result, traj, m, freq, settings.periods)
             if drift <= settings.drift_tolerance or duration >= settings.max_duration:
                 break
             duration = min(2.0 * duration, settings.max_duration)
         row["duration"] = duration
+        row["unsteadiness"] = drift
         for key in ("cruise_speed", "tail_beat_frequency", "strouhal", "yaw_amplitude", "fin_amplitude",
                     "transient_time", "cruise_drift"):
             row[key] = getattr(m, key)
@@ -362,8 +394,8 @@ def evaluate_design(values: Mapping[str, float], base_flat: Mapping[str, Any],
             # The motor must carry the tail's mean load at the speed eq. 22 gives it.
             margins["motor_torque"] = min(margins["motor_torque"], 1.0 - max(row["load_torque"], 0.0) / torque)
         if drift > settings.drift_tolerance:
-            raise AnalysisError(f"not at the limit cycle after {duration:g} s (speed still changes by "
-                                f"{100 * drift:.2f} % over the window)")
+            raise AnalysisError(f"not at the limit cycle after {duration:g} s (speed or efficiency changes by "
+                                f"{100 * drift:.2f} % over its second half)")
         undefined = [o.name for o in OBJECTIVES.values() if row[o.column] is None]
         if undefined:
             raise AnalysisError(f"undefined objective(s): {', '.join(undefined)} (no net thrust or power)")
@@ -1286,9 +1318,10 @@ def write_report(result: OptimizationResult, path: str | Path, files: Sequence[P
                  f"{result.replayed} taken from the checkpoint; {result.backend}; {result.wall_time:.1f} s wall time")
     if settings:
         lim = settings["limits"]
-        lines.append(f"* each evaluation: a run from rest of {settings['duration']:g} s, doubled until the cruise "
-                     f"speed changes by < {100 * settings['drift_tolerance']:g} % over the last "
-                     f"{settings['periods']:g} periods (at most {settings['max_duration']:g} s)")
+        lines.append(f"* each evaluation: a run from rest of {settings['duration']:g} s, doubled until cruise speed "
+                     f"and efficiency over the last {settings['periods']:g} periods differ by < "
+                     f"{100 * settings['drift_tolerance']:g} % from those at half the run (at most "
+                     f"{settings['max_duration']:g} s)")
         stall = (f"{lim['stall_angle']:g} deg" if lim["stall_angle"] is not None else
                  "fin.stall_angle" + (f" ({result.best['stall_angle']:.3g} deg)" if result.best else ""))
         lines.append(f"* limits: |angle of attack| below the stall angle {stall} for at least "

@@ -55,8 +55,8 @@ def add_parser(subparsers) -> argparse.ArgumentParser:
                         help=f"longest run (default {ev.max_duration:g} s); a design not steady by then is "
                              "infeasible")
     parser.add_argument("--drift-tolerance", type=float, default=ev.drift_tolerance, metavar="F",
-                        help=f"steady when the cruise speed changes by less than this fraction over the window "
-                             f"(default {ev.drift_tolerance:g})")
+                        help="at the limit cycle when cruise speed and efficiency over the last window differ by "
+                             f"less than this fraction from those at half the run (default {ev.drift_tolerance:g})")
     parser.add_argument("--output-rate", type=float, default=ev.output_rate, metavar="HZ",
                         help=f"samples per second of each run (default {ev.output_rate:g}; the power means "
                              "over the window need it)")
