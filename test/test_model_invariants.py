@@ -125,3 +125,12 @@ def test_calibrated_profile_swims_at_the_tanks_speed(repo_root):
     assert table["cruise_speed"] == pytest.approx(tank["quantities"]["cruise_speed"]["value"], rel=0.02)
     assert table["yaw_amplitude"] == pytest.approx(tank["quantities"]["yaw_amplitude"]["value"], rel=0.05)
     assert run.power_summary().energy_residual < 1e-4
+
+
+@pytest.mark.parametrize("pose", [(math.nan, 0.0, 0.0), (0.0, math.inf, 0.0), (0.0, 0.0, "north"), (1.0, 2.0),
+                                  (True, 0.0, 0.0), None])
+def test_a_bad_initial_pose_is_refused_naming_it(pose):
+    from ucika_ros.model import ParameterError
+
+    with pytest.raises(ParameterError, match="initial.pose"):
+        simulate(load_profile("paper"), duration=0.1, initial_pose=pose)
