@@ -1,6 +1,6 @@
 """The readings of the paper's ambiguous points, run side by side (docs/model.md).
 
-    python -m ucika_ros.analysis.readings [--markdown]
+    python -m ucika_ros.analysis.readings
 
 Each row is the paper's scenario under one reading; the columns are the dynamic
 quantities the paper reports and their error against it. Regenerates the table in
