@@ -298,7 +298,8 @@ def power_metrics(params, result, metrics) -> dict[str, Any]:
 
 
 _ROW_KEYS = ("cruise_speed", "froude_efficiency", "cost_of_transport", "speed_per_watt", "mechanical_power",
-             "wake_power", "energy_residual", "mean_thrust", "torque", "load_torque", "tail_beat_frequency", "strouhal", "yaw_amplitude",
+             "wake_power", "energy_residual", "mean_thrust", "torque", "load_torque", "tail_beat_frequency",
+             "strouhal", "yaw_amplitude",
              "fin_amplitude", "transient_time", "cruise_drift", "theta1_max", "stall_fraction_below",
              "stall_angle", "max_angle_of_attack", "max_fin_joint", "max_theta3", "duration", "unsteadiness",
              "error")
@@ -626,7 +627,6 @@ class _Evaluator:
         self.replayed = 0
         self.computed = 0
         self.on_evaluation = on_evaluation
-        self.best_label = ""
 
     @staticmethod
     def key(x: Sequence[float]) -> tuple[float, ...]:
@@ -1365,17 +1365,19 @@ def write_report(result: OptimizationResult, path: str | Path, files: Sequence[P
             lines.append(f"| {c} | " + " | ".join(f"{r[f'margin_{c}']:+.3f}" for _, r in shown) + " |")
     if len(objs) == 2 and result.front:
         o1, o2 = objs
-        lines += ["", "## Front (epsilon-constraint)", "",
-                  f"| search | {o1.label} | {o2.label} | " + " | ".join(v.name for v in p.variables) + " |",
+        lines += ["", "## Front (epsilon-constraint; non-dominated points only)", "",
+                  f"| found by | {o1.label} | {o2.label} | " + " | ".join(v.name for v in p.variables) + " |",
                   "|---" * (3 + len(p.variables)) + "|"]
-        for run in result.runs:
-            if run.best is not None:
-                r = run.best
-                lines.append(f"| {run.label} | {_fmt(r[o1.column])} | {_fmt(r[o2.column])} | " +
-                             " | ".join(_fmt(r['values'][v.name]) for v in p.variables) + " |")
-    lines += ["", "## Searches", "", "| search | evaluations | generations | polish | result |", "|---|---|---|---|---|"]
+        labels = {tuple(run.best["x"]): run.label for run in result.runs if run.best is not None}
+        for r in result.front:
+            label = labels.get(tuple(r["x"]), "best of one objective over the run")
+            lines.append(f"| {label} | {_fmt(r[o1.column])} | {_fmt(r[o2.column])} | " +
+                         " | ".join(_fmt(r['values'][v.name]) for v in p.variables) + " |")
+    lines += ["", "## Searches", "", "| search | evaluations | generations | polish | result |",
+              "|---|---|---|---|---|"]
     for run in result.runs:
-        lines.append(f"| {run.label} | {run.evaluations} | {run.generations} | {run.polish_evaluations} | {run.message} |")
+        lines.append(f"| {run.label} | {run.evaluations} | {run.generations} | {run.polish_evaluations} "
+                     f"| {run.message} |")
     if result.sensitivity:
         lines += ["", "## Sensitivity at the " + ("optimum" if len(objs) == 1 else "knee"), "",
                   "Central differences over 1 % of each variable's range (one-sided at a bound). On an active "
@@ -1388,7 +1390,8 @@ def write_report(result: OptimizationResult, path: str | Path, files: Sequence[P
             cells = []
             for ob in objs:
                 d = s.get(ob.name)
-                cells += ["n/a", "n/a"] if d is None else [f"{d['per_percent_of_range']:+.3g}", _fmt(d["elasticity"], 3)]
+                cells += (["n/a", "n/a"] if d is None else
+                          [f"{d['per_percent_of_range']:+.3g}", _fmt(d["elasticity"], 3)])
             lines.append(f"| {s['variable']} | {_fmt(s['value'], 5)} | {s['at_bound']} | "
                          f"{'yes' if s['feasible_around'] else 'no'} | " + " | ".join(cells) + " |")
     if result.constraint_costs:
