@@ -21,6 +21,7 @@ from typing import Any, Mapping
 
 import numpy as np
 
+from .assignments import split_assignments
 from .errors import AnalysisError, MetricsError, TankDataError
 from .metrics import DEFINITIONS, UNITS, Metrics, compute_metrics, period_averaged_speed
 from .tank import TankSummary, load_tank
@@ -49,20 +50,6 @@ def load_record(obj: Any, role: str = "run", **tank_options) -> Trajectory | Tan
             return trajectory_from_bag(path)
         return load_tank(path, **tank_options)
     return as_trajectory(obj)
-
-
-def split_assignments(text: str, what: str, form: str) -> list[tuple[str, str]]:
-    """``"a=1,b=2"`` -> [("a", "1"), ("b", "2")] (the command-line lists of compare and fit)."""
-    items = []
-    for part in str(text).split(","):
-        part = part.strip()
-        if not part:
-            continue
-        if "=" not in part:
-            raise AnalysisError(f"{what} '{part}': expected {form}")
-        name, _, value = part.partition("=")
-        items.append((name.strip(), value.strip()))
-    return items
 
 
 def parse_tolerances(text: str | Mapping[str, float] | None) -> dict[str, float]:

@@ -245,15 +245,8 @@ def _detrend(t: np.ndarray, values: np.ndarray, frequency: float | None) -> np.n
     return values - (a + b * (t - tm))
 
 
-def oscillation_amplitude(t, values, frequency: float, detrend: str = "linear",
-                          peak_to_peak: bool = False) -> float:
-    """Half peak-to-peak (or peak-to-peak) per whole period, averaged over the periods.
-
-    The periods are counted back from the end of the samples; if the samples span less than
-    one period, the whole span is used. ``detrend``: ``linear``, ``mean`` or ``none``.
-    """
-    t = np.asarray(t, float)
-    values = np.asarray(values, float)
+def _period_spans(t: np.ndarray, values: np.ndarray, frequency: float, detrend: str) -> np.ndarray:
+    """Peak-to-peak value of each whole period, counted back from the end (last period first)."""
     if detrend == "linear":
         values = _detrend(t, values, frequency)
     elif detrend == "mean":
@@ -263,36 +256,34 @@ def oscillation_amplitude(t, values, frequency: float, detrend: str = "linear",
     period = 1.0 / frequency
     count = int(math.floor((t[-1] - t[0]) / period + 1e-6))
     spans = []
+    for i in range(count):
+        lo, hi = t[-1] - (i + 1) * period, t[-1] - i * period
+        sel = (t >= lo - 1e-9) & (t <= hi + 1e-9)
+        if sel.sum() >= 2:
+            spans.append(values[sel].max() - values[sel].min())
     if count == 0:
         spans.append(values.max() - values.min())
-    else:
-        end = t[-1]
-        for i in range(count):
-            lo, hi = end - (i + 1) * period, end - i * period
-            sel = (t >= lo - 1e-9) & (t <= hi + 1e-9)
-            if sel.sum() >= 2:
-                spans.append(values[sel].max() - values[sel].min())
+    return np.array(spans)
+
+
+def oscillation_amplitude(t, values, frequency: float, detrend: str = "linear",
+                          peak_to_peak: bool = False) -> float:
+    """Half peak-to-peak (or peak-to-peak) per whole period, averaged over the periods.
+
+    The periods are counted back from the end of the samples; if the samples span less than
+    one period, the whole span is used. ``detrend``: ``linear``, ``mean`` or ``none``.
+    """
+    spans = _period_spans(np.asarray(t, float), np.asarray(values, float), frequency, detrend)
     ptp = float(np.mean(spans))
     return ptp if peak_to_peak else 0.5 * ptp
 
 
 def per_period_amplitudes(t, values, frequency: float, detrend: str = "linear") -> np.ndarray:
-    """Half peak-to-peak of each whole period (counted back from the end), after detrending."""
+    """Half peak-to-peak of each whole period (in time order), after detrending."""
     t = np.asarray(t, float)
-    values = np.asarray(values, float)
-    if detrend == "linear":
-        values = _detrend(t, values, frequency)
-    elif detrend == "mean":
-        values = values - values.mean()
-    period = 1.0 / frequency
-    count = int(math.floor((t[-1] - t[0]) / period + 1e-6))
-    out = []
-    for i in range(count):
-        lo, hi = t[-1] - (i + 1) * period, t[-1] - i * period
-        sel = (t >= lo - 1e-9) & (t <= hi + 1e-9)
-        if sel.sum() >= 2:
-            out.append(0.5 * (values[sel].max() - values[sel].min()))
-    return np.array(out[::-1])
+    if (t[-1] - t[0]) * frequency < 1.0 - 1e-6:
+        return np.zeros(0)
+    return 0.5 * _period_spans(t, np.asarray(values, float), frequency, detrend)[::-1]
 
 
 def _spread(values: np.ndarray) -> float | None:

@@ -34,7 +34,8 @@ from typing import Any, Mapping
 
 import numpy as np
 
-from .errors import TankDataError
+from .assignments import split_assignments
+from .errors import AnalysisError, TankDataError
 from .trajectory import ODOM_FRAME, Trajectory
 
 __all__ = [
@@ -402,15 +403,10 @@ def parse_columns(text: str | Mapping[str, str] | None) -> dict[str, str]:
     if isinstance(text, Mapping):
         items = list(text.items())
     else:
-        items = []
-        for part in str(text).split(","):
-            part = part.strip()
-            if not part:
-                continue
-            if "=" not in part:
-                raise TankDataError(f"--columns '{part}': expected OURS=THEIRS, e.g. time=t,x=x_pos")
-            ours, _, theirs = part.partition("=")
-            items.append((ours.strip(), theirs.strip()))
+        try:
+            items = split_assignments(text, "--columns", "OURS=THEIRS, e.g. time=t,x=x_pos")
+        except AnalysisError as err:
+            raise TankDataError(str(err)) from None
     known = set(_POSE_COLUMNS) | set(_TRACK_COLUMNS)
     out = {}
     for ours, theirs in items:
