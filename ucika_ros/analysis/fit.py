@@ -30,7 +30,8 @@ from typing import Any, Mapping, Sequence
 
 import numpy as np
 
-from .compare import json_safe, split_assignments
+from .assignments import split_assignments
+from .compare import json_safe
 from .errors import AnalysisError, MetricsError
 from .metrics import compute_metrics
 from .tank import TankSummary

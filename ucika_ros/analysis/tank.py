@@ -891,9 +891,11 @@ def load_tank(path: str | Path, format: str = "auto", **kwargs: Any) -> Trajecto
         format = _sniff(path)
         if format == "pose" and "head_x" in parse_columns(kwargs.get("columns")):
             format = "tracking"
-    if format == "tracking" and kwargs.pop("y_down", False):
-        kwargs["y_axis"] = "down"
-    kwargs.pop("y_down", None) if format == "pose" and not kwargs.get("y_down") else None
+    if format == "tracking" and "y_down" in kwargs:
+        if kwargs.pop("y_down"):
+            kwargs["y_axis"] = "down"
+    elif format == "pose" and kwargs.get("y_down") is False:
+        del kwargs["y_down"]
     extra = sorted(set(kwargs) - _OPTIONS[format])
     if extra:
         allowed = ", ".join(sorted({_CLI.get(k, k) for k in _OPTIONS[format]}))
