@@ -24,12 +24,13 @@ def params():
 
 @pytest.fixture(scope="module")
 def trial(params, tmp_path_factory):
-    """The model at 0.8 Hz, cut mid-swim (40-47 s), as a raw 4-marker track in pixels with noise."""
+    """The model at 0.8 Hz, cut mid-swim (60-67 s, on its limit cycle), as a raw 4-marker track in
+    pixels with noise."""
     from ucika_ros.model import MotorCurve, simulate
 
     torque = MotorCurve.from_parameters(params).torque_for_frequency(FREQ)
-    run = from_sim_result(simulate(params, duration=48.0, torque=torque, output_rate=50.0))
-    part = clip(run, 40.0, 47.0)
+    run = from_sim_result(simulate(params, duration=68.0, torque=torque, output_rate=50.0))
+    part = clip(run, 60.0, 67.0)
     path = write_markers_file(part, tmp_path_factory.mktemp("trial") / "clip.txt", scale=0.0005, noise_px=0.5)
     return path, part, run
 

@@ -78,6 +78,10 @@ def parse_tolerances(text: str | Mapping[str, float] | None) -> dict[str, float]
 #: Relative difference of the run's and the trial's tail-beat frequencies above which a
 #: comparison warns (the model should run at the trial's frequency: --model).
 FREQUENCY_WARNING = 0.05
+#: A model run is on its limit cycle when its period-averaged speed changes by at most this
+#: fraction across the compared periods; runs are lengthened up to MAX_MODEL_DURATION [s].
+STEADY_DRIFT = 0.005
+MAX_MODEL_DURATION = 480.0
 #: Fewest whole tail-beat periods a clip shorter than --periods is measured over.
 MIN_PERIODS = 2
 #: Extra quantities shown beside the compared ones (derived from them, not tolerance-checked).
@@ -207,9 +211,10 @@ def model_run_at(params, frequency: float, periods: float, duration: float | Non
                  output_rate: float = 50.0):
     """Simulate ``params`` at a tail-beat frequency (torque from eq. 22 inverted).
 
-    Returns (SimResult, torque, duration). The run lasts ``duration`` (default the
-    scenario's duration, at least 30 s, plus the window) so that its last ``periods`` are on
-    the limit cycle.
+    Returns (SimResult, torque, duration). The run lasts ``duration``; by default the
+    scenario's duration (at least 30 s) plus the window, doubled (up to 480 s) until the
+    period-averaged speed changes by at most 0.5 % across its last ``periods``: they are
+    then on the limit cycle.
     """
     from ucika_ros.model import MotorCurve, simulate
 
@@ -219,9 +224,25 @@ def model_run_at(params, frequency: float, periods: float, duration: float | Non
     except ValueError as err:
         raise AnalysisError(f"the trial's tail-beat frequency cannot be driven by this model's motor (eq. 22): "
                             f"{err}") from None
+    given = duration is not None
     if duration is None:
         duration = max(float(params["scenario.duration"]), 30.0) + float(periods) / frequency
-    return simulate(params, duration=duration, torque=torque, output_rate=output_rate), float(torque), float(duration)
+    while True:
+        result = simulate(params, duration=duration, torque=torque, output_rate=output_rate)
+        if given or duration >= MAX_MODEL_DURATION:
+            break
+        # On the limit cycle? The period-averaged speed must not change across the window.
+        from .trajectory import from_sim_result
+
+        try:
+            drift = compute_metrics(from_sim_result(result, with_tail=False), periods=periods,
+                                    frequency=frequency).cruise_drift
+        except MetricsError:
+            break
+        if drift is None or abs(drift) <= STEADY_DRIFT:
+            break
+        duration = min(2.0 * duration, MAX_MODEL_DURATION)
+    return result, float(torque), float(duration)
 
 
 def _reading_settings(traj: Trajectory) -> dict[str, Any]:
@@ -366,8 +387,10 @@ def compare(run: Any, tank: Any, tolerances: str | Mapping[str, float] | None = 
         raise AnalysisError(f"run {run_rec.source or ''}: {err}") from None
     notes += [f"run: {v}" for v in run_m.notes.values()]
     run_metrics = _metrics_dict(run_m)
+    run_params = run_rec.meta.get("params")
     settings["run"] = {"window": [run_m.cruise_window_start, run_m.cruise_window_end],
-                       "frequency": run_m.tail_beat_frequency}
+                       "frequency": run_m.tail_beat_frequency,
+                       "profile": getattr(run_params, "profile", None) if run_params is not None else None}
     f_tank = tank_metrics.get("tail_beat_frequency")
     if f_tank:
         rel = (run_m.tail_beat_frequency - f_tank) / f_tank
