@@ -190,3 +190,24 @@ def test_every_option_named_in_a_message_exists():
     for stale in ("drop_missing=True interpolates", "rate=)"):
         for source in (ROOT / "ucika_ros" / "analysis").glob("*.py"):
             assert stale not in source.read_text()
+
+
+@pytest.mark.parametrize("content, match", [
+    (b"", "no marker data"),
+    (b"# fps: 50\n", "no marker data"),
+    (b"nan,nan,nan,nan,nan,nan\n" * 5, "line 1, column 'head_x'.*5 frame"),
+    (b"1,2,3,4,5,6\n", "only 1 samples"),
+    (b"1,2,3,4,5,6\n1,2,3,4,5\n1,2,3,4,5,6\n", "line 2: 5 fields"),
+])
+def test_hostile_marker_files(tmp_path, content, match):
+    path = tmp_path / "m.txt"
+    path.write_bytes(content)
+    with pytest.raises(TankDataError, match=match):
+        read_markers(path, fps=50, head=0, tail=1, scale=0.001, smooth="none")
+
+
+def test_header_fps_and_units_of_a_markers_file(tmp_path):
+    rows = "\n".join(f"{10 * k},0,{10 * k - 300},0" for k in range(50))
+    path = _write(tmp_path, "# fps: 25\n# units: mm\n" + rows + "\n", "mm.txt")
+    tr = read_markers(path, head=0, tail=1, smooth="none")
+    assert tr.dt == pytest.approx(0.04) and tr.x[-1] == pytest.approx(49 * 0.01)

@@ -175,7 +175,8 @@ def _data_lines(body: bytes, first: int) -> np.ndarray:
 
 
 def _parse_numbers(path: Path, raw: bytes, first_line: int, delimiter: str | None, names: list[str],
-                   usecols: list[int], allow_missing: bool, width: int) -> tuple[np.ndarray, np.ndarray]:
+                   usecols: list[int], allow_missing: bool, width: int,
+                   shape: str = "the header has") -> tuple[np.ndarray, np.ndarray]:
     """The numeric block of the wanted columns from line ``first_line`` of ``raw`` on.
 
     Returns (values[rows, cols], physical line numbers). The fast path is numpy's C reader
@@ -212,13 +213,13 @@ def _parse_numbers(path: Path, raw: bytes, first_line: int, delimiter: str | Non
             text = text[:start] + re.sub(rb"^[ \t]*(?=%s)" % d, b"nan", text[start:], flags=re.M)
     del text
     if values is None:
-        _diagnose(path, raw[start:], first_line, delimiter, names, usecols, width)
+        _diagnose(path, raw[start:], first_line, delimiter, names, usecols, width, shape)
         raise TankDataError(f"{path}: cannot read the numbers after line {first_line - 1}")
     if values.shape[0] == 0:
         raise TankDataError(f"{path}: no data rows after the header (line {first_line - 1})")
     if delimiter is not None and simple and raw.count(delimiter.encode(), start) != values.shape[0] * (width - 1):
         # Some row has more fields than the header (the C reader ignores the extra ones).
-        _diagnose(path, raw[start:], first_line, delimiter, names, usecols, width)
+        _diagnose(path, raw[start:], first_line, delimiter, names, usecols, width, shape)
     if simple:
         lines = first_line + np.arange(values.shape[0])
     else:
@@ -235,7 +236,7 @@ def _parse_numbers(path: Path, raw: bytes, first_line: int, delimiter: str | Non
 
 
 def _diagnose(path: Path, body: bytes, first_line: int, delimiter: str | None, names: list[str],
-              usecols: list[int], width: int) -> None:
+              usecols: list[int], width: int, shape: str = "the header has") -> None:
     """Find and report the first row the fast reader refused (field count or a non-number)."""
     for number, raw_line in enumerate(body.split(b"\n"), start=first_line):
         line = raw_line.decode("latin-1").rstrip("\r")
@@ -243,7 +244,7 @@ def _diagnose(path: Path, body: bytes, first_line: int, delimiter: str | None, n
             continue
         cells = _split_cells(line, delimiter)
         if len(cells) != width:
-            raise TankDataError(f"{path}: line {number}: {len(cells)} fields, the header has {width}")
+            raise TankDataError(f"{path}: line {number}: {len(cells)} fields, {shape} {width}")
         for name, col in zip(names, usecols):
             cell = cells[col].strip()
             if not cell:
@@ -711,7 +712,8 @@ def read_markers(path: str | Path, fps: float | None = None, head: int | None = 
     needed = sorted({2 * i for i in [*roles.values(), *(pair[:2] if pair else ())]}
                     | {2 * i + 1 for i in [*roles.values(), *(pair[:2] if pair else ())]})
     names = [f"marker{c // 2}_{'xy'[c % 2]}" for c in needed]
-    values, lines = _parse_numbers(path, raw, first_line, delimiter, names, needed, True, width)
+    values, lines = _parse_numbers(path, raw, first_line, delimiter, names, needed, True, width,
+                                   "the first line has")
     del raw
     col = {c: values[:, k] for k, c in enumerate(needed)}
     unit = header.get("units", "px").strip().lower() or "px"
