@@ -17,7 +17,7 @@ FREQS = (0.7, 1.1, 1.5)
 
 @pytest.fixture(scope="module")
 def trials(tmp_path_factory):
-    """Clips (5 s, cut at 60 s: on the limit cycle) of the model at three frequencies, as raw marker
+    """Clips (5 s, cut at 200 s: on the limit cycle) of the model at three frequencies, as raw marker
     tracks, plus a bad file."""
     from ucika_ros.model import MotorCurve, load_parameters, simulate
 
@@ -27,8 +27,8 @@ def trials(tmp_path_factory):
     where = tmp_path_factory.mktemp("trials")
     for f in FREQS:
         torque = MotorCurve.from_parameters(params).torque_for_frequency(f)
-        run = from_sim_result(simulate(params, duration=66.0, torque=torque, output_rate=50.0))
-        write_markers_file(clip(run, 60.0, 65.0), where / f"trial_{f:.1f}.txt", noise_px=0.5, seed=int(10 * f))
+        run = from_sim_result(simulate(params, duration=206.0, torque=torque, output_rate=50.0))
+        write_markers_file(clip(run, 200.0, 205.0), where / f"trial_{f:.1f}.txt", noise_px=0.5, seed=int(10 * f))
     (where / "broken.txt").write_text("1,2\n")
     (where / ".hidden.txt").write_text("garbage")
     return where, params

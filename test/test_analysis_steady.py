@@ -24,13 +24,13 @@ def params():
 
 @pytest.fixture(scope="module")
 def trial(params, tmp_path_factory):
-    """The model at 0.8 Hz, cut mid-swim (60-67 s, on its limit cycle), as a raw 4-marker track in
+    """The model at 0.8 Hz, cut mid-swim (200-207 s, on its limit cycle), as a raw 4-marker track in
     pixels with noise."""
     from ucika_ros.model import MotorCurve, simulate
 
     torque = MotorCurve.from_parameters(params).torque_for_frequency(FREQ)
-    run = from_sim_result(simulate(params, duration=68.0, torque=torque, output_rate=50.0))
-    part = clip(run, 60.0, 67.0)
+    run = from_sim_result(simulate(params, duration=208.0, torque=torque, output_rate=50.0))
+    part = clip(run, 200.0, 207.0)
     path = write_markers_file(part, tmp_path_factory.mktemp("trial") / "clip.txt", scale=0.0005, noise_px=0.5)
     return path, part, run
 
@@ -88,8 +88,8 @@ def test_a_run_at_another_frequency_is_flagged(trial):
 
 def test_separate_windows(trial):
     path, _, run = trial
-    comp = compare(run, path, tank_options=OPTIONS, run_window=(30.0, 40.0), tank_window=(1.0, 6.0))
-    assert comp.settings["run"]["window"] == [30.0, 40.0] and comp.settings["tank"]["window"] == [1.0, 6.0]
+    comp = compare(run, path, tank_options=OPTIONS, run_window=(150.0, 160.0), tank_window=(1.0, 6.0))
+    assert comp.settings["run"]["window"] == [150.0, 160.0] and comp.settings["tank"]["window"] == [1.0, 6.0]
 
 
 def test_cli_model_against_a_markers_file(trial, tmp_path, capsys):

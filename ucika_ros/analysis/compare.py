@@ -80,7 +80,7 @@ def parse_tolerances(text: str | Mapping[str, float] | None) -> dict[str, float]
 FREQUENCY_WARNING = 0.05
 #: A model run is on its limit cycle when its period-averaged speed changes by at most this
 #: fraction across the compared periods; runs are lengthened up to MAX_MODEL_DURATION [s].
-STEADY_DRIFT = 0.005
+STEADY_DRIFT = 0.002
 MAX_MODEL_DURATION = 480.0
 #: Fewest whole tail-beat periods a clip shorter than --periods is measured over.
 MIN_PERIODS = 2
@@ -213,7 +213,7 @@ def model_run_at(params, frequency: float, periods: float, duration: float | Non
 
     Returns (SimResult, torque, duration). The run lasts ``duration``; by default the
     scenario's duration (at least 30 s) plus the window, doubled (up to 480 s) until the
-    period-averaged speed changes by at most 0.5 % across its last ``periods``: they are
+    period-averaged speed changes by at most 0.2 % across its last ``periods``: they are
     then on the limit cycle.
     """
     from ucika_ros.model import MotorCurve, simulate

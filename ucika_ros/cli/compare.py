@@ -59,7 +59,7 @@ def add_parser(subparsers) -> argparse.ArgumentParser:
                         help="cruising window of the trial (its own clock)")
     parser.add_argument("--duration", type=float, metavar="S",
                         help="--model: length of the model run (default scenario.duration, at least 30 s, "
-                             "plus the window)")
+                             "plus the window, doubled up to 480 s until on its limit cycle)")
     add_tank_options(parser)
     add_figure_options(parser)
     parser.set_defaults(func=run)
