@@ -35,7 +35,7 @@ from ucika_ros.bridge import messages  # noqa: E402
 from ucika_ros.model.parameters import ParameterError, load_parameters  # noqa: E402
 from ucika_ros.nodes.fish_sim import FishSim  # noqa: E402
 from ucika_ros.nodes.motor_driver import MotorDriver  # noqa: E402
-from test_faults_flood import count_logs  # noqa: E402
+from test_faults_flood import count_logs, graph  # noqa: E402,F401 - graph: a fixture
 
 NS = 1_000_000_000
 #: What a test accepts for one callback [s]: the node's own budget plus the slack of a
@@ -81,21 +81,6 @@ class CallbackTimer:
 
     def worst_wall(self) -> float:
         return max(self.longest_wall.values())
-
-
-@pytest.fixture
-def graph(ros_context, ros_executor):
-    made = []
-
-    def add(*nodes):
-        for n in nodes:
-            ros_executor.add_node(n)
-            made.append(n)
-        return nodes
-
-    yield add
-    for n in made:
-        n.destroy_node()
 
 
 def _pause_round_trips(ros_executor, spin_until, client, n=4) -> float:
@@ -203,6 +188,22 @@ def _trajectory(t0_ns: int, t1_ns: int, stamp_ns: int | None = None) -> JointTra
     return msg
 
 
+def _the_real_driver_drives_it(ros_context, ros_executor, spin_until, graph, sim) -> None:
+    """A motor_driver and an operator re-sending a torque: fish_sim must take the driver's
+    trajectory and go on for 1 s of sim time."""
+    driver = MotorDriver(context=ros_context)
+    torque_node = Node("operator", context=ros_context)
+    pub = torque_node.create_publisher(Float64, "/motor_torque", 10)
+    graph(driver, torque_node)
+    t_start = sim.t_ns
+    deadline = time.monotonic() + 10
+    while time.monotonic() < deadline and not (sim.driver_seen and sim.t_ns > t_start + NS):
+        pub.publish(Float64(data=4.5546))
+        spin_until(ros_executor, lambda: False, timeout=0.1)
+    assert sim.driver_seen and sim.t_ns > t_start + NS, \
+        f"stuck at {sim.sim_time} s, held {sim.buffer.start_ns}..{sim.buffer.end_ns}"
+
+
 @pytest.mark.parametrize("stale", ["wholly before", "negative stamp"])
 def test_a_stale_first_actuation_does_not_wedge_fish_sim(ros_context, ros_executor, spin_until,
                                                          graph, stale):
@@ -222,17 +223,7 @@ def test_a_stale_first_actuation_does_not_wedge_fish_sim(ros_context, ros_execut
     assert not sim.driver_seen
     assert any("tail_actuation" in w for w in log.calls["warning"]), log.calls
     # the real driver, from here on
-    driver = MotorDriver(context=ros_context)
-    torque_node = Node("operator", context=ros_context)
-    pub = torque_node.create_publisher(Float64, "/motor_torque", 10)
-    graph(driver, torque_node)
-    t_start = sim.t_ns
-    deadline = time.monotonic() + 10
-    while time.monotonic() < deadline and not (sim.driver_seen and sim.t_ns > t_start + NS):
-        pub.publish(Float64(data=4.5546))
-        spin_until(ros_executor, lambda: False, timeout=0.1)
-    assert sim.driver_seen and sim.t_ns > t_start + NS, \
-        f"stuck at {sim.sim_time} s, held {sim.buffer.start_ns}..{sim.buffer.end_ns}"
+    _the_real_driver_drives_it(ros_context, ros_executor, spin_until, graph, sim)
 
 
 def test_a_message_that_would_leave_a_gap_is_logged(ros_context):
@@ -411,14 +402,4 @@ def test_replaying_a_bag_with_tail_actuation_does_not_wedge_fish_sim(ros_context
     spin_until(ros_executor, lambda: False, timeout=0.3)
     assert not sim.driver_seen
     assert any("tail_actuation" in w for w in log.calls["warning"])
-    driver = MotorDriver(context=ros_context)
-    torque_node = Node("operator", context=ros_context)
-    pub = torque_node.create_publisher(Float64, "/motor_torque", 10)
-    graph(driver, torque_node)
-    t_start = sim.t_ns
-    deadline = time.monotonic() + 10
-    while time.monotonic() < deadline and not (sim.driver_seen and sim.t_ns > t_start + NS):
-        pub.publish(Float64(data=4.5546))
-        spin_until(ros_executor, lambda: False, timeout=0.1)
-    assert sim.driver_seen and sim.t_ns > t_start + NS, \
-        f"stuck at {sim.sim_time} s, held {sim.buffer.start_ns}..{sim.buffer.end_ns}"
+    _the_real_driver_drives_it(ros_context, ros_executor, spin_until, graph, sim)
