@@ -66,3 +66,24 @@ def test_a_huge_string_parameter_is_not_echoed_in_full(tmp_path):
     lines = proc.stderr.splitlines()
     assert len(lines) == 1 and "error:" in lines[0] and "body.mass" in lines[0], proc.stderr[:500]
     assert len(proc.stderr) < 2000
+
+
+def test_a_huge_string_parameter_set_at_run_time_is_not_echoed():
+    """Defect 11 over the parameter service: the refusal's reason (what `ros2 param set`
+    prints, and the node logs) quoted the whole 5 MB value of a string parameter."""
+    pytest.importorskip("rclpy")
+    import rclpy
+    from rclpy.parameter import Parameter
+
+    from ucika_ros.nodes.fish_sim import FishSim
+
+    context = rclpy.Context()
+    rclpy.init(context=context)
+    sim = FishSim(context=context)
+    try:
+        result = sim.set_parameters([Parameter("linkage.solution", value="x" * 5_000_000)])[0]
+        assert not result.successful
+        assert "linkage.solution" in result.reason and len(result.reason) < 1000
+    finally:
+        sim.destroy_node()
+        rclpy.shutdown(context=context)

@@ -93,8 +93,11 @@ class ParameterSpec:
         """Return the value converted to the spec's type, or raise ParameterError."""
         def fail(why: str) -> ParameterError:
             unit = f" {self.unit}" if self.unit else ""
+            shown = repr(value)
+            if len(shown) > 200:  # a 5 MB string is named, not echoed (in logs, in replies)
+                shown = f"{shown[:200]}... ({len(shown)} characters)"
             return ParameterError(
-                f"parameter '{self.name}' = {value!r}: {why}; allowed: {self.allowed()}{unit}")
+                f"parameter '{self.name}' = {shown}: {why}; allowed: {self.allowed()}{unit}")
 
         if self.kind is bool:
             if not isinstance(value, bool):
