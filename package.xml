@@ -41,6 +41,10 @@
   <exec_depend>python3-numba</exec_depend>
   <!-- rosdep has no python3-mcap key; the `mcap-ros2-support` key (pip) pulls in `mcap`. -->
   <exec_depend>mcap-ros2-support</exec_depend>
+  <!-- the bag reader inflates chunks itself, within limits (mcap pulls both in from PyPI);
+       the keys are the Debian package names -->
+  <exec_depend>python3-zstandard</exec_depend>
+  <exec_depend>python3-lz4</exec_depend>
 
   <test_depend>python3-pytest</test_depend>
   <test_depend>python3-hypothesis</test_depend>

@@ -41,6 +41,9 @@ INSTALL_REQUIRES = [
     "matplotlib>=3.6",
     "mcap>=1.6",
     "mcap-ros2-support>=0.6",
+    # chunk decompression within limits (bag/reader.py); mcap itself depends on both
+    "zstandard>=0.21",
+    "lz4>=4.0",
     "tqdm>=4.60",
     # compiles the model's hot path (ucika_ros/model/jit.py); UCIKA_JIT=0 runs it as plain Python
     "numba>=0.59",

@@ -56,6 +56,9 @@ PYTHON_LIBS = {
     "tqdm": ("python3-tqdm", "tqdm"),
     "mcap": ("mcap-ros2-support", "mcap"),  # rosdep has no python3-mcap; mcap-ros2-support pulls it
     "mcap_ros2": ("mcap-ros2-support", "mcap-ros2-support"),
+    "numba": ("python3-numba", "numba"),
+    "zstandard": ("python3-zstandard", "zstandard"),
+    "lz4": ("python3-lz4", "lz4"),
 }
 # ROS packages that are Python modules themselves (no .msg/.srv submodule).
 ROS_PYTHON_PACKAGES = {
