@@ -176,3 +176,34 @@ def test_block_bootstrap_widens_errors_of_correlated_residuals():
 def test_parameters_that_cannot_be_fitted_are_refused(noisy_trial, name, match):
     with pytest.raises(AnalysisError, match=match):
         fit_parameters(noisy_trial, [name], base_params=PAPER, max_nfev=2)
+
+
+def test_cli_fit_of_a_raw_marker_clip(tmp_path, capsys):
+    """`ucika fit` on a tracker's raw output cut mid-swim: steady-state fit, settings recorded."""
+    import json
+
+    from ucika_ros.analysis.synthetic import MARKER_OFFSETS, clip, write_markers_file
+    from ucika_ros.model import MotorCurve
+
+    params = PAPER.replace({"drag.cx": 0.5})
+    torque = MotorCurve.from_parameters(params).torque_for_frequency(1.1)
+    run = from_sim_result(simulate(params, duration=37.0, torque=torque, output_rate=50.0))
+    path = write_markers_file(clip(run, 30.0, 36.0), tmp_path / "clip.txt", noise_px=0.5)
+    point = -MARKER_OFFSETS[2] / (MARKER_OFFSETS[0] - MARKER_OFFSETS[2])
+    out = tmp_path / "fitted.yaml"
+    base = tmp_path / "paper.yaml"
+    from ucika_ros.model.parameters import dump_parameters
+
+    dump_parameters(PAPER, base)
+    argv = ["fit", str(path), "--params", "drag.cx", "--out", str(out), "--base", str(base), "--format", "markers",
+            "--fps", "50", "--head", "0", "--tail", "2", "--tip", "3", "--scale-from", "0:1=0.12", "--y-down",
+            "--point", str(point), "--max-evals", "20"]
+    assert main(argv) == 0
+    printed = capsys.readouterr().out
+    assert "steady-state fit" in printed and "m/s" in printed
+    data = json.loads(out.with_suffix(".fit.json").read_text())
+    assert data["settings"]["steady_state"] and data["settings"]["frequency"] == pytest.approx(1.1, rel=3e-3)
+    assert data["settings"]["target_reading"]["fps"] == 50
+    assert data["parameters"]["drag.cx"]["value"] == pytest.approx(0.5, abs=0.03)
+    assert load_parameters(out)["scenario.torque"] == pytest.approx(torque, rel=0.01)
+    assert main(argv + ["--params", "scenario.torque"]) == 2

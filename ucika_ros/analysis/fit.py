@@ -31,7 +31,7 @@ from typing import Any, Mapping, Sequence
 import numpy as np
 
 from .assignments import split_assignments
-from .compare import json_safe
+from .compare import _reading_settings, json_safe
 from .errors import AnalysisError, MetricsError
 from .metrics import compute_metrics
 from .tank import TankSummary
@@ -77,6 +77,7 @@ class FitResult:
     steady: bool = False              # a steady-state (limit-cycle) fit
     frequency: float | None = None    # the target's tail-beat frequency [Hz], when measured
     window: list[float] | None = None
+    reading: dict[str, Any] = field(default_factory=dict)   # how the target was read (scale, smoothing, ...)
 
     def table(self) -> str:
         from ucika_ros.model.parameters import PARAMETER_SPECS
@@ -106,7 +107,7 @@ class FitResult:
             "success": self.success, "message": self.message, "nfev": self.nfev, "notes": self.notes,
             "stderr_iid": self.stderr_iid, "stderr_block_bootstrap": self.stderr_bootstrap,
             "settings": {"steady_state": self.steady, "frequency": self.frequency, "torque": self.torque,
-                         "duration": self.duration, "window": self.window},
+                         "duration": self.duration, "window": self.window, "target_reading": self.reading},
         }
 
 
@@ -690,7 +691,8 @@ def fit_parameters(target: Any, names: Sequence[str], bounds: Mapping[str, tuple
         success=bool(sol.success), message=str(sol.message), nfev=nfev, notes=notes,
         base_params=base, duration=problem.duration, torque=float(problem.torque),
         stderr_iid=stderr_iid, stderr_bootstrap=stderr_boot, steady=bool(problem.steady),
-        frequency=target_frequency, window=list(getattr(problem, "window", window) or []) or None)
+        frequency=target_frequency, window=list(getattr(problem, "window", window) or []) or None,
+        reading=_reading_settings(target) if isinstance(target, Trajectory) else {"format": "summary"})
 
 
 def write_fit_outputs(fit: FitResult, out: str | Path, source: str = "") -> list[Path]:
