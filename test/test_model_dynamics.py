@@ -148,7 +148,7 @@ TRANSCRIBED = {
         "interpretation.fin_inertia": "relative", "fin.damping": 0.03},
     "calibrated coefficients, transmitted eq. 25 with the lever from M": {
         "interpretation.body_yaw_moment": "transmitted", "physics.body_added_mass": True,
-        "drag.cx": 0.0569, "body.yaw_inertia": 0.0502},
+        "drag.cx": 0.0808, "body.yaw_inertia": 0.0500},
 }
 
 

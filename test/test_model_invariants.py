@@ -111,20 +111,59 @@ def test_energy_budget_closes_for_the_profile(profile):
         assert np.mean(run.mechanical_power) > 0.05
 
 
-def test_calibrated_profile_swims_at_the_tanks_speed(repo_root):
-    """config/profiles/calibrated.yaml: C_Dx and I0 fitted to the tank's 0.29 m/s and 5.56 deg at 1 Hz
-    (its header), in the paper's scenario; the budget stays closed."""
+#: the calibration run (config/profiles/calibrated.yaml's header): 200 s from rest at 1 Hz,
+#: metrics over the last 10 tail-beat periods
+LIMIT_CYCLE_RUN, LIMIT_CYCLE_PERIODS = 200.0, 10
+
+
+def _period_mean_speeds(run, frequency):
+    """Displacement of M over each whole tail-beat period / the period [m/s]."""
+    edges = np.arange(0.0, run.t[-1] + 1e-9, 1.0 / frequency)
+    x, y = np.interp(edges, run.t, run.x), np.interp(edges, run.t, run.y)
+    return np.hypot(np.diff(x), np.diff(y)) * frequency
+
+
+def test_calibrated_profile_cruises_at_the_tanks_figures_at_its_limit_cycle(repo_root):
+    """config/profiles/calibrated.yaml: at 1 Hz, once the speed has settled (the mean speed per
+    period changes < 0.1 % per period over the whole window), the cruise speed and the yaw
+    swing are the tank's cruising figures within 2 % and 5 %, and the budget closes."""
     import yaml
 
-    from ucika_ros.analysis.reproduce import reproduce
+    from ucika_ros.analysis.metrics import compute_metrics
 
-    tank = yaml.safe_load((repo_root / "config" / "tank" / "ucika1_paper.yaml").read_text())
+    tank = yaml.safe_load((repo_root / "config" / "tank" / "ucika1_paper.yaml").read_text())["quantities"]
     params = load_profile("calibrated")
-    run = simulate(params)
-    table = {q.name: q.model for q in reproduce(params, run)}
-    assert table["cruise_speed"] == pytest.approx(tank["quantities"]["cruise_speed"]["value"], rel=0.02)
-    assert table["yaw_amplitude"] == pytest.approx(tank["quantities"]["yaw_amplitude"]["value"], rel=0.05)
-    assert run.power_summary().energy_residual < 1e-4
+    frequency = 1.0
+    torque = MotorCurve.from_parameters(params).torque_for_frequency(frequency)
+    run = simulate(params, duration=LIMIT_CYCLE_RUN, torque=torque)
+    window = (LIMIT_CYCLE_RUN - LIMIT_CYCLE_PERIODS / frequency, LIMIT_CYCLE_RUN)
+    speeds = _period_mean_speeds(run, frequency)
+    last = speeds[-(LIMIT_CYCLE_PERIODS + 1):]
+    assert np.max(np.abs(np.diff(last)) / last[1:]) < 1e-3          # settled (measured 6e-7)
+    metrics = compute_metrics(run, window=window, frequency=frequency)
+    assert metrics.cruise_speed == pytest.approx(tank["cruise_speed"]["value"], rel=0.02)
+    assert math.degrees(metrics.yaw_amplitude) == pytest.approx(tank["yaw_amplitude"]["value"], rel=0.05)
+    summary = run.power_summary(window)
+    assert summary.energy_residual_max < 1e-4
+    assert summary.mechanical_power > 0.05                            # it does work (0.146 W)
+    # A steady window, not the 40 s scenario's transient: 30-40 s is measurably slower.
+    early = compute_metrics(run, window=(30.0, 40.0), frequency=frequency).cruise_speed
+    assert early < 0.98 * metrics.cruise_speed
+
+
+def test_the_recorded_fit_gives_the_calibrated_profile(repo_root):
+    """The header's command (fit of C_Dx and I0 to the tank summary at the limit cycle,
+    from 'physical') lands on the profile's values; everything else is 'physical'."""
+    from ucika_ros.analysis.fit import fit_parameters
+
+    names = ["drag.cx", "body.yaw_inertia"]
+    fit = fit_parameters(repo_root / "config" / "tank" / "ucika1_paper.yaml", names, bounds="drag.cx=0.02:2,body.yaw_inertia=0.005:1",
+                         base_params=load_profile("physical"), duration=LIMIT_CYCLE_RUN,
+                         periods=LIMIT_CYCLE_PERIODS)
+    calibrated = load_profile("calibrated")
+    for name, value in zip(fit.names, fit.values):
+        assert value == pytest.approx(calibrated[name], rel=1e-4), name
+    assert load_profile("physical").replace({n: calibrated[n] for n in names}).to_flat() == calibrated.to_flat()
 
 
 @pytest.mark.parametrize("pose", [(math.nan, 0.0, 0.0), (0.0, math.inf, 0.0), (0.0, 0.0, "north"), (1.0, 2.0),

@@ -1,23 +1,30 @@
 # UC-Ika 1 model parameters, profile 'calibrated' (ROS 2 params file): the default profile.
 # 'physical' (energy-consistent, every physics option on) with C_Dx and I0 identified from
-# the two figures the tank measured (config/tank/ucika1_paper.yaml: cruise 0.29 m/s, yaw
-# swing 5.56 deg at 1 Hz), over the paper's scenario (40 s from rest, window 30-40 s):
-#   from ucika_ros.analysis.fit import fit_parameters
-#   fit_parameters("config/tank/ucika1_paper.yaml", ["drag.cx", "body.yaw_inertia"],
-#                  bounds="drag.cx=0.02:2,body.yaw_inertia=0.005:1",
-#                  base_params=load_profile("physical"), periods=10)
-#   (`ucika fit` does the same with its default 5-period window, 35-40 s: cx 0.0625, I0 0.0501)
-# 22 model runs, cost 0.21 -> 3e-12: cruise 0.2016 -> 0.2900 m/s, yaw 2.37 -> 5.56 deg;
-# transient (95 %) 14.5 -> 30.7 s (the paper: about 30 s); the speed still grows after 40 s
-# (0.329 m/s at 60-70 s, 0.334 m/s at 110-120 s; fitted to 110-120 s of a 120 s run instead:
-# cx 0.0807, I0 0.0500).
-# Why these two: C_Dx = 0.4 (Table 2) is a bluff body's; 0.057 on the frontal area is that of
+# the two figures the tank measured (config/tank/ucika1_paper.yaml: cruising speed 0.29 m/s,
+# yaw swing 5.56 deg at 1 Hz) at the model's LIMIT CYCLE: a 200 s run from rest at 1 Hz,
+# metrics over its last 10 tail-beat periods (190-200 s). Settled: the mean speed per period
+# changes by < 0.1 % per period from 61 s on, by 6e-7 in the last period. Made with
+#   ucika fit config/tank/ucika1_paper.yaml --params drag.cx,body.yaw_inertia \
+#     --bounds drag.cx=0.02:2,body.yaw_inertia=0.005:1 --profile physical \
+#     --duration 200 --periods 10 --out fit.yaml
+# (= fit_parameters(..., base_params=load_profile("physical"), duration=200, periods=10));
+# 13 model runs, cost 0.21 -> 4e-13; the same fit on 150 s / 120 s runs gives C_Dx 0.080756 /
+# 0.080737, I0 0.049988 / 0.049987. Only the two values below were taken from its output
+# (scenario.* stays the paper's 40 s at 1 Hz).
+# Limit cycle at 1 Hz: 0.2900 m/s, yaw 5.571 deg, lateral 0.0023 m, fin 11.0 deg, P_m
+# 0.146 W, residual max 1.4e-16 W; 95 % of the limit-cycle speed at 41.9 s (99 %: 60.8 s).
+# The paper's scenario (40 s from rest, window 30-40 s) is still in the transient:
+# 0.2639 m/s (-9 %), yaw 5.40 deg, 95 % of its own 30-40 s mean at 29.8 s.
+# (The previous calibration, C_Dx 0.0569 / I0 0.0502, fitted the 30-40 s window of the 40 s
+# run and cruised at 0.334 m/s at its limit cycle, +15 %.)
+# Why these two: C_Dx = 0.4 (Table 2) is a bluff body's; 0.081 on the frontal area is that of
 # a streamlined body of fineness ratio 3-4 (Hoerner, Fluid-Dynamic Drag, 1965: 0.04-0.1).
 # Table 2's I0 = 0.299 kg m^2 is a radius of gyration of 0.27 m about M, more than the
-# 0.213 m from M to the nose; the solid ellipsoid of the body's semi-axes and mass has
-# 0.040 kg m^2, and the fit lands at 0.050. No other coefficient reaches the tank's yaw
-# swing: with I0 = 0.299, C_Dx alone gives 0.29 m/s but 2.66 deg, and the fin spring from
-# 0.3 to 200 N m/rad with the stall angle up to 45 deg keeps it between 2.4 and 4.0 deg.
+# 0.213 m from M to the nose; the solid ellipsoid of the body's mass and semi-axes
+# (0.213 m, 0.06 m) has 0.040 kg m^2 (0.099 m); the fit lands at 0.050 kg m^2 (0.110 m).
+# No other coefficient reaches the tank's yaw swing: with I0 = 0.299, C_Dx alone gives
+# 0.29 m/s but 2.66 deg, and the fin spring from 0.3 to 200 N m/rad with the stall angle up
+# to 45 deg keeps it between 2.4 and 4.0 deg.
 # docs/model.md ("Profiles") has the figures of every profile.
 # One file per profile; every value is set, so the file is complete on its own.
 # Sources: Int. J. Adv. Robotic Systems 2015, DOI 10.5772/60059, Tables 1-2, eq. 22.
@@ -38,7 +45,7 @@
       solution: exact   # exact: eqs. 2-5 solved; linear: eq. 12 theta3 = lambda theta1
     body:               # Table 2
       mass: 4.12                  # kg, M0
-      yaw_inertia: 0.05023441595880984  # kg m^2, I0, fitted (header); Table 2: 0.299
+      yaw_inertia: 0.04998724880388036  # kg m^2, I0, fitted (header); Table 2: 0.299
       semi_axis_vertical: 0.075   # m, a
       semi_axis_horizontal: 0.06  # m, b
       semi_axis_length: 0.213     # m, body ellipsoid along x (= L0; physics.body_added_mass)
@@ -61,7 +68,7 @@
     fluid:
       density: 998.0              # kg/m^3
     drag:               # Table 2
-      cx: 0.0568947518448322   # fitted (header); Table 2: 0.4
+      cx: 0.08075662327721143   # fitted (header); Table 2: 0.4
       cy: 0.85
       cyaw: 0.85
     interpretation:     # readings of ambiguous equations (docs/model.md)
@@ -78,7 +85,7 @@
       method: rkf45     # rkf45 (adaptive) or rkf45_fixed
       rtol: 1.0e-3
       atol: 1.0e-5
-      fixed_step: 0.005 # s (40 s: 0.36 mm of position error against rtol 1e-10)
+      fixed_step: 0.005 # s (40 s: 0.27 mm of position error against rtol 1e-10)
       max_step: 0.05    # s
     scenario:           # Section 7: the paper's run
       duration: 40.0                # s
