@@ -479,3 +479,18 @@ def records_of_cut(path: Path) -> list:
         except Exception:  # noqa: BLE001 - the end of a file without footer
             pass
     return out
+
+
+def test_a_link_out_of_the_bag_directory_is_refused(tmp_path):
+    """Defect 3, the same rule without metadata.yaml: the directory's .mcap is a symbolic
+    link to another bag's file."""
+    other = write_sample(tmp_path / "other", n=5)
+    bag = tmp_path / "linked"
+    bag.mkdir()
+    (bag / "linked_0.mcap").symlink_to(mcap_of(other))
+    before = mcap_of(other).read_bytes()
+    with pytest.raises(BagError, match="outside the bag"):
+        open_bag(bag)
+    with pytest.raises(BagError, match="outside the bag"):
+        repair(bag)
+    assert mcap_of(other).read_bytes() == before and (bag / "linked_0.mcap").is_symlink()

@@ -898,7 +898,7 @@ def open_bag(path: str | Path, *, force_scan: bool = False, limits: BagLimits | 
             if not notes:  # (else: metadata.yaml unreadable, salvaged: noted above)
                 notes.append(f"'{p}' has no metadata.yaml; reading its only MCAP file "
                              f"'{mcaps[0].name}'")
-            paths = [mcaps[0]]
+            paths = [_file_in_bag(p, mcaps[0].name)]  # (a link out of the directory: refused)
     else:
         paths = [p]
     files = [_File(q, force_scan=force_scan, limits=limits) for q in paths]
