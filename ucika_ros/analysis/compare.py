@@ -577,10 +577,11 @@ def _figures(comp: Comparison, outdir: Path, fmt: str = "png", dpi: float = 150)
                                             for n, p in zip(names, pct)])
         for bar, p in zip(bars, pct):
             x = bar.get_width()
-            ax.text(x + (2 if x >= 0 else -2), bar.get_y() + bar.get_height() / 2, f"{p:+.1f} %",
+            ax.text(x + (0.02 if x >= 0 else -0.02) * max(5.0, max(abs(v) for v in shown)), bar.get_y() + bar.get_height() / 2, f"{p:+.1f} %",
                     va="center", ha="left" if x >= 0 else "right", fontsize=8)
         ax.axvline(0, color="k", lw=0.8)
-        ax.set_xlim(-130, 130)
+        reach = max(5.0, max(abs(v) for v in shown))
+        ax.set_xlim(-1.3 * reach, 1.3 * reach)
         ax.set_xlabel("run - tank [% of the tank value] (bars clipped at +-100 %)")
         paths.append(save_figure(fig, outdir / "metrics", fmt, dpi))
     return paths
