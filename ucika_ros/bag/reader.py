@@ -596,11 +596,15 @@ class _File:
                 _, _, msg = heapq.heappop(heap)
                 seen[msg.channel_id] = seen.get(msg.channel_id, 0) + 1
                 yield self.channels[msg.channel_id], msg
-        for cid in wanted:
-            if seen.get(cid, 0) != self.counts.get(cid, 0):
-                raise self._damaged(
-                    f"topic {_short(self.channels[cid].topic)}: the summary counts "
-                    f"{self.counts.get(cid, 0)} messages, the chunks hold {seen.get(cid, 0)}")
+        if self.counts:  # per-channel counts (optional in MCAP's statistics)
+            for cid in wanted:
+                if seen.get(cid, 0) != self.counts.get(cid, 0):
+                    raise self._damaged(
+                        f"topic {_short(self.channels[cid].topic)}: the summary counts "
+                        f"{self.counts.get(cid, 0)} messages, the chunks hold {seen.get(cid, 0)}")
+        elif topics is None and sum(seen.values()) != self.message_count:
+            raise self._damaged(f"the summary counts {self.message_count} messages, the chunks "
+                                f"hold {sum(seen.values())}")
 
 
 class Bag:
