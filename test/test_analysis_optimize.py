@@ -22,7 +22,7 @@ from ucika_ros.model.parameters import ParameterError
 
 ROOT = Path(__file__).resolve().parents[1]
 # The real model these tests were tuned on: the physical profile with C_Dx fitted alone to the
-# tank's speed (0.187; the calibrated default also fits I0 and has a 30 s transient).
+# tank's speed (0.187; the calibrated default also fits I0 and has a 42 s transient).
 BASE_CX = 0.18720756618740242
 
 
