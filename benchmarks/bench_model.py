@@ -16,7 +16,6 @@ from __future__ import annotations
 import argparse
 import json
 import sys
-import time
 from pathlib import Path
 
 import numpy as np
@@ -27,6 +26,7 @@ sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "test"))  # referen
 
 from ucika_ros.model import Parameters, PhaseActuation, simulate  # noqa: E402
 from reference_model import ReferenceModel  # noqa: E402
+from run_all import best_time  # noqa: E402 - benchmarks/ is this script's directory
 
 DURATION = 40.0
 RATE = 100.0
@@ -37,13 +37,6 @@ def cruise_speed(t, x_rate, y_rate, yaw):
     return float(np.mean(x_rate[window] * np.cos(yaw[window]) + y_rate[window] * np.sin(yaw[window])))
 
 
-def best_time(fn, repeat):
-    best, out = float("inf"), None
-    for _ in range(repeat):
-        t0 = time.perf_counter()
-        out = fn()
-        best = min(best, time.perf_counter() - t0)
-    return best, out
 
 
 def main() -> int:
