@@ -54,6 +54,7 @@ PYTHON_LIBS = {
     "matplotlib": ("python3-matplotlib", "matplotlib"),
     "mpl_toolkits": ("python3-matplotlib", "matplotlib"),
     "tqdm": ("python3-tqdm", "tqdm"),
+    "numba": ("python3-numba", "numba"),
     "mcap": ("mcap-ros2-support", "mcap"),  # rosdep has no python3-mcap; mcap-ros2-support pulls it
     "mcap_ros2": ("mcap-ros2-support", "mcap-ros2-support"),
     "numba": ("python3-numba", "numba"),
