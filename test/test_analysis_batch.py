@@ -22,7 +22,7 @@ def trials(tmp_path_factory):
     from ucika_ros.model import MotorCurve, load_parameters, simulate
 
     # physical: at its limit cycle by 30 s at these frequencies (the calibrated default, with its
-    # low fitted drag, still accelerates there)
+    # low fitted drag, still accelerates there); the clips are cut at 200 s, steady for either
     params = load_parameters(profile="physical")
     where = tmp_path_factory.mktemp("trials")
     for f in FREQS:
