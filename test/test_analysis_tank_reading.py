@@ -167,6 +167,32 @@ def test_unit_traps_are_stopped_with_the_likely_mistake(swim, tmp_path):
     assert check_plausible({"cruise_speed": 0.3, "yaw_amplitude": 0.1, "tail_beat_frequency": 1.0}, 0.67) == []
 
 
+def test_a_file_one_cannot_edit_gets_its_units_and_columns_from_the_command_line(swim, tmp_path):
+    """An export in mm and degrees, with its own column names: the errors name --columns and
+    --units, and those options (no edit of the data) read it right."""
+    from ucika_ros.cli.main import build_parser
+    from ucika_ros.cli.tank_options import tank_options
+
+    full, part = swim
+    path = _write(tmp_path, "\ufeffframe;t_s;label;X_pos;Y_pos;heading\n" + "\n".join(
+        f"{i};{t};fish A;{1000 * x};{1000 * y};{math.degrees(w)}"
+        for i, (t, x, y, w) in enumerate(zip(part.t, part.x, part.y, part.yaw))), "export.csv")
+    with pytest.raises(TankDataError, match="--columns time=THEIRS,x=THEIRS,y=THEIRS,yaw=THEIRS"):
+        load_tank(path)
+    columns = ["--columns", "time=t_s,x=X_pos,y=Y_pos,yaw=heading"]
+    argv = ["compare", "--model", "physical", "--tank", str(path), "--report", str(tmp_path / "r")]
+    options = tank_options(build_parser().parse_args(argv + columns))
+    with pytest.raises(TankDataError, match=r"(?s)--units mm.*--units yaw=deg"):
+        compare(full, path, tank_options=options)
+    options = tank_options(build_parser().parse_args(argv + columns + ["--units", "mm,yaw=deg"]))
+    traj = load_tank(path, **options)
+    assert np.allclose(traj.yaw - traj.yaw[0], part.yaw - part.yaw[0], atol=1e-9)
+    assert math.hypot(traj.x[-1] - traj.x[0], traj.y[-1] - traj.y[0]) == pytest.approx(
+        math.hypot(part.x[-1] - part.x[0], part.y[-1] - part.y[0]), rel=1e-9)
+    comp = compare(full, path, tank_options=options)
+    assert comp.tank_metrics["yaw_amplitude"] == pytest.approx(compute_metrics(part).yaw_amplitude, rel=0.02)
+
+
 def test_every_option_named_in_a_message_exists():
     """Hints in the analysis code name options the CLI really has."""
     from ucika_ros.cli.main import build_parser

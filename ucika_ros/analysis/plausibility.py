@@ -45,18 +45,18 @@ def implausibilities(metrics: Mapping[str, Any], length: float) -> list[str]:
     if speed is not None and speed > LIMITS["speed_body_lengths"] * length:
         out.append(f"cruise speed {speed:.4g} m/s = {speed / length:.3g} body lengths/s (L = {length:.3g} m; "
                    f"plausible up to {LIMITS['speed_body_lengths']:g}): the positions are probably in mm or "
-                   f"pixels read as metres ({speed / 1000:.3g} m/s if mm). State the unit: a column suffix "
-                   "x[mm], '# units: mm', or --scale M_PER_PX / --scale-from I:J=METRES for pixels")
+                   f"pixels read as metres ({speed / 1000:.3g} m/s if mm). State the unit: --units mm "
+                   "(or a column suffix x[mm], or '# units: mm' in the file), or --scale M_PER_PX / --scale-from I:J=METRES for pixels")
     yaw = metrics.get("yaw_amplitude")
     if yaw is not None and math.degrees(yaw) > LIMITS["yaw_deg"]:
         out.append(f"yaw swing amplitude {math.degrees(yaw):.4g} deg (plausible up to {LIMITS['yaw_deg']:g}): "
                    f"the yaw is probably in degrees read as radians ({yaw:.3g} deg if so). State it: "
-                   "yaw[deg] or '# units: yaw=deg'")
+                   "--units yaw=deg (or yaw[deg], or '# units: yaw=deg' in the file)")
     fin = metrics.get("fin_amplitude")
     if fin is not None and math.degrees(fin) > LIMITS["fin_deg"]:
         out.append(f"fin angle amplitude {math.degrees(fin):.4g} deg (plausible up to {LIMITS['fin_deg']:g}): "
-                   "the fin angle is probably in degrees read as radians. State it: fin_angle[deg] or "
-                   "'# units: fin_angle=deg'")
+                   "the fin angle is probably in degrees read as radians. State it: --units fin_angle=deg "
+                   "(or fin_angle[deg], or '# units: fin_angle=deg' in the file)")
     lateral = metrics.get("lateral_amplitude")
     if lateral is not None and lateral > LIMITS["lateral_body_lengths"] * length and not out:
         out.append(f"lateral amplitude {lateral:.4g} m = {lateral / length:.3g} body lengths: the positions "
@@ -65,7 +65,7 @@ def implausibilities(metrics: Mapping[str, Any], length: float) -> list[str]:
     lo, hi = LIMITS["frequency_hz"]
     if freq is not None and freq > hi:
         out.append(f"tail-beat frequency {freq:.4g} Hz (plausible {lo:g}-{hi:g} Hz): the time is probably in ms "
-                   "read as s (state time[ms]), or --fps is too low")
+                   "read as s (--units time=ms, or time[ms]), or --fps is too low")
     elif freq is not None and freq < lo:
         out.append(f"tail-beat frequency {freq:.4g} Hz (plausible {lo:g}-{hi:g} Hz): the time is probably in s "
                    "stated as ms, or --fps is too high")

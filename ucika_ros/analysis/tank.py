@@ -259,17 +259,20 @@ def _diagnose(path: Path, body: bytes, first_line: int, delimiter: str | None, n
 
 
 def _read_table(path: str | Path, allow_missing: bool = False, wanted: Mapping[str, str] | None = None,
-                columns: Mapping[str, str] | None = None) -> _Table:
+                columns: Mapping[str, str] | None = None, units: str | None = None) -> _Table:
     """Read a CSV with a header row: the ``wanted`` columns (all if None), renamed by ``columns``.
 
     Separators: comma, semicolon or tab (found from the header row; a decimal comma is read
     with ';' or tab separators); a UTF-8 byte-order mark is ignored; columns not wanted are
     not parsed (text columns are fine). ``columns`` maps our names to the file's
-    (``{"time": "t", "x": "x_pos"}``).
+    (``{"time": "t", "x": "x_pos"}``). ``units`` (``--units``) is read as one more
+    ``# units:`` line (``"x=mm,y=mm,yaw=deg"`` or ``"mm"``), for a file one cannot edit.
     """
     path = Path(path)
     raw = _read_bytes(path)
     header, head_line, head, offset = _split_header(path, raw)
+    if units:
+        header["units"] = f"{header['units']},{units}" if header.get("units") else units
     if head is None:
         raise TankDataError(f"{path}: no header row and no data")
     delimiter = _delimiter(head)
@@ -347,7 +350,8 @@ def _convert(table: _Table, wanted: Mapping[str, str], required: tuple[str, ...]
     missing = [c for c in required if c not in table.columns]
     if missing:
         raise TankDataError(f"{path}: missing column(s) {', '.join(repr(m) for m in missing)}; "
-                            f"the header has {', '.join(table.columns)}")
+                            f"the header has {', '.join(table.columns)}; name the file's columns with "
+                            f"--columns {','.join(m + '=THEIRS' for m in missing)}")
     out = {}
     for name, dimension in wanted.items():
         if name not in table.columns:
@@ -449,15 +453,16 @@ def _frame_of(table: _Table, traj: Trajectory) -> Trajectory:
 
 def read_tank_csv(path: str | Path, smooth: str | None = None, window_s: float = 0.25,
                   cutoff_hz: float = 5.0, rate: float | None = None,
-                  columns: Mapping[str, str] | str | None = None) -> Trajectory:
+                  columns: Mapping[str, str] | str | None = None, units: str | None = None) -> Trajectory:
     """Read a pose CSV (``time, x, y, yaw[, fin_angle]``) into a standard-frame Trajectory.
 
     ``smooth`` (``savgol`` or ``butter``, see :func:`smooth_series`) first resamples the
     record onto a uniform grid (``rate``, default the median rate) and smooths every series;
     the default is to keep the samples as they are. ``columns`` maps our column names to the
-    file's (``"time=t,x=x_pos"``); other columns are ignored.
+    file's (``"time=t,x=x_pos"``); other columns are ignored. ``units``: as a ``# units:``
+    line (``"x=mm,y=mm,yaw=deg"``).
     """
-    table = _read_table(path, wanted=_POSE_COLUMNS, columns=parse_columns(columns))
+    table = _read_table(path, wanted=_POSE_COLUMNS, columns=parse_columns(columns), units=units)
     si = _convert(table, _POSE_COLUMNS, ("time", "x", "y", "yaw"),
                   {"time": "s", "length": "m", "angle": "rad"})
     _check_time(table.path, si["time"], table.lines)
@@ -595,7 +600,8 @@ def _point(where, path: Path) -> float:
 def read_tracking_export(path: str | Path, scale: float | None = None, point: float | str | None = None,
                          y_axis: str | None = None, rate: float | None = None,
                          smooth: str | None = "savgol", window_s: float = 0.25, cutoff_hz: float = 5.0,
-                         drop_missing: bool = False, columns: Mapping[str, str] | str | None = None) -> Trajectory:
+                         drop_missing: bool = False, columns: Mapping[str, str] | str | None = None,
+                         units: str | None = None) -> Trajectory:
     """Read a two-marker video track (a CSV with a header) into a course-frame Trajectory.
 
     * ``point``: where on the tail->head segment the reference point lies, as a fraction
@@ -609,12 +615,14 @@ def read_tracking_export(path: str | Path, scale: float | None = None, point: fl
     * ``drop_missing``: rows with a missing marker are dropped (and interpolated over)
       instead of raising.
     * ``columns``: our column names -> the file's (``"head_x=nose_x,..."``).
+    * ``units``: as a ``# units:`` line (``"mm"``, ``"time=ms"``).
 
     Heading = atan2(head - tail), unwrapped; the result is rotated so that x lies along the
     mean course of the whole record (the least-squares mean velocity) and the origin is
     the first position.
     """
-    table = _read_table(path, allow_missing=True, wanted=_TRACK_COLUMNS, columns=parse_columns(columns))
+    table = _read_table(path, allow_missing=True, wanted=_TRACK_COLUMNS, columns=parse_columns(columns),
+                        units=units)
     scale = _scale_from_header(table, scale)
     si = _convert(table, _TRACK_COLUMNS, ("time", "head_x", "head_y", "tail_x", "tail_y"),
                   {"time": "s", "length": "m"}, scale=scale)
@@ -839,12 +847,12 @@ def read_tank_summary(path: str | Path) -> TankSummary:
 TANK_FORMATS = ("auto", "pose", "tracking", "markers", "summary")
 _SMOOTHING = {"smooth", "window_s", "cutoff_hz", "rate"}
 _OPTIONS = {
-    "pose": _SMOOTHING | {"columns"},
-    "tracking": _SMOOTHING | {"columns", "scale", "point", "y_axis", "drop_missing"},
+    "pose": _SMOOTHING | {"columns", "units"},
+    "tracking": _SMOOTHING | {"columns", "units", "scale", "point", "y_axis", "drop_missing"},
     "markers": _SMOOTHING | {"fps", "head", "tail", "tip", "scale", "scale_from", "y_down", "point",
                              "drop_missing"},
 }
-_CLI = {"columns": "--columns", "scale": "--scale", "point": "point=", "y_axis": "--y-down",
+_CLI = {"columns": "--columns", "units": "--units", "scale": "--scale", "point": "point=", "y_axis": "--y-down",
         "drop_missing": "--drop-missing", "fps": "--fps", "head": "--head", "tail": "--tail", "tip": "--tip",
         "scale_from": "--scale-from", "y_down": "--y-down", "smooth": "--smooth", "rate": "rate=",
         "window_s": "window_s=", "cutoff_hz": "cutoff_hz="}

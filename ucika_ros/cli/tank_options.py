@@ -14,6 +14,9 @@ def add_tank_options(parser: argparse.ArgumentParser) -> None:
                             "export, numbers without a header = markers, else a pose CSV)")
     group.add_argument("--columns", metavar="OURS=THEIRS,...",
                        help="the file's names for our columns, e.g. time=t,x=x_pos,y=y_pos,yaw=heading")
+    group.add_argument("--units", metavar="COL=UNIT,...",
+                       help="pose CSV, tracking export: units of the file's columns as a '# units:' line "
+                            "would state them, e.g. x=mm,y=mm,yaw=deg or mm (every length column)")
     group.add_argument("--fps", type=float, metavar="HZ", help="markers: frame rate (the file has no time column)")
     group.add_argument("--head", type=int, metavar="I", help="markers: index of the nose marker (0-based)")
     group.add_argument("--tail", type=int, metavar="J", help="markers: index of the rear-of-hull marker")
@@ -39,7 +42,7 @@ def add_tank_options(parser: argparse.ArgumentParser) -> None:
 def tank_options(args) -> dict:
     """The reading options given on the command line, as keyword arguments of ``load_tank``."""
     options: dict = {}
-    for key in ("columns", "fps", "head", "tail", "tip", "scale", "scale_from", "point"):
+    for key in ("columns", "units", "fps", "head", "tail", "tip", "scale", "scale_from", "point"):
         value = getattr(args, key, None)
         if value is not None:
             options[key] = value
