@@ -163,3 +163,31 @@ def test_metrics_are_invariant_under_a_rigid_motion_and_a_clock_shift(dx, dy, ps
         assert getattr(b, key) == pytest.approx(getattr(a, key), rel=1e-6, abs=1e-9), key
     back = moved.to_start_frame(heading=psi)
     assert np.allclose(back.x, ref.x, atol=1e-9) and np.allclose(back.y, ref.y, atol=1e-9)
+
+
+def test_a_turning_fish_is_measured_along_its_turning_course():
+    """A fish swimming a 1.5 m radius arc (11.5 deg/s at 0.3 m/s) while its body swings: the
+    bend of the path is not a lateral amplitude, and the speed is along the arc, not the chord."""
+    from ucika_ros.analysis.trajectory import Trajectory
+
+    speed, radius, f, lateral, yaw = 0.3, 1.5, 1.3, 0.004, 0.045
+    t = np.arange(0, 7.0, 1 / 60)
+    w = 2 * np.pi * f
+    arc = speed * t
+    p = lateral * np.sin(w * t)
+    theta = arc / radius
+    x, y = (radius - p) * np.sin(theta), radius - (radius - p) * np.cos(theta)
+    tail = -0.4  # tail tip 0.4 m behind along the arc, beating 0.12 m peak to peak
+    theta_g = (arc + tail) / radius
+    pg = 0.06 * np.sin(w * t + 0.7)
+    traj = Trajectory(t=t, x=x, y=y, yaw=theta + yaw * np.sin(w * t + 0.3), source="arc",
+                      tail_x=(radius - pg) * np.sin(theta_g), tail_y=radius - (radius - pg) * np.cos(theta_g))
+    m = compute_metrics(traj)
+    assert m.heading_drift == pytest.approx(speed / radius, rel=0.01)
+    assert m.cruise_speed == pytest.approx(speed, rel=0.01)
+    assert m.lateral_amplitude == pytest.approx(lateral, rel=0.03)
+    assert m.yaw_amplitude == pytest.approx(yaw, rel=0.02)
+    # The tip beats about its own arc, 0.4 m back: seen from the course at M it is tilted by 0.27 rad.
+    assert m.tail_amplitude == pytest.approx(0.12, rel=0.06)
+    assert "turning" in m.notes
+    assert "turning" not in compute_metrics(synthetic_trajectory(duration=20)).notes

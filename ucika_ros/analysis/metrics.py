@@ -37,6 +37,12 @@ tail_amplitude, strouhal
     A_tail = peak-to-peak lateral excursion of the tail tip (perpendicular to the mean
     course, per period, averaged); St = f A_tail / U. ``None`` when the record has no tail
     tip (a pose-only tank CSV): no proxy is substituted.
+turning records
+    when the heading trend turns by more than 5 deg over the cruising window, the course is
+    taken to turn with it (direction = the window's mean course + heading_drift (t - t_mid)):
+    the speed is the distance along that course, the lateral and tail-tip displacements are
+    across it (summed step by step), so the bend of the path is not read as a swing; a note
+    says so.
 """
 
 from __future__ import annotations
@@ -295,6 +301,25 @@ def fundamental_amplitude(t, values, frequency: float) -> float:
     return _sine_fit(np.asarray(t, float), np.asarray(values, float), frequency)[0]
 
 
+#: Heading change over the cruising window [rad] above which the record is measured as a turn.
+TURN_LIMIT = math.radians(5.0)
+
+
+def _turning_frame(t, x, y, course) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Distance along and offset across a course whose direction is ``course(t)`` [rad].
+
+    Each step of the path is split into its components along and across the course at the
+    step's midpoint and summed (s = sum e . dP, l = sum n . dP, both 0 at the first
+    sample): for a constant course this is the projection on it; for a steady turn the bend
+    of the mean path is not counted as lateral motion.
+    """
+    mid = 0.5 * (course[1:] + course[:-1])
+    dx, dy = np.diff(x), np.diff(y)
+    along = np.concatenate([[0.0], np.cumsum(dx * np.cos(mid) + dy * np.sin(mid))])
+    across = np.concatenate([[0.0], np.cumsum(-dx * np.sin(mid) + dy * np.cos(mid))])
+    return along, across, course
+
+
 def cruise_window(traj: Trajectory, frequency: float, periods: float = 5,
                   seconds: float | None = None, window: tuple[float, float] | None = None,
                   min_periods: float | None = None) -> tuple[float, float]:
@@ -412,15 +437,31 @@ def compute_metrics(traj_or_result, periods: float = 5, seconds: float | None = 
         notes["course"] = "no net motion: course taken along the mean heading"
     n = np.array([-u[1], u[0]])
     mean_heading = math.atan2(u[1], u[0])
+    yaw = np.unwrap(traj.yaw)[sel]
+    _, heading_drift, yaw_tm = _trend_fit(tw, yaw, frequency)
+    turn = None
+    if cruise_speed > 0 and abs(heading_drift) * (t1 - t0) > TURN_LIMIT:
+        # A turning fish: a straight course would put the bend of its path into the lateral
+        # and tail amplitudes (and the chord under the speed). Measure along and across a
+        # course that turns at the heading drift instead.
+        course = mean_heading + heading_drift * (t - yaw_tm)
+        turn = _turning_frame(t, traj.x, traj.y, course)
+        s_arc = turn[0]
+        _, cruise_speed, _ = _trend_fit(tw, s_arc[sel], frequency)
+        cruise_speed = abs(float(cruise_speed))
+        notes["turning"] = (f"the heading turns by {math.degrees(heading_drift * (t1 - t0)):+.0f} deg over the "
+                            f"cruising window ({math.degrees(heading_drift):+.2f} deg/s): speed, lateral and "
+                            "tail amplitudes are measured along and across that turning course")
 
     # 3. Amplitudes in the window.
-    lateral = (traj.x[sel] - x0) * n[0] + (traj.y[sel] - y0) * n[1]
+    if turn is None:
+        lateral = (traj.x[sel] - x0) * n[0] + (traj.y[sel] - y0) * n[1]
+    else:
+        lateral = turn[1][sel]
     lat_amp = oscillation_amplitude(tw, lateral, frequency)
     lat_fund = fundamental_amplitude(tw, lateral, frequency)
-    yaw = np.unwrap(traj.yaw)[sel]
     yaw_amp = oscillation_amplitude(tw, yaw, frequency)
     yaw_fund = fundamental_amplitude(tw, yaw, frequency)
-    _, heading_drift, _ = _trend_fit(tw, yaw, frequency)
     yaw_spread = _spread(per_period_amplitudes(tw, yaw, frequency))
     lat_spread = _spread(per_period_amplitudes(tw, lateral, frequency))
     fin_spread = None
@@ -431,14 +472,18 @@ def compute_metrics(traj_or_result, periods: float = 5, seconds: float | None = 
         fin_spread = _spread(per_period_amplitudes(tw, traj.fin_angle[sel], frequency, detrend="mean"))
     tail_amp = strouhal = None
     if traj.has_tail:
-        tail_lat = (traj.tail_x[sel] - x0) * n[0] + (traj.tail_y[sel] - y0) * n[1]
+        if turn is None:
+            tail_lat = (traj.tail_x[sel] - x0) * n[0] + (traj.tail_y[sel] - y0) * n[1]
+        else:
+            cw = turn[2][sel]
+            tail_lat = lateral + (traj.tail_x[sel] - traj.x[sel]) * -np.sin(cw) + (traj.tail_y[sel] - traj.y[sel]) * np.cos(cw)
         tail_amp = oscillation_amplitude(tw, tail_lat, frequency, peak_to_peak=True)
         strouhal = frequency * tail_amp / cruise_speed if cruise_speed > 0 else None
     else:
         notes["strouhal"] = "no tail-tip data in this record: Strouhal number not computed"
 
     # 4. Transient: the period-averaged forward speed along the mean course.
-    s_all = (traj.x - traj.x[0]) * u[0] + (traj.y - traj.y[0]) * u[1]
+    s_all = (traj.x - traj.x[0]) * u[0] + (traj.y - traj.y[0]) * u[1] if turn is None else turn[0]
     tc, vbar = period_averaged_speed(t, s_all, frequency)
     transient = None
     start_fraction = None
