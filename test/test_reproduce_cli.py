@@ -6,7 +6,7 @@ import json
 
 import pytest
 
-from ucika_ros.analysis.reproduce import PAPER, POWER
+from ucika_ros.analysis.reproduce import PAPER, POWER, STEADINESS
 from ucika_ros.cli.main import main
 from ucika_ros.model import PROFILE_NAMES, load_profile
 
@@ -25,7 +25,7 @@ def side_by_side():
 def test_without_profile_every_profile_is_side_by_side(side_by_side):
     lines = side_by_side.splitlines()
     header = next(line for line in lines if line.startswith("quantity"))
-    assert header.split() == ["quantity", "paper", *PROFILE_NAMES, "unit"]
+    assert header.split() == ["quantity", "reported", *PROFILE_NAMES, "unit"]
     rows = {line.split()[0]: line for line in lines if line.split() and line.split()[0] in {**PAPER, **POWER}}
     assert set(rows) == set(PAPER) | set(POWER)
     for name, row in rows.items():
@@ -48,7 +48,7 @@ def test_one_profile_writes_the_json(tmp_path, capsys):
     assert out.splitlines()[0] == "profile: paper"
     data = json.loads(path.read_text())
     assert data["profile"] == "paper"
-    assert set(data) == {"profile"} | set(PAPER) | set(POWER)
+    assert set(data) == {"profile"} | set(PAPER) | set(POWER) | set(STEADINESS)
     for name, (paper, unit, _) in PAPER.items():
         assert data[name]["paper"] == paper and data[name]["unit"] == unit
         assert isinstance(data[name]["model"], float)
@@ -86,3 +86,16 @@ def test_json_is_strict_even_for_non_finite_values():
     data = json.loads(text)
     assert data["cruise_speed"]["model"] == "nan" and data["mechanical_power"] == {
         "paper": None, "model": "inf", "unit": "W"}
+
+
+def test_a_run_that_has_not_reached_its_cruise_says_so(side_by_side):
+    """calibrated is fitted at its limit cycle, which the 40 s scenario does not reach: the
+    table reports the drift and a note says the window is not the cruise; paper is settled."""
+    lines = side_by_side.splitlines()
+    drift = next(line for line in lines if line.startswith("cruise_drift")).split()
+    values = dict(zip(PROFILE_NAMES, (float(v) for v in drift[2:2 + len(PROFILE_NAMES)])))
+    assert drift[-1] == "%"
+    assert abs(values["paper"]) < 2.0 and values["calibrated"] > 2.0
+    notes = [line for line in lines if line.startswith("note:")]
+    assert any("profile calibrated" in n and "has not reached its cruise" in n for n in notes)
+    assert not any("profile paper:" in n for n in notes)

@@ -26,7 +26,7 @@ import numpy as np
 from ..model import MotorCurve, Parameters, SimResult, TailLinkage, simulate
 from .metrics import compute_metrics, oscillation_amplitude
 
-__all__ = ["PAPER", "POWER", "Quantity", "reproduce", "format_table", "format_side_by_side", "as_json",
+__all__ = ["PAPER", "POWER", "STEADINESS", "Quantity", "unsettled_note", "reproduce", "format_table", "format_side_by_side", "as_json",
            "CRUISE_WINDOW"]
 
 #: (paper value, unit, description): Section 7 of the paper, as listed in NOTES.md.
@@ -52,6 +52,17 @@ POWER: dict[str, tuple[str, str]] = {
     "mechanical_power": ("W", "P_m, mean power the linkage delivers to the fin"),
     "energy_residual": ("W", "mean |P_m - dE/dt - P_wake - P_drag - P_damper|: 0 when the equations conserve energy"),
 }
+
+#: (unit, description): whether the run has reached its cruise within the window. A profile
+#: calibrated at its limit cycle (``calibrated``) may still be accelerating at 40 s; its
+#: cruise_speed and transient_time then describe the window, not the cruise.
+STEADINESS: dict[str, tuple[str, str]] = {
+    "cruise_drift": ("%", "change of the period-averaged speed from the first to the last period of "
+                          "the cruising window, relative to its mean speed (metrics.py)"),
+}
+
+#: |cruise_drift| above this [%]: the run has not reached its cruise (metrics.py's own limit)
+UNSETTLED_DRIFT_PERCENT = 2.0
 
 CRUISE_WINDOW = (30.0, 40.0)
 
@@ -124,6 +135,8 @@ def reproduce(params: Parameters, result: SimResult | None = None) -> list[Quant
     }
     table = [Quantity(name, paper, None if model[name] is None else float(model[name]), unit, desc)
              for name, (paper, unit, desc) in PAPER.items()]
+    drift = None if metrics.cruise_drift is None else 100.0 * float(metrics.cruise_drift)
+    table += [Quantity(name, None, drift, unit, desc) for name, (unit, desc) in STEADINESS.items()]
     window = (metrics.cruise_window_start, metrics.cruise_window_end)
     values: dict = {}
     if hasattr(result, "power_summary"):
@@ -135,6 +148,17 @@ def reproduce(params: Parameters, result: SimResult | None = None) -> list[Quant
         value = values.get(name)
         table.append(Quantity(name, None, None if value is None else float(value), unit, desc))
     return table
+
+
+def unsettled_note(table: list[Quantity], label: str) -> str | None:
+    """A line saying that the run has not reached its cruise in the window, or None."""
+    drift = next((q.model for q in table if q.name == "cruise_drift"), None)
+    if drift is None or abs(drift) <= UNSETTLED_DRIFT_PERCENT:
+        return None
+    return (f"note: {label}: the speed still changes by {drift:+.1f} % across the cruising window: the run "
+            f"has not reached its cruise, so cruise_speed and transient_time describe the window, not "
+            f"the cruise (a profile fitted at its limit cycle needs a longer run, e.g. "
+            f"ucika simulate --duration 200; docs/model.md)")
 
 
 def _graph_power(power: dict, window: tuple[float, float]) -> dict:
@@ -186,10 +210,12 @@ def format_table(table: list[Quantity]) -> str:
 
 
 def format_side_by_side(tables: dict[str, list[Quantity]]) -> str:
-    """The paper against several profiles: one column (value and error %) per profile."""
+    """The paper's reported values against several profiles: one column (value and error %)
+    per profile. The column of reported values is headed ``reported`` so that it cannot be
+    mistaken for the ``paper`` profile's column."""
     names = list(tables)
     first = tables[names[0]]
-    rows = [("quantity", "paper") + tuple(names) + ("unit",)]
+    rows = [("quantity", "reported") + tuple(names) + ("unit",)]
     for i, q in enumerate(first):
         cells = []
         for name in names:

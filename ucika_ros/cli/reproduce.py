@@ -36,7 +36,7 @@ def run(args) -> int:
         _check_writable_file(args.json, "--json")
     if args.figures:
         _check_writable_dir(args.figures, "--figures")
-    from ..analysis.reproduce import as_json, format_side_by_side, format_table, reproduce
+    from ..analysis.reproduce import as_json, format_side_by_side, format_table, reproduce, unsettled_note
     from ..model import PROFILE_NAMES, load_parameters, simulate
     from ..model.integrator import IntegrationError
 
@@ -54,8 +54,14 @@ def run(args) -> int:
         print(f"profile: {own.profile}")
         print(format_table(tables[own.profile]))
     else:
-        print("paper vs every profile (error against the paper in %; config/profiles/, docs/analysis.md)")
+        print("the paper's reported values ('reported') against each profile's run of the paper's "
+              "scenario (config/profiles/; dynamics over its cruising window, error against the paper "
+              "in %; docs/analysis.md)")
         print(format_side_by_side(tables))
+    for name, table in tables.items():
+        note = unsettled_note(table, f"profile {name}")
+        if note:
+            print(note)
     if args.json:
         try:
             Path(args.json).write_text(json.dumps(as_json(tables[own.profile], own.profile), indent=2,

@@ -79,9 +79,11 @@ def _table(result) -> str:
     metrics need enough cycles), then a summary of the run."""
     parts = []
     try:
-        from ucika_ros.analysis.reproduce import format_table, reproduce
+        from ucika_ros.analysis.reproduce import format_table, reproduce, unsettled_note
 
-        parts.append(format_table(reproduce(result.params, result)))
+        table = reproduce(result.params, result)
+        note = unsettled_note(table, f"profile {result.params.profile}" if result.params.profile else "this run")
+        parts.append(format_table(table) + (f"\n{note}" if note else ""))
     except ImportError:
         pass
     except Exception as err:  # too short a run for the metrics, ...
