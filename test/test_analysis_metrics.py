@@ -10,7 +10,7 @@ from ucika_ros.analysis.errors import MetricsError
 from ucika_ros.analysis.metrics import (compute_metrics, cruise_window, dominant_frequency,
                                         fundamental_amplitude, oscillation_amplitude,
                                         period_averaged_speed)
-from ucika_ros.analysis.synthetic import expected_transient_time, synthetic_trajectory
+from ucika_ros.analysis.synthetic import clip, expected_transient_time, synthetic_trajectory
 from ucika_ros.analysis.trajectory import Trajectory
 
 
@@ -191,3 +191,19 @@ def test_a_turning_fish_is_measured_along_its_turning_course():
     assert m.tail_amplitude == pytest.approx(0.12, rel=0.06)
     assert "turning" in m.notes
     assert "turning" not in compute_metrics(synthetic_trajectory(duration=20)).notes
+
+
+def test_a_mid_swim_clip_measures_its_frequency_over_the_whole_clip():
+    """The second half of a record is for skipping a transient; a clip cut mid-swim has none,
+    and its frequency from 3 s instead of 6 s was 0.25 % off (RMS over 8 noisy clips), which a
+    steady-state fit turns into a 0.5 % drag error."""
+    errors = []
+    for seed in range(8):
+        full = synthetic_trajectory(duration=50, rate=50, frequency=1.3, tau=5.0, fin=None, tail=None,
+                                    noise=0.001, seed=seed)
+        m = compute_metrics(clip(full, 40.0 + 0.37 * seed, 46.2 + 0.37 * seed), min_periods=2)
+        assert m.starts_mid_swim and "whole record" in m.frequency_signal
+        errors.append(m.tail_beat_frequency / 1.3 - 1.0)
+    assert math.sqrt(np.mean(np.square(errors))) < 1e-3
+    # A record from rest still takes its frequency from the second half.
+    assert "whole record" not in compute_metrics(synthetic_trajectory(duration=20, noise=0.001)).frequency_signal

@@ -86,6 +86,20 @@ def test_a_run_at_another_frequency_is_flagged(trial):
     assert rows["tail_beat_frequency"]["percent"] > 5
 
 
+def test_the_speed_figure_places_a_mid_swim_clip_at_the_runs_window(trial):
+    """A clip has no t = 0: drawn from 0 beside a from-rest run it would look like a fish at full
+    speed from the start; its compared window is placed where the run's is."""
+    from ucika_ros.analysis.compare import speed_figure_offsets
+
+    path, _, run = trial
+    comp = compare(run, path, tank_options=OPTIONS, run_window=(150.0, 155.0))
+    shift = speed_figure_offsets(comp)
+    assert shift["run"] == 0.0
+    tank_end = comp.tank_metrics["cruise_window_end"] - comp.tank_full.t[0] + shift["tank"]
+    assert tank_end == pytest.approx(155.0 - run.t[0], abs=1e-9)
+    assert speed_figure_offsets(compare(run, run))["tank"] == 0.0
+
+
 def test_separate_windows(trial):
     path, _, run = trial
     comp = compare(run, path, tank_options=OPTIONS, run_window=(150.0, 160.0), tank_window=(1.0, 6.0))

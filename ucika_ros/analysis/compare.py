@@ -477,6 +477,21 @@ _SERIES_LABELS = {"lateral": ("lateral displacement", "mm", 1e3), "yaw": ("yaw a
                   "tail_lateral": ("tail-tip lateral displacement", "mm", 1e3)}
 
 
+def speed_figure_offsets(comp: Comparison) -> dict[str, float]:
+    """Time shifts [s] of the run's and the trial's speed curves in ``speed.png``.
+
+    From rest both start at 0. A trial cut mid-swim has no t = 0 of its own: drawn from 0
+    beside a from-rest run it would look as if it started at its cruising speed; it is
+    placed so that its compared window ends where the run's does.
+    """
+    offsets = {"run": 0.0, "tank": 0.0}
+    if comp.mode == "steady" and comp.run_full is not None and comp.tank_full is not None:
+        run_end, tank_end = comp.run_metrics.get("cruise_window_end"), comp.tank_metrics.get("cruise_window_end")
+        if run_end is not None and tank_end is not None:
+            offsets["tank"] = float((run_end - comp.run_full.t[0]) - (tank_end - comp.tank_full.t[0]))
+    return offsets
+
+
 def _figures(comp: Comparison, outdir: Path, fmt: str = "png", dpi: float = 150) -> list[Path]:
     from .plotting import legend_below, new_figure, save_figure
 
@@ -522,21 +537,29 @@ def _figures(comp: Comparison, outdir: Path, fmt: str = "png", dpi: float = 150)
         # Forward speed averaged over one tail-beat period, with each cruise speed labelled.
         fig, axes = new_figure(1, 1, (8, 3.6))
         ax = axes[0, 0]
+        offsets = speed_figure_offsets(comp)
         for traj, metrics, style, label, colour in ((run_full, comp.run_metrics, "-", "run", "C0"),
                                                     (tank_full, comp.tank_metrics, "--", "tank", "C1")):
             freq = metrics.get("tail_beat_frequency")
             if not freq:
                 continue
+            shift = offsets[label]
             s_along = traj.x - traj.x[0]
             tc, vbar = period_averaged_speed(traj.t - traj.t[0], s_along, freq)
-            ax.plot(tc, vbar, style, color=colour, label=f"{label}: one-period average")
+            where = " (mid-swim clip, placed at the run's compared window)" if shift else ""
+            ax.plot(tc + shift, vbar, style, color=colour, label=f"{label}: one-period average{where}")
+            t0, t1 = metrics.get("cruise_window_start"), metrics.get("cruise_window_end")
+            if t0 is not None and t1 is not None:
+                ax.axvspan(t0 - traj.t[0] + shift, t1 - traj.t[0] + shift, color=colour, alpha=0.08, lw=0,
+                           label=f"{label} compared window")
             if metrics.get("cruise_speed"):
                 ax.axhline(metrics["cruise_speed"], ls=":", lw=0.9, color=colour,
                            label=f"{label} cruise speed {metrics['cruise_speed']:.3g} m/s")
                 if metrics.get("transient_time") is not None:
                     ax.axhline(0.95 * metrics["cruise_speed"], ls="-.", lw=0.6, color=colour,
                                label=f"{label} 95 % of cruise (transient {metrics['transient_time']:.3g} s)")
-        ax.set_xlabel("time from the start of each record [s]")
+        ax.set_xlabel("time from the start of the run [s]" if offsets["tank"] else
+                      "time from the start of each record [s]")
         ax.set_ylabel("forward speed [m/s]")
         ax.grid(True, alpha=0.3)
         legend_below(ax, ncol=2)

@@ -402,6 +402,8 @@ def compute_metrics(traj_or_result, periods: float = 5, seconds: float | None = 
     notes: dict[str, str] = {}
     t = traj.t
     # 1. Frequency from the second half of the record (or the given window).
+    auto_frequency = frequency is None
+    segments = []
     if frequency is None:
         if window is not None:
             segments = [(t >= window[0]) & (t <= window[1])]
@@ -530,6 +532,19 @@ def compute_metrics(traj_or_result, periods: float = 5, seconds: float | None = 
         blps = cruise_speed / body_length
         stride = cruise_speed / (frequency * body_length)
 
+    if mid_swim and auto_frequency and window is None and seconds is None and segments[0].sum() < t.size:
+        # A clip cut mid-swim has no transient to skip: the whole clip measures the frequency
+        # (a 6 s clip: within 0.06 %, its second half within 0.2 %).
+        try:
+            whole, signal = _find_frequency(traj, [np.ones_like(t, dtype=bool)], frequency_method)
+        except MetricsError:
+            whole = None
+        if whole is not None:
+            again = compute_metrics(traj, periods=periods, frequency=whole, transient_fraction=transient_fraction,
+                                    body_length=body_length, min_periods=min_periods)
+            if again.starts_mid_swim:
+                again.frequency_signal = f"{signal} (whole record: the record starts mid-swim)"
+                return again
     return Metrics(
         heading_drift=float(heading_drift), starts_mid_swim=bool(mid_swim), start_speed_fraction=start_fraction,
         body_length=body_length, body_lengths_per_second=blps, stride_length=stride,
