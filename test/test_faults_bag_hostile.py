@@ -494,3 +494,21 @@ def test_a_link_out_of_the_bag_directory_is_refused(tmp_path):
     with pytest.raises(BagError, match="outside the bag"):
         repair(bag)
     assert mcap_of(other).read_bytes() == before and (bag / "linked_0.mcap").is_symlink()
+
+
+@pytest.mark.parametrize("offset", [2 ** 64 - 1, 2 ** 63, 10 ** 9])
+def test_a_chunk_index_pointing_past_the_file_is_damage(bag, tmp_path, offset):
+    """Found by the fuzzer (second run): a chunk index whose offset does not fit a seek
+    (2**64 - 1) raised ValueError out of open_bag."""
+    from mcap.records import ChunkIndex
+
+    path = mcap_of(bag)
+    records = records_of(path)
+    index = next(r for r in records if isinstance(r, ChunkIndex))
+    index.chunk_start_offset = offset
+    write_records(path, records)
+    opened = open_bag(bag)
+    assert any("beyond the end" in n for n in opened.notes), opened.notes
+    with pytest.raises(BagError, match="ucika bag repair"):
+        list(opened.messages())
+    assert repair(bag, tmp_path / "fixed").messages == 80

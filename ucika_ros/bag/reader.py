@@ -444,6 +444,9 @@ class _File:
         with open(self.path, "rb") as stream:
             for index in indexes:
                 where = f"the chunk at byte {index.chunk_start_offset}"
+                if index.chunk_start_offset + 41 > self.size:  # (2**64 - 1: seek would raise)
+                    self.damage.append(f"{where} is beyond the end of the file")
+                    continue
                 if index.uncompressed_size > self.limits.chunk_cap(index.compressed_size):
                     raise BagError(f"'{self.path}': {where} inflates to "
                                    f"{index.uncompressed_size / _MIB:.1f} MiB, more than the "
@@ -489,6 +492,10 @@ class _File:
     def _do_scan(self, summary, forced: bool = False) -> None:
         if summary is not None and summary.chunk_indexes:
             scan = _scan_indexed(self.path, summary, self.limits)
+            if scan.bad_chunks:  # a damaged index may hide a good chunk: read the records too
+                linear = _scan(self.path, self.limits)
+                if len(linear.messages) > len(scan.messages):
+                    scan = linear
         else:  # no summary, or an unchunked file (rosbag2's "fastwrite" preset)
             scan = _scan(self.path, self.limits)
         self.scan = scan
