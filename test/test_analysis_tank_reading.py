@@ -237,3 +237,20 @@ def test_header_fps_and_units_of_a_markers_file(tmp_path):
     path = _write(tmp_path, "# fps: 25\n# units: mm\n" + rows + "\n", "mm.txt")
     tr = read_markers(path, head=0, tail=1, smooth="none")
     assert tr.dt == pytest.approx(0.04) and tr.x[-1] == pytest.approx(49 * 0.01)
+
+
+def test_the_default_smoothing_window_follows_a_fast_tail_beat(tmp_path):
+    """0.25 s of Savitzky-Golay is half a 2 Hz period: it took 2 % off the tail-tip excursion
+    and the swing. By default the window is at most a quarter of the beat's period."""
+    fast = synthetic_trajectory(duration=6, rate=60, frequency=2.2, tau=0.0, speed=0.45, lateral=0.004,
+                                yaw=0.045, fin=None, tail=0.12)
+    path = write_markers_file(fast, tmp_path / "fast.txt", scale=0.0006, noise_px=0.0)
+    traj = read_markers(path, **{**MARKERS, "fps": 60})
+    assert traj.meta["window_s"] == pytest.approx(0.25 / 2.2, rel=0.02)
+    assert "quarter" in traj.meta["window_s_from"]
+    truth, got = compute_metrics(fast, min_periods=2), compute_metrics(traj, min_periods=2)
+    assert got.tail_amplitude == pytest.approx(truth.tail_amplitude, rel=0.005)
+    assert got.yaw_amplitude == pytest.approx(truth.yaw_amplitude, rel=0.005)
+    slow = synthetic_trajectory(duration=8, rate=60, frequency=0.8, tau=0.0, fin=None)
+    slow_path = write_markers_file(slow, tmp_path / "slow.txt", scale=0.0006)
+    assert read_markers(slow_path, **{**MARKERS, "fps": 60}).meta["window_s"] == 0.25

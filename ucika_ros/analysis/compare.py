@@ -248,7 +248,7 @@ def model_run_at(params, frequency: float, periods: float, duration: float | Non
 def _reading_settings(traj: Trajectory) -> dict[str, Any]:
     """How a trial was read (format, scale, smoothing, ...), from the reader's metadata."""
     keys = ("format", "fps", "markers_per_frame", "marker_roles", "scale_m_per_px", "scale_from", "marker_distance",
-            "point", "y_down", "rate", "smooth", "window_s", "cutoff_hz", "dropped_frames", "columns",
+            "point", "y_down", "rate", "smooth", "window_s", "window_s_from", "cutoff_hz", "dropped_frames", "columns",
             "frame_heading")
     return {k: traj.meta[k] for k in keys if k in traj.meta}
 

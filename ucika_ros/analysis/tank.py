@@ -536,7 +536,7 @@ def smooth_series(values: np.ndarray, rate: float, method: str | None = "savgol"
 
 def _markers_to_trajectory(path: Path, t: np.ndarray, lines: np.ndarray, markers: dict[str, np.ndarray],
                            y_down: bool, point: float, rate: float | None, smooth: str | None,
-                           window_s: float, cutoff_hz: float, drop_missing: bool, source: str,
+                           window_s: float | None, cutoff_hz: float, drop_missing: bool, source: str,
                            meta: dict) -> Trajectory:
     """head/tail[/tip] marker tracks (metres, any fixed frame) -> a course-frame Trajectory.
 
@@ -569,6 +569,10 @@ def _markers_to_trajectory(path: Path, t: np.ndarray, lines: np.ndarray, markers
     n = int(math.floor((t[-1] - t[0]) * fs + 1e-9)) + 1
     grid = t[0] + np.arange(n) / fs
     uniform = grid.size == t.size and np.allclose(grid, t, rtol=0, atol=1e-6 / fs)
+    window_from = "given"
+    if smooth == "savgol" and window_s is None:
+        window_s, window_from = _default_savgol_window(grid, markers if uniform else
+                                                       {c: np.interp(grid, t, markers[c]) for c in names})
     smoothed = {c: smooth_series(markers[c] if uniform else np.interp(grid, t, markers[c]), fs, smooth,
                                  window_s=window_s, cutoff_hz=cutoff_hz) for c in names}
     del markers
@@ -584,9 +588,37 @@ def _markers_to_trajectory(path: Path, t: np.ndarray, lines: np.ndarray, markers
         frame="tracking", source=source,
         meta={**meta, "point": point, "rate": fs, "smooth": smooth or "none", "dropped_frames": dropped,
               "marker_distance": float(np.median(length)), "y_down": bool(y_down),
-              **({"window_s": window_s} if smooth == "savgol" else {}),
+              **({"window_s": window_s, "window_s_from": window_from} if smooth == "savgol" else {}),
               **({"cutoff_hz": cutoff_hz} if smooth == "butter" else {})})
     return _to_course_frame(traj)
+
+
+#: Default Savitzky-Golay window [s], and its largest fraction of a tail-beat period.
+SAVGOL_WINDOW_S = 0.25
+SAVGOL_PERIOD_FRACTION = 0.25
+
+
+def _default_savgol_window(t: np.ndarray, markers: Mapping[str, np.ndarray]) -> tuple[float, str]:
+    """0.25 s, or a quarter of the tail-beat period when that is shorter.
+
+    A cubic Savitzky-Golay filter over half a period (0.25 s at 2 Hz) takes 2 % off the
+    tail-tip excursion and 1.4 % off the swing; over a quarter, about 0.1 %. The beat is
+    found from the raw heading (or the tip's lateral motion), before any smoothing.
+    """
+    from .metrics import MetricsError, dominant_frequency
+
+    signals = [np.unwrap(np.arctan2(markers["head_y"] - markers["tail_y"], markers["head_x"] - markers["tail_x"]))]
+    if "tip_x" in markers:
+        signals.insert(0, markers["tip_y"] - markers["tail_y"])
+    for signal in signals:
+        try:
+            f = dominant_frequency(t, signal, refine=False)
+        except MetricsError:
+            continue
+        if f * SAVGOL_WINDOW_S > SAVGOL_PERIOD_FRACTION:
+            return SAVGOL_PERIOD_FRACTION / f, f"a quarter of the {f:.3g} Hz tail beat (raw track)"
+        return SAVGOL_WINDOW_S, "default"
+    return SAVGOL_WINDOW_S, "default"
 
 
 def _point(where, path: Path) -> float:
@@ -599,7 +631,7 @@ def _point(where, path: Path) -> float:
 
 def read_tracking_export(path: str | Path, scale: float | None = None, point: float | str | None = None,
                          y_axis: str | None = None, rate: float | None = None,
-                         smooth: str | None = "savgol", window_s: float = 0.25, cutoff_hz: float = 5.0,
+                         smooth: str | None = "savgol", window_s: float | None = None, cutoff_hz: float = 5.0,
                          drop_missing: bool = False, columns: Mapping[str, str] | str | None = None,
                          units: str | None = None) -> Trajectory:
     """Read a two-marker video track (a CSV with a header) into a course-frame Trajectory.
@@ -658,7 +690,7 @@ def read_markers(path: str | Path, fps: float | None = None, head: int | None = 
                  tip: int | None = None, scale: float | None = None,
                  scale_from: tuple[int, int, float] | str | None = None, y_down: bool = False,
                  point: float | str | None = None, rate: float | None = None, smooth: str | None = "savgol",
-                 window_s: float = 0.25, cutoff_hz: float = 5.0, drop_missing: bool = False,
+                 window_s: float | None = None, cutoff_hz: float = 5.0, drop_missing: bool = False,
                  rigid_tolerance: float = 0.05) -> Trajectory:
     """Read a tracker's raw output: one frame per line, N markers as x,y pixel pairs, no header.
 
