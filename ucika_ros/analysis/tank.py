@@ -607,9 +607,13 @@ def _default_savgol_window(t: np.ndarray, markers: Mapping[str, np.ndarray]) -> 
     """
     from .metrics import MetricsError, dominant_frequency
 
-    signals = [np.unwrap(np.arctan2(markers["head_y"] - markers["tail_y"], markers["head_x"] - markers["tail_x"]))]
-    if "tip_x" in markers:
-        signals.insert(0, markers["tip_y"] - markers["tail_y"])
+    # A long record: its middle 8192 frames are enough (and keep a 1e6-frame read light).
+    part = slice(max(0, t.size // 2 - 4096), t.size // 2 + 4096)
+    t = t[part]
+    m = {k: markers[k][part] for k in markers}
+    signals = [np.unwrap(np.arctan2(m["head_y"] - m["tail_y"], m["head_x"] - m["tail_x"]))]
+    if "tip_x" in m:
+        signals.insert(0, m["tip_y"] - m["tail_y"])
     for signal in signals:
         try:
             f = dominant_frequency(t, signal, refine=False)
