@@ -254,3 +254,15 @@ def test_the_default_smoothing_window_follows_a_fast_tail_beat(tmp_path):
     slow = synthetic_trajectory(duration=8, rate=60, frequency=0.8, tau=0.0, fin=None)
     slow_path = write_markers_file(slow, tmp_path / "slow.txt", scale=0.0006)
     assert read_markers(slow_path, **{**MARKERS, "fps": 60}).meta["window_s"] == 0.25
+
+
+def test_a_known_distance_typed_in_mm_names_scale_from(swim, tmp_path):
+    """--scale-from 0:1=120 (mm where metres are asked) makes the fish 1000x too fast: the
+    hint is about --scale-from, not --units (which a markers file does not take)."""
+    _, part = swim
+    path = write_markers_file(part, tmp_path / "clip.txt", scale=0.0005)
+    with pytest.raises(TankDataError, match=r"--scale-from 0:1=120 says.*0:1=0.12 if 120 was mm") as err:
+        compare(part, path, tank_options={**MARKERS, "scale_from": "0:1=120"})
+    assert "--units" not in str(err.value)
+    with pytest.raises(TankDataError, match=r"--scale 0.5 is read as metres per pixel"):
+        compare(part, path, tank_options={**{k: v for k, v in MARKERS.items() if k != "scale_from"}, "scale": 0.5})

@@ -153,7 +153,7 @@ def measure_trials(files: Sequence[str | Path], tank_options: Mapping[str, Any] 
                     values["body_lengths_per_second"] = values["cruise_speed"] / length
             else:
                 values = compute_metrics(rec, periods=periods, body_length=length, min_periods=MIN_PERIODS).quantities()
-            check_plausible(values, length, name, accept=accept_implausible)
+            check_plausible(values, length, name, accept=accept_implausible, reading=getattr(rec, "meta", None))
         except AnalysisError as err:
             rows.append({"file": name, "error": str(err)})
             continue

@@ -341,7 +341,8 @@ def compare(run: Any, tank: Any, tolerances: str | Mapping[str, float] | None = 
         settings["tank"] = {**_reading_settings(tank_rec),
                             "window": [tank_m.cruise_window_start, tank_m.cruise_window_end],
                             "frequency": tank_m.tail_beat_frequency}
-    problems = check_plausible(tank_metrics, length, tank_label, accept=accept_implausible)
+    problems = check_plausible(tank_metrics, length, tank_label, accept=accept_implausible,
+                               reading=getattr(tank_rec, "meta", None))
     warnings += [f"implausible (accepted): {p}" for p in problems]
     mid_swim = bool(tank_m is not None and tank_m.starts_mid_swim)
 

@@ -466,7 +466,8 @@ def _check_target(target, base, periods, window, body_length, accept) -> None:
             values = compute_metrics(target, periods=periods, window=window, min_periods=2).quantities()
         except MetricsError:
             return
-    check_plausible(values, length, getattr(target, "source", "") or "the target", accept=accept)
+    check_plausible(values, length, getattr(target, "source", "") or "the target", accept=accept,
+                    reading=getattr(target, "meta", None))
 
 
 def _torque_for(target, base, torque, periods, window) -> tuple[float, str, float | None]:

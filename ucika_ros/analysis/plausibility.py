@@ -38,15 +38,38 @@ def body_length(params) -> float:
                                          "linkage.fg")))
 
 
-def implausibilities(metrics: Mapping[str, Any], length: float) -> list[str]:
-    """Messages for the metrics out of a swimming robot's reach (empty if all plausible)."""
+def _length_hint(speed: float, reading: Mapping[str, Any] | None) -> str:
+    """What to change when the lengths look 1000x too large, for the way the trial was read."""
+    reading = reading or {}
+    scale_from = reading.get("scale_from")
+    if isinstance(scale_from, Mapping) and scale_from.get("metres") is not None:
+        metres = float(scale_from["metres"])
+        i, j = scale_from.get("markers", ("I", "J"))
+        return (f"the scale is probably off: --scale-from {i}:{j}={metres:g} says the markers are {metres:g} m "
+                f"apart; --scale-from takes metres ({i}:{j}={metres / 1000:g} if {metres:g} was mm, "
+                f"{speed / 1000:.3g} m/s then)")
+    if reading.get("scale_m_per_px") is not None:
+        return (f"the scale is probably off: --scale {reading['scale_m_per_px']:g} is read as metres per pixel "
+                f"({reading['scale_m_per_px'] / 1000:g} if it was mm/px, {speed / 1000:.3g} m/s then)")
+    if reading.get("format") == "markers":
+        return (f"the marker lengths are probably in mm read as metres ({speed / 1000:.3g} m/s if mm): "
+                "state '# units: mm' in the file, or give the scale (--scale M_PER_PX / --scale-from I:J=METRES)")
+    return (f"the positions are probably in mm or pixels read as metres ({speed / 1000:.3g} m/s if mm). "
+            "State the unit: --units mm (or a column suffix x[mm], or '# units: mm' in the file), or "
+            "--scale M_PER_PX / --scale-from I:J=METRES for pixels")
+
+
+def implausibilities(metrics: Mapping[str, Any], length: float, reading: Mapping[str, Any] | None = None) -> list[str]:
+    """Messages for the metrics out of a swimming robot's reach (empty if all plausible).
+
+    ``reading``: how the trial was read (the reader's ``meta``: format, scale, ...), so that
+    the hint names the option that was probably given wrong.
+    """
     out = []
     speed = metrics.get("cruise_speed")
     if speed is not None and speed > LIMITS["speed_body_lengths"] * length:
         out.append(f"cruise speed {speed:.4g} m/s = {speed / length:.3g} body lengths/s (L = {length:.3g} m; "
-                   f"plausible up to {LIMITS['speed_body_lengths']:g}): the positions are probably in mm or "
-                   f"pixels read as metres ({speed / 1000:.3g} m/s if mm). State the unit: --units mm "
-                   "(or a column suffix x[mm], or '# units: mm' in the file), or --scale M_PER_PX / --scale-from I:J=METRES for pixels")
+                   f"plausible up to {LIMITS['speed_body_lengths']:g}): " + _length_hint(speed, reading))
     yaw = metrics.get("yaw_amplitude")
     if yaw is not None and math.degrees(yaw) > LIMITS["yaw_deg"]:
         out.append(f"yaw swing amplitude {math.degrees(yaw):.4g} deg (plausible up to {LIMITS['yaw_deg']:g}): "
@@ -73,9 +96,9 @@ def implausibilities(metrics: Mapping[str, Any], length: float) -> list[str]:
 
 
 def check_plausible(metrics: Mapping[str, Any], length: float, source: str = "tank trial",
-                    accept: bool = False) -> list[str]:
+                    accept: bool = False, reading: Mapping[str, Any] | None = None) -> list[str]:
     """Raise a TankDataError naming the likely unit mistakes, unless ``accept`` (then return them)."""
-    problems = implausibilities(metrics, length)
+    problems = implausibilities(metrics, length, reading)
     if problems and not accept:
         raise TankDataError(f"{source}: implausible values for a swimming robot:\n  - " + "\n  - ".join(problems)
                             + "\n(--accept-implausible, accept_implausible=True, goes on anyway)")
