@@ -12,6 +12,8 @@ console command in a subprocess.
 
 from __future__ import annotations
 
+import re
+
 import contextlib
 import io
 import os
@@ -165,7 +167,8 @@ def assert_clean(status, out, err, argv):
     else:
         assert status == 2, (argv, status, err)
         assert len(errors) == 1, (argv, err)
-        assert errors[0].startswith("ucika bag: error: ") or errors[0].startswith("ucika: error: "), err
+        # ours ("ucika bag: error: ...") or argparse's own for a subcommand ("ucika bag export: error: ...")
+        assert re.match(r"ucika( bag( [a-z]+)?)?: error: ", errors[0]), err
     others = [line for line in lines if line not in errors and not line.startswith("ucika bag: note: ")
               and not line.startswith("usage:") and not line.startswith("  ")]
     assert others == [], (argv, err)
