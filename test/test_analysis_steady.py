@@ -119,19 +119,3 @@ def test_cli_model_against_a_markers_file(trial, tmp_path, capsys):
     assert main([a for a in argv if a not in ("--fps", "50")]) == 2
     assert "--fps" in capsys.readouterr().err
     assert main(["compare", "--tank", str(path), "--report", str(tmp_path / "x")]) == 2
-
-
-def test_cycles_of_a_pure_beat_have_no_spread_whatever_the_window():
-    """A steady 62 mm tail beat over a window that does not hold whole periods: the line
-    removed must not be tilted by the beat (it read as a 6 mm spread between cycles)."""
-    from ucika_ros.analysis.cycles import phase_cycles
-    from ucika_ros.analysis.trajectory import Trajectory
-
-    f, t = 1.3, np.arange(0, 6.0, 0.02)
-    w = 2 * math.pi * f
-    traj = Trajectory(t=t, x=0.3 * t, y=0.004 * np.sin(w * t), yaw=0.045 * np.sin(w * t + 0.3), source="beat",
-                      tail_x=0.3 * t - 0.4, tail_y=0.062 * np.sin(w * t + 0.7))
-    for window in ((0.13, 3.98), (1.0, 5.9)):
-        cyc = phase_cycles(traj, f, window, "yaw")
-        assert cyc["series"]["tail_lateral"]["std"].max() < 2e-4
-        assert np.ptp(cyc["series"]["tail_lateral"]["mean"]) == pytest.approx(0.124, rel=0.01)

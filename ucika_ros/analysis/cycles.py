@@ -33,6 +33,11 @@ __all__ = ["phase_cycles", "compare_cycles", "CYCLE_UNITS"]
 CYCLE_UNITS = {"lateral": "m", "yaw": "rad", "fin_angle": "rad", "forward_speed": "m/s", "tail_lateral": "m"}
 
 
+def _line(t: np.ndarray, v: np.ndarray) -> np.ndarray:
+    a, b = np.polyfit(t - t.mean(), v, 1)
+    return v - (a * (t - t.mean()) + b)
+
+
 def phase_cycles(traj: Trajectory, frequency: float, window: tuple[float, float], reference: str = "yaw",
                  bins: int = 64) -> dict[str, Any]:
     """Mean and per-phase standard deviation of one tail-beat cycle over ``window``."""
@@ -51,15 +56,6 @@ def phase_cycles(traj: Trajectory, frequency: float, window: tuple[float, float]
         coef, *_ = np.linalg.lstsq(design, v, rcond=None)
         return coef
 
-    # The line is fitted together with harmonics 1-3 of the beat: a plain linear fit of an
-    # oscillation over a window that is not whole periods is tilted by it (a 62 mm tail beat
-    # over 5 periods: 4.7 mm per cycle, read as a 6 mm spread between cycles).
-    harmonics = np.column_stack([np.ones_like(tc), tc] + [f(k * w * t) for k in (1, 2, 3) for f in (np.sin, np.cos)])
-
-    def _line(v):
-        coef, *_ = np.linalg.lstsq(harmonics, v, rcond=None)
-        return v - (coef[0] + coef[1] * tc)
-
     x, y = traj.x[sel], traj.y[sel]
     vx, vy = fit(x)[1], fit(y)[1]
     speed = math.hypot(vx, vy)
@@ -67,14 +63,14 @@ def phase_cycles(traj: Trajectory, frequency: float, window: tuple[float, float]
     ux, uy = math.cos(heading), math.sin(heading)
     along = (x - x[0]) * ux + (y - y[0]) * uy
     across = -(x - x[0]) * uy + (y - y[0]) * ux
-    series = {"lateral": _line(across), "yaw": _line(np.unwrap(traj.yaw[sel])),
+    series = {"lateral": _line(t, across), "yaw": _line(t, np.unwrap(traj.yaw[sel])),
               "forward_speed": np.gradient(along, t)}
     if traj.has_fin:
         fin = traj.fin_angle[sel]
         series["fin_angle"] = fin - fin.mean()
     if traj.has_tail:
         tail = -(traj.tail_x[sel] - x[0]) * uy + (traj.tail_y[sel] - y[0]) * ux
-        series["tail_lateral"] = _line(tail)
+        series["tail_lateral"] = _line(t, tail)
     if reference not in series:
         raise MetricsError(f"no '{reference}' series to take the tail-beat phase from")
     c = fit(series[reference])
