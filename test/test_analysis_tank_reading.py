@@ -266,3 +266,27 @@ def test_a_known_distance_typed_in_mm_names_scale_from(swim, tmp_path):
     assert "--units" not in str(err.value)
     with pytest.raises(TankDataError, match=r"--scale 0.5 is read as metres per pixel"):
         compare(part, path, tank_options={**{k: v for k, v in MARKERS.items() if k != "scale_from"}, "scale": 0.5})
+
+
+def test_empty_cells_are_read_block_by_block_as_the_whole_file(tmp_path, monkeypatch):
+    """A markers file with lost frames (empty cells) is parsed again in blocks of whole lines,
+    so that no rewritten copy of the whole file is made: any block size gives the same track."""
+    import ucika_ros.analysis.tank as tank
+
+    rng = np.random.default_rng(3)
+    rows = []
+    for i in range(400):
+        cells = [f"{v:.3f}" for v in (300 + 2 * i, 200 + rng.normal(), 150 + 2 * i, 200 + rng.normal(),
+                                      60 + 2 * i, 200 + 10 * np.sin(i / 5))]
+        if i % 37 == 4:
+            cells[4] = ""                      # the tail tip lost in this frame
+        rows.append(",".join(cells))
+    path = tmp_path / "lost.txt"
+    path.write_text("\n".join(rows) + "\n")
+    options = dict(format="markers", fps=50, head=0, tail=1, tip=2, scale=0.001, drop_missing=True)
+    whole = tank.load_tank(path, **options)
+    monkeypatch.setattr(tank, "_BLOCK_BYTES", 100)     # about three lines a block
+    blocks = tank.load_tank(path, **options)
+    assert whole.meta["dropped_frames"] == blocks.meta["dropped_frames"] == sum(1 for i in range(400) if i % 37 == 4)
+    for name in ("t", "x", "y", "yaw", "tail_x", "tail_y"):
+        np.testing.assert_array_equal(getattr(whole, name), getattr(blocks, name))

@@ -174,6 +174,41 @@ def _data_lines(body: bytes, first: int) -> np.ndarray:
                      if line.strip() and not line.lstrip().startswith(b"#")], dtype=np.int64)
 
 
+#: Bytes per block when a file with empty cells is read again (numpy's reader on each block).
+_BLOCK_BYTES = 1 << 22
+
+
+def _parse_blocks_with_empty_cells(raw: bytes, start: int, delimiter: str, usecols: list[int]) -> np.ndarray | None:
+    """The numbers of ``raw[start:]`` with empty cells read as NaN, parsed in blocks of whole
+    lines (``_BLOCK_BYTES``) so that only one block's rewritten copy exists at a time; None if
+    some cell is still not a number."""
+    import io
+    import warnings
+
+    d = re.escape(delimiter).encode()
+    inner = re.compile(rb"%s[ \t]*(?=%s|$)" % (d, d), flags=re.M)
+    leading = re.compile(rb"^[ \t]*(?=%s)" % d, flags=re.M)
+    blocks = []
+    pos, end = start, len(raw)
+    while pos < end:
+        stop = raw.find(b"\n", min(pos + _BLOCK_BYTES, end))
+        stop = end if stop < 0 else stop + 1
+        block = leading.sub(b"nan", inner.sub(delimiter.encode() + b"nan", raw[pos:stop]))
+        pos = stop
+        try:
+            with warnings.catch_warnings():
+                warnings.simplefilter("ignore", UserWarning)  # a block of comment lines only
+                part = np.loadtxt(io.BytesIO(block), delimiter=delimiter, comments="#", usecols=usecols,
+                                  ndmin=2, dtype=float, encoding="latin-1")
+        except ValueError:
+            return None
+        if part.size:
+            blocks.append(part)
+    if not blocks:
+        return np.empty((0, len(usecols)))
+    return np.concatenate(blocks) if len(blocks) > 1 else blocks[0]
+
+
 def _parse_numbers(path: Path, raw: bytes, first_line: int, delimiter: str | None, names: list[str],
                    usecols: list[int], allow_missing: bool, width: int,
                    shape: str = "the header has") -> tuple[np.ndarray, np.ndarray]:
@@ -206,11 +241,10 @@ def _parse_numbers(path: Path, raw: bytes, first_line: int, delimiter: str | Non
         except ValueError:
             if attempt or delimiter is None:
                 break
-            # Empty cells (a tracker's lost frames) as NaN, then try once more.
-            d = re.escape(delimiter).encode()
-            text = raw[:start] + re.sub(rb"%s[ \t]*(?=%s|$)" % (d, d), delimiter.encode() + b"nan", raw[start:],
-                                        flags=re.M)
-            text = text[:start] + re.sub(rb"^[ \t]*(?=%s)" % d, b"nan", text[start:], flags=re.M)
+            # Empty cells (a tracker's lost frames) as NaN, then try once more, block by block:
+            # a rewritten copy of the whole file would double the reader's peak memory.
+            values = _parse_blocks_with_empty_cells(raw, start, delimiter, usecols)
+            break
     del text
     if values is None:
         _diagnose(path, raw[start:], first_line, delimiter, names, usecols, width, shape)
@@ -548,8 +582,9 @@ def _markers_to_trajectory(path: Path, t: np.ndarray, lines: np.ndarray, markers
     if not np.isfinite(t).all():
         bad = int(np.flatnonzero(~np.isfinite(t))[0])
         raise TankDataError(f"{path}: line {lines[bad]}, column 'time': missing or not finite")
-    stack = np.vstack([markers[c] for c in names])
-    finite = np.all(np.isfinite(stack), axis=0)
+    finite = np.ones(t.size, dtype=bool)
+    for c in names:
+        finite &= np.isfinite(markers[c])
     dropped = int((~finite).sum())
     if dropped:
         if not drop_missing:
@@ -558,11 +593,16 @@ def _markers_to_trajectory(path: Path, t: np.ndarray, lines: np.ndarray, markers
             raise TankDataError(f"{path}: line {lines[bad]}, column '{col}': missing or not finite "
                                 f"({dropped} frame(s) in all); --drop-missing (drop_missing=True) drops "
                                 "those frames and interpolates over them")
-        markers = {c: v[finite] for c, v in markers.items()}
+        # The caller's dict is updated in place, each track replaced as it is done, so that a
+        # long record is held once, not twice (the same below).
+        for c in list(markers):
+            markers[c] = markers[c][finite]
         t, lines = t[finite], lines[finite]
     _check_time(path, t, lines)
     if y_down:
-        markers = {c: (-v if c.endswith("_y") else v) for c, v in markers.items()}
+        for c in markers:
+            if c.endswith("_y"):
+                markers[c] = -markers[c]
     fs = float(rate) if rate is not None else 1.0 / float(np.median(np.diff(t)))
     if not (math.isfinite(fs) and fs > 0):
         raise TankDataError(f"{path}: resampling rate must be positive, got {fs!r}")
@@ -571,11 +611,16 @@ def _markers_to_trajectory(path: Path, t: np.ndarray, lines: np.ndarray, markers
     uniform = grid.size == t.size and np.allclose(grid, t, rtol=0, atol=1e-6 / fs)
     window_from = "given"
     if smooth == "savgol" and window_s is None:
-        window_s, window_from = _default_savgol_window(grid, markers if uniform else
-                                                       {c: np.interp(grid, t, markers[c]) for c in names})
-    smoothed = {c: smooth_series(markers[c] if uniform else np.interp(grid, t, markers[c]), fs, smooth,
-                                 window_s=window_s, cutoff_hz=cutoff_hz) for c in names}
-    del markers
+        # The beat is found on the middle frames of a long record (SAVGOL_BEAT_FRAMES), so
+        # only those are resampled for it.
+        mid = slice(max(0, grid.size // 2 - SAVGOL_BEAT_FRAMES // 2), grid.size // 2 + SAVGOL_BEAT_FRAMES // 2)
+        window_s, window_from = _default_savgol_window(
+            grid[mid], {c: markers[c][mid] for c in names} if uniform else
+            {c: np.interp(grid[mid], t, markers[c]) for c in names})
+    for c in names:
+        markers[c] = smooth_series(markers[c] if uniform else np.interp(grid, t, markers[c]), fs, smooth,
+                                   window_s=window_s, cutoff_hz=cutoff_hz)
+    smoothed = markers
     hx, hy, tx, ty = (smoothed[c] for c in ("head_x", "head_y", "tail_x", "tail_y"))
     length = np.hypot(hx - tx, hy - ty)
     if np.any(length <= 0):
@@ -596,6 +641,8 @@ def _markers_to_trajectory(path: Path, t: np.ndarray, lines: np.ndarray, markers
 #: Default Savitzky-Golay window [s], and its largest fraction of a tail-beat period.
 SAVGOL_WINDOW_S = 0.25
 SAVGOL_PERIOD_FRACTION = 0.25
+#: Frames (the middle of a long record) on which the default window's tail beat is found.
+SAVGOL_BEAT_FRAMES = 8192
 
 
 def _default_savgol_window(t: np.ndarray, markers: Mapping[str, np.ndarray]) -> tuple[float, str]:
@@ -607,8 +654,8 @@ def _default_savgol_window(t: np.ndarray, markers: Mapping[str, np.ndarray]) -> 
     """
     from .metrics import MetricsError, dominant_frequency
 
-    # A long record: its middle 8192 frames are enough (and keep a 1e6-frame read light).
-    part = slice(max(0, t.size // 2 - 4096), t.size // 2 + 4096)
+    # A long record: its middle frames are enough (and keep a 1e6-frame read light).
+    part = slice(max(0, t.size // 2 - SAVGOL_BEAT_FRAMES // 2), t.size // 2 + SAVGOL_BEAT_FRAMES // 2)
     t = t[part]
     m = {k: markers[k][part] for k in markers}
     signals = [np.unwrap(np.arctan2(m["head_y"] - m["tail_y"], m["head_x"] - m["tail_x"]))]
