@@ -209,8 +209,12 @@ def test_a_stale_first_actuation_does_not_wedge_fish_sim(ros_context, ros_execut
                                                          graph, stale):
     """Defect 2: a stale first tail_actuation (wholly before the sim time, or with a negative
     stamp) was taken ("the tail jumps to it"); every real driver message after it was then
-    dropped without a word as "would leave a gap", until ~/reset."""
-    sim = FishSim(context=ros_context, parameter_overrides=[Parameter("real_time_factor", value=0.0)])
+    dropped without a word as "would leave a gap", until ~/reset.
+
+    Paced at 4x real time: free-running at rest as fast as possible, fish_sim can outrun the
+    driver's 0.5 s horizon while a trajectory is on its way (a loaded machine), and then
+    refuses it as stale too (docs/faults.md, F29)."""
+    sim = FishSim(context=ros_context, parameter_overrides=[Parameter("real_time_factor", value=4.0)])
     graph(sim)
     log = count_logs(sim)
     assert spin_until(ros_executor, lambda: sim.t_ns >= 2 * NS, timeout=10)  # at rest
