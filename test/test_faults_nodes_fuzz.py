@@ -13,6 +13,7 @@ and the player (playing a small bag of ``ucika simulate``). Hypothesis draws the
 from __future__ import annotations
 
 import contextlib
+import gc
 import importlib
 import io
 import math
@@ -145,13 +146,28 @@ def _targets(nodes):
     return out
 
 
-def _timed(what: str, func, *args):
-    start = time.thread_time()
+@contextlib.contextmanager
+def _no_collector():
+    """The cyclic garbage collector off while a callback is timed: a full collection of the
+    objects hypothesis leaves behind (over 100 ms of CPU, seen once in CI) would otherwise be
+    charged to whichever callback happened to trigger it."""
+    enabled = gc.isenabled()
+    gc.disable()
     try:
-        func(*args)
-    except Exception as err:  # noqa: BLE001 - any escape from a callback is a failure
-        pytest.fail(f"{what} raised {type(err).__name__}: {str(err)[:300]}")
-    took = time.thread_time() - start
+        yield
+    finally:
+        if enabled:
+            gc.enable()
+
+
+def _timed(what: str, func, *args):
+    with _no_collector():
+        start = time.thread_time()
+        try:
+            func(*args)
+        except Exception as err:  # noqa: BLE001 - any escape from a callback is a failure
+            pytest.fail(f"{what} raised {type(err).__name__}: {str(err)[:300]}")
+        took = time.thread_time() - start
     assert took < ACCEPTED, f"{what} took {took * 1e3:.0f} ms CPU"
 
 
@@ -187,12 +203,14 @@ def test_no_input_escapes_or_blocks_a_callback(graph, data):
         except (TypeError, ValueError):
             return  # rclpy cannot even build it (a mixed list)
         before = node.get_parameter(pname).value
-        start = time.thread_time()
-        try:
-            result = node.set_parameters([parameter])[0]
-        except Exception as err:  # noqa: BLE001
-            pytest.fail(f"{name}: setting {pname} = {value!r:.80} raised {type(err).__name__}: {err}")
-        assert time.thread_time() - start < ACCEPTED
+        with _no_collector():
+            start = time.thread_time()
+            try:
+                result = node.set_parameters([parameter])[0]
+            except Exception as err:  # noqa: BLE001
+                pytest.fail(f"{name}: setting {pname} = {value!r:.80} raised {type(err).__name__}: {err}")
+            took = time.thread_time() - start
+        assert took < ACCEPTED
         if not result.successful:
             assert node.get_parameter(pname).value == before or (
                 isinstance(before, float) and math.isnan(before))
