@@ -395,7 +395,8 @@ def test_replaying_a_bag_with_tail_actuation_does_not_wedge_fish_sim(ros_context
             msg = _trajectory(t0, t0 + NS // 2)
             bag.write("/tail_actuation", "trajectory_msgs/msg/JointTrajectory",
                       serialize_message(msg), t0, t0)
-    sim = FishSim(context=ros_context, parameter_overrides=[Parameter("real_time_factor", value=0.0)])
+    # Paced, as in the stale-message test above: as fast as possible the real driver races F29.
+    sim = FishSim(context=ros_context, parameter_overrides=[Parameter("real_time_factor", value=4.0)])
     graph(sim)
     log = count_logs(sim)
     assert spin_until(ros_executor, lambda: sim.t_ns >= 2 * NS, timeout=10)
