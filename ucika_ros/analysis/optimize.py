@@ -45,7 +45,6 @@ import hashlib
 import json
 import math
 import os
-import sys
 import time
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -54,6 +53,7 @@ from typing import Any, Callable, Iterable, Mapping, Sequence
 import numpy as np
 
 from .errors import AnalysisError
+from .sweep import run_progress
 
 __all__ = [
     "Objective", "OBJECTIVES", "DesignVariable", "parse_variable", "Limits", "EvalSettings",
@@ -707,13 +707,6 @@ class OptimizationResult:
         return self.problem.objectives
 
 
-def _progress(total: int, show: bool | None):
-    from tqdm import tqdm
-
-    disable = (not sys.stderr.isatty()) if show is None else (not show)
-    return tqdm(total=total, unit="run", desc="optimize", file=sys.stderr, disable=disable)
-
-
 def _with_x(problem: Problem, x: Sequence[float], row: dict) -> dict:
     out = dict(row)
     out["x"] = [float(v) for v in x]
@@ -992,7 +985,7 @@ def optimize(problem: Problem, budget: int = 400, popsize: int = 8, polish_fract
               "front_points": front_points if two else None}
     store = _Checkpoint(checkpoint, header) if checkpoint is not None else None
     backend = _Backend(workers, scheduler, connect_timeout)
-    bar = _progress(budget, progress)
+    bar = run_progress(budget, progress, "optimize")
     ev = _Evaluator(problem, backend, store, bar, on_evaluation)
     notes = []
     if store is not None and store.rows:

@@ -205,11 +205,13 @@ class SweepResult:
         return np.array([np.nan if r.get(name) is None else float(r[name]) for r in self.rows])
 
 
-def _progress(total: int, show: bool | None):
+def run_progress(total: int, show: bool | None, desc: str):
+    """A progress bar of runs on stderr (shown on a terminal when ``show`` is None); sweep's
+    and optimize's."""
     from tqdm import tqdm
 
     disable = (not sys.stderr.isatty()) if show is None else (not show)
-    return tqdm(total=total, unit="run", desc="sweep", file=sys.stderr, disable=disable)
+    return tqdm(total=total, unit="run", desc=desc, file=sys.stderr, disable=disable)
 
 
 def sweep(axes: Sequence[SweepAxis | str], base_params=None, duration: float | None = None,
@@ -237,7 +239,7 @@ def sweep(axes: Sequence[SweepAxis | str], base_params=None, duration: float | N
     rows: list[dict[str, Any] | None] = [None] * len(points)
     started = time.perf_counter()
     args = (base_flat, duration, periods, output_rate)
-    bar = _progress(len(points), progress)
+    bar = run_progress(len(points), progress, "sweep")
 
     def done(i: int, row: dict) -> None:
         rows[i] = row
