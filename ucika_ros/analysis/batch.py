@@ -174,6 +174,16 @@ def measured_points(rows: Sequence[Mapping[str, Any]]) -> dict[str, np.ndarray]:
     return out
 
 
+def _row_cells(row: dict, fmt: str, missing: str) -> list[str]:
+    """One trial's table cells: file, frequency, then each quantity for tank and model."""
+    cells = [row["file"], format(row["frequency"], fmt)]
+    for k, _ in BATCH_QUANTITIES:
+        for side in ("tank", "model"):
+            v = row[side].get(k)
+            cells.append(missing if v is None else format(v, fmt))
+    return cells
+
+
 def write_batch_report(batch: BatchResult, outdir: str | Path, fmt: str = "png", dpi: float = 150) -> list[Path]:
     """batch.md, batch.json, batch.csv and batch.<fmt> (four panels against frequency)."""
     from .compare import json_safe
@@ -205,12 +215,7 @@ def write_batch_report(batch: BatchResult, outdir: str | Path, fmt: str = "png",
             if r.get("error"):
                 w.writerow([r["file"]] + [""] * (len(head) - 1) + [r["error"]])
                 continue
-            cells = [r["file"], f"{r['frequency']:.6g}"]
-            for k, _ in BATCH_QUANTITIES:
-                for side in ("tank", "model"):
-                    v = r[side].get(k)
-                    cells.append("" if v is None else f"{v:.6g}")
-            w.writerow(cells + [""])
+            w.writerow(_row_cells(r, ".6g", "") + [""])
     js = outdir / "batch.json"
     js.write_text(json.dumps(json_safe({"model": batch.model, "rows": batch.rows, "model_curve": batch.curve,
                                         "warnings": batch.warnings, "failures": batch.failures,
@@ -223,12 +228,7 @@ def write_batch_report(batch: BatchResult, outdir: str | Path, fmt: str = "png",
         if r.get("error"):
             lines.append(f"| {r['file']} | error: {r['error']} |" + " |" * 8)
             continue
-        cells = [r["file"], f"{r['frequency']:.4g}"]
-        for k, _ in BATCH_QUANTITIES:
-            for side in ("tank", "model"):
-                v = r[side].get(k)
-                cells.append("-" if v is None else f"{v:.4g}")
-        lines.append("| " + " | ".join(cells) + " |")
+        lines.append("| " + " | ".join(_row_cells(r, ".4g", "-")) + " |")
     if batch.warnings:
         lines += ["", "## Warnings", ""] + [f"- {w}" for w in batch.warnings]
     lines += ["", f"![batch]({paths[0].name})", ""]
