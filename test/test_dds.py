@@ -180,7 +180,9 @@ def test_ten_processes_discover_each_other(repo_root):
 
 # --------------------------------------------------------------------------- the cwd's profile
 
-DECOY_PORT = 17911
+# Below every domain's well-known ports (Fast DDS: 7400 + 250 * domain + {0, 1, 10, 11} + 2 * participant),
+# so no ROS_DOMAIN_ID makes our own profile open it. (17911 did: domain 42's participant 0 user port.)
+DECOY_PORT = 7399
 
 
 def _udp_sockets(pid: int) -> set[tuple[str, int]]:
