@@ -280,7 +280,10 @@ STOP_ALLOWED = ("huge acceleration", "theta1 beyond the linkage")
 @pytest.mark.parametrize("case", [name for name, _ in malformed_trajectories(0)])
 def test_malformed_tail_actuation_is_ignored(ros_context, ros_executor, spin_until, graph, case):
     """fish_sim fed a good trajectory, then one malformed message, then good ones again."""
-    sim = FishSim(context=ros_context, parameter_overrides=[Parameter("real_time_factor", value=0.0)])
+    # wait_for_actuation: this test is the driver, and its first trajectory starts at t = 0
+    # (free-running at rest, fish_sim would be past it before it arrives: F29).
+    sim = FishSim(context=ros_context, parameter_overrides=[Parameter("real_time_factor", value=0.0),
+                                                            Parameter("wait_for_actuation", value=True)])
     watcher = Watcher(context=ros_context)
     pub_node = Node("bad_driver", context=ros_context)
     pub = pub_node.create_publisher(JointTrajectory, "tail_actuation", 10)

@@ -211,10 +211,10 @@ def test_a_stale_first_actuation_does_not_wedge_fish_sim(ros_context, ros_execut
     stamp) was taken ("the tail jumps to it"); every real driver message after it was then
     dropped without a word as "would leave a gap", until ~/reset.
 
-    Paced at 4x real time: free-running at rest as fast as possible, fish_sim can outrun the
-    driver's 0.5 s horizon while a trajectory is on its way (a loaded machine), and then
-    refuses it as stale too (docs/faults.md, F29)."""
-    sim = FishSim(context=ros_context, parameter_overrides=[Parameter("real_time_factor", value=4.0)])
+    As fast as possible: fish_sim, free-running at rest, runs past the real driver's first
+    trajectories before they arrive, and the driver must start again further ahead until
+    one is taken (docs/faults.md, F29)."""
+    sim = FishSim(context=ros_context, parameter_overrides=[Parameter("real_time_factor", value=0.0)])
     graph(sim)
     log = count_logs(sim)
     assert spin_until(ros_executor, lambda: sim.t_ns >= 2 * NS, timeout=10)  # at rest
@@ -395,8 +395,8 @@ def test_replaying_a_bag_with_tail_actuation_does_not_wedge_fish_sim(ros_context
             msg = _trajectory(t0, t0 + NS // 2)
             bag.write("/tail_actuation", "trajectory_msgs/msg/JointTrajectory",
                       serialize_message(msg), t0, t0)
-    # Paced, as in the stale-message test above: as fast as possible the real driver races F29.
-    sim = FishSim(context=ros_context, parameter_overrides=[Parameter("real_time_factor", value=4.0)])
+    # As fast as possible, as in the stale-message test above (the real driver must win F29's race).
+    sim = FishSim(context=ros_context, parameter_overrides=[Parameter("real_time_factor", value=0.0)])
     graph(sim)
     log = count_logs(sim)
     assert spin_until(ros_executor, lambda: sim.t_ns >= 2 * NS, timeout=10)

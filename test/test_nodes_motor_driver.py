@@ -197,6 +197,39 @@ def test_first_command_on_a_running_clock_starts_ahead(graph, spin_until):
     _assert_exact(harness.buffer, start * 1e-9, harness.buffer.end_ns * 1e-9, omega, t0=start * 1e-9)
 
 
+def test_a_first_trajectory_outrun_is_started_again_further_ahead(graph, spin_until):
+    """docs/faults.md F29: fish_sim free-running at rest ran past the first trajectory before
+    it arrived (its clock passes everything sent): the driver starts again, twice as far
+    ahead of the clock each time, at most MAX_START_LEAD_NS, with phase 0 (the tail at rest)."""
+    from ucika_ros.nodes.motor_driver import MAX_START_LEAD_NS
+
+    driver, harness, ex = graph
+    harness.send_clock(NS)
+    assert spin_until(ex, lambda: driver.clock_ns == NS)
+    harness.torque.publish(Float64(data=2.0))
+    assert spin_until(ex, lambda: len(harness.msgs) == 1)
+    first_end = driver.sent_end_ns
+    assert first_end == NS + driver.horizon_ns and driver.outruns == 0
+    omega = 2 * math.pi * CURVE.frequency(2.0)
+    lead = driver.start_lead_ns
+    for k, clock in enumerate((3 * NS, 10 * NS), start=1):
+        harness.send_clock(clock)  # beyond all that was sent: never taken
+        assert spin_until(ex, lambda: len(harness.msgs) == k + 1)
+        start = messages.stamp_to_ns(harness.msgs[-1].header.stamp)
+        assert driver.outruns == k
+        assert start == clock + lead * 2 ** k == driver.last_effect_ns
+        assert harness.buffer(start * 1e-9) == pytest.approx((0.0, A * omega, 0.0), abs=1e-15)
+        _assert_exact(harness.buffer, start * 1e-9, harness.buffer.end_ns * 1e-9, omega, t0=start * 1e-9)
+    # A clock inside what was sent is the usual case: no new start.
+    harness.send_clock(10 * NS + NS // 10)
+    spin_until(ex, lambda: False, timeout=0.3)
+    assert driver.outruns == 2 and len(harness.msgs) == 3
+    driver.outruns = 60  # far behind many times: the lead stops growing
+    harness.send_clock(100 * NS)
+    assert spin_until(ex, lambda: len(harness.msgs) == 4)
+    assert messages.stamp_to_ns(harness.msgs[-1].header.stamp) == 100 * NS + MAX_START_LEAD_NS
+
+
 def test_command_flood_cannot_run_the_horizon_away(graph, spin_until):
     driver, harness, ex = graph
     harness.torque.publish(Float64(data=2.0))

@@ -26,7 +26,9 @@ is between ``horizon - refill`` and ``horizon`` plus one point period; a shorter
 Start rule: the driver needs /clock (a command before any clock is held). The first
 trajectory (after start or a reset) starts at the clock's grid point at once when fish_sim
 waits (clock 0, or the same clock repeated: fish_sim re-publishes it while it waits), and
-``start_lead`` (0.1 s) ahead when it runs at rest; with phase 0, or the phase continuing
+``start_lead`` (0.1 s) ahead when it runs at rest (when the clock then passes all that was
+sent, fish_sim never took it: it ran past it before it arrived, and the driver starts
+again twice as far ahead, up to 60 s); with phase 0, or the phase continuing
 the tail motion fish_sim's ``joint_states`` shows (a restarted driver). When fish_sim keeps
 waiting at a repeated clock for ``restart_after`` although more was sent (it refused our
 points), the trajectory is sent again from the clock's grid point.
@@ -88,6 +90,8 @@ NODE_PARAMETERS = (
 )
 
 
+#: The furthest ahead of /clock a first trajectory is started after being outrun [ns].
+MAX_START_LEAD_NS = 60 * _NS
 #: The most trajectory points one message may hold (horizon / point_period).
 MAX_POINTS_PER_HORIZON = 5000
 
@@ -140,6 +144,7 @@ class MotorDriver(Node):
         self.rejected = 0
         self.clamped = 0
         self.messages_sent = 0
+        self.outruns = 0  # first trajectories fish_sim ran past before taking them (F29)
         self._warned: dict[str, float] = {}
 
         self.pub = self.create_publisher(JointTrajectory, "tail_actuation", QoSProfile(depth=100))
@@ -206,7 +211,21 @@ class MotorDriver(Node):
             self.pending_omega = None
             self._apply(omega)
 
-    def _start(self, omega: float, give_up_waiting: bool = False) -> None:
+    def _outrun(self) -> None:
+        """The clock passed everything we sent: fish_sim never took our trajectory (once it
+        has one, it waits at its end). Free-running at rest, it ran past our start before
+        the message came (docs/faults.md F29). Start again, twice as far ahead each time."""
+        self.outruns += 1
+        lead = min(max(self.start_lead_ns, self.grid_ns) << min(self.outruns, 40), MAX_START_LEAD_NS)
+        self._warn("outrun", f"fish_sim's clock {self.clock_ns * 1e-9:.6f} s passed the tail_actuation "
+                             f"sent (to {self.sent_end_ns * 1e-9:.6f} s) without taking it: starting "
+                             f"again {lead * 1e-9:g} s ahead")
+        omega = self.pending_omega if self.pending_omega is not None else 2.0 * math.pi * self.frequency()
+        self.sent_end_ns = None
+        self.pending_omega = None
+        self._start(omega, lead_ns=lead)
+
+    def _start(self, omega: float, give_up_waiting: bool = False, lead_ns: int | None = None) -> None:
         """The first trajectory (nothing sent yet): phase 0, or continuing the measured
         tail motion (a driver started while fish_sim holds another one's trajectory)."""
         if self.clock_ns > 0 and self.joint is None and self._stuck[2] >= 2:
@@ -228,7 +247,7 @@ class MotorDriver(Node):
         # A waiting one (clock 0 with wait_for_actuation, or a clock repeated while it
         # waits for a restarted driver): at the clock's grid point, at once.
         waiting = self.clock_ns == 0 or self._stuck[2] >= 2
-        lead = 0 if waiting else self.start_lead_ns
+        lead = lead_ns if lead_ns is not None else 0 if waiting else self.start_lead_ns
         effect = _ceil(self.clock_ns + lead, self.grid_ns)
         self.phase.start(effect * 1e-9, omega, self._joint_phase(effect, omega) if self.clock_ns > 0 else 0.0)
         self.last_effect_ns = effect
@@ -289,6 +308,9 @@ class MotorDriver(Node):
                 self._publish(effect, max(effect + self.grid_ns, _ceil(t + self.horizon_ns, self.grid_ns)))
             return
         self.clock_ns = t
+        if self.sent_end_ns is not None and t > self.sent_end_ns and self.command is not None:
+            self._outrun()
+            return
         if self.sent_end_ns is not None and self.sent_end_ns - t < self.low_water_ns:
             if self.pending_omega is not None:
                 omega, self.pending_omega = self.pending_omega, None
@@ -393,6 +415,7 @@ class MotorDriver(Node):
             "last_command_effect": self.last_effect_ns * 1e-9 if self.last_effect_ns is not None else "none",
             "command_pending": self.pending_omega is not None,
             "trajectory_restarts": self.restarts,
+            "start_outrun": self.outruns,
             "rejected_commands": self.rejected,
             "clamped_commands": self.clamped,
         }
