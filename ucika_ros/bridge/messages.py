@@ -13,7 +13,7 @@ Stamps are integer nanoseconds of sim time. A non-finite value never goes into a
 from __future__ import annotations
 
 import math
-from typing import Any, Iterable, Mapping, Sequence
+from typing import Any, Iterable, Mapping, NamedTuple, Sequence
 
 from builtin_interfaces.msg import Duration, Time
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
@@ -418,53 +418,138 @@ class SimMessageCache:
 
     def fill(self, stamp_ns: int, state: Sequence[float], kinematics: Any,
              actuation: tuple[float, float, float] | None = None) -> list[tuple[str, Any]]:
-        s = _state(state)
-        x, y, yaw, fin, _, _, wr, fin_rate = s
-        if actuation is not None:
-            theta1, theta1_rate = float(actuation[0]), float(actuation[1])
-        else:
-            theta1 = float(_get(kinematics, "theta1"))
-            theta1_rate = float(_get(kinematics, "theta1_rate", "rate1"))
-        link = kinematics if _get(kinematics, "theta3") is not None else _get(
-            kinematics, "linkage", default=kinematics)
-        theta3 = float(_get(link, "theta3"))
-        theta3_rate = float(_get(link, "theta3_rate", "rate3"))
-        _check("joint state", theta1, theta1_rate, theta3, theta3_rate)
-        pts = _world_points(kinematics)
-        if pts is None or len(pts) < 4:
-            raise ValueError("kinematics does not provide the tail points O, C, F, G")
-        st = stamp(stamp_ns)
-        surge, sway, _ = body_velocity(s)
-        q = yaw_quaternion(yaw)
+        v = tick_values(stamp_ns, state, kinematics, actuation)
+        st = Time(sec=v.sec, nanosec=v.nanosec)
+        q = Quaternion(x=0.0, y=0.0, z=v.qz, w=v.qw)
 
         pose = self._pose
         pose.header.stamp = st
-        pose.pose.position.x = x
-        pose.pose.position.y = y
+        pose.pose.position.x = v.x
+        pose.pose.position.y = v.y
         pose.pose.orientation = q
         twist = self._twist
         twist.header.stamp = st
-        twist.twist.linear.x = surge
-        twist.twist.linear.y = sway
-        twist.twist.angular.z = wr
+        twist.twist.linear.x = v.surge
+        twist.twist.linear.y = v.sway
+        twist.twist.angular.z = v.yaw_rate
         odom = self._odom
         odom.header.stamp = st
         odom.pose.pose = pose.pose
         odom.twist.twist = twist.twist
         self._joints.header.stamp = st
-        self._joints.position = [theta1, theta3, fin]
-        self._joints.velocity = [theta1_rate, theta3_rate, fin_rate]
+        self._joints.position = [v.theta1, v.theta3, v.fin]
+        self._joints.velocity = [v.theta1_rate, v.theta3_rate, v.fin_rate]
         self._fin.header.stamp = st
-        self._fin.position = [fin]
-        self._fin.velocity = [fin_rate]
+        self._fin.position = [v.fin]
+        self._fin.velocity = [v.fin_rate]
         body, links, fin_marker = self._markers.markers
         for m in (body, links, fin_marker):
             m.header.stamp = st
-        body.pose.position.x = x
-        body.pose.position.y = y
+        body.pose.position.x = v.x
+        body.pose.position.y = v.y
         body.pose.orientation = q
-        links.points = [Point(x=px, y=py, z=0.0) for px, py in pts[:3]]
-        fin_marker.points = [Point(x=px, y=py, z=0.0) for px, py in pts[2:4]]
+        links.points = [Point(x=px, y=py, z=0.0) for px, py in v.points[:3]]
+        fin_marker.points = [Point(x=px, y=py, z=0.0) for px, py in v.points[2:4]]
         if self._clock is not None:
             self._clock.clock = st
         return self.out
+
+
+class TickValues(NamedTuple):
+    """The numbers of one publish tick (what :class:`SimMessageCache` and
+    :class:`SerializedSimMessages` put into the messages)."""
+
+    sec: int
+    nanosec: int
+    x: float
+    y: float
+    qz: float  # the yaw quaternion (x = y = 0)
+    qw: float
+    surge: float
+    sway: float
+    yaw_rate: float
+    theta1: float
+    theta3: float
+    fin: float
+    theta1_rate: float
+    theta3_rate: float
+    fin_rate: float
+    points: tuple  # O, C, F, G in odom: ((x, y), ...)
+
+
+def tick_values(stamp_ns: int, state: Sequence[float], kinematics: Any,
+                actuation: tuple[float, float, float] | None = None) -> TickValues:
+    """The numbers of one publish tick, checked finite (NonFiniteError) and the stamp >= 0."""
+    s = _state(state)
+    x, y, yaw, fin, _, _, wr, fin_rate = s
+    if actuation is not None:
+        theta1, theta1_rate = float(actuation[0]), float(actuation[1])
+    else:
+        theta1 = float(_get(kinematics, "theta1"))
+        theta1_rate = float(_get(kinematics, "theta1_rate", "rate1"))
+    link = kinematics if _get(kinematics, "theta3") is not None else _get(
+        kinematics, "linkage", default=kinematics)
+    theta3 = float(_get(link, "theta3"))
+    theta3_rate = float(_get(link, "theta3_rate", "rate3"))
+    _check("joint state", theta1, theta1_rate, theta3, theta3_rate)
+    pts = _world_points(kinematics)
+    if pts is None or len(pts) < 4:
+        raise ValueError("kinematics does not provide the tail points O, C, F, G")
+    ns = int(stamp_ns)
+    if ns < 0:
+        raise ValueError(f"stamp {stamp_ns!r} ns is negative")
+    surge, sway, _ = body_velocity(s)
+    return TickValues(ns // _NS, ns % _NS, x, y, math.sin(0.5 * yaw), math.cos(0.5 * yaw),
+                      surge, sway, wr, theta1, theta3, fin, theta1_rate, theta3_rate, fin_rate,
+                      tuple(pts[:4]))
+
+
+_STAMP = ("header.stamp.sec", "header.stamp.nanosec")
+#: The numbers of each state topic that change from tick to tick (bridge/serialized.py).
+_TICK_FIELDS = {
+    "odom": _STAMP + ("pose.pose.position.x", "pose.pose.position.y", "pose.pose.orientation.z",
+                      "pose.pose.orientation.w", "twist.twist.linear.x", "twist.twist.linear.y",
+                      "twist.twist.angular.z"),
+    "pose": _STAMP + ("pose.position.x", "pose.position.y", "pose.orientation.z", "pose.orientation.w"),
+    "twist": _STAMP + ("twist.linear.x", "twist.linear.y", "twist.angular.z"),
+    "joint_states": _STAMP + tuple(f"{field}[{i}]" for field in ("position", "velocity") for i in range(3)),
+    "fin_angle": _STAMP + ("position[0]", "velocity[0]"),
+    "markers": tuple(f"markers[{m}].{f}" for m in range(3) for f in _STAMP)
+    + ("markers[0].pose.position.x", "markers[0].pose.position.y", "markers[0].pose.orientation.z",
+       "markers[0].pose.orientation.w")
+    + tuple(f"markers[1].points[{i}].{a}" for i in range(3) for a in "xy")
+    + tuple(f"markers[2].points[{i}].{a}" for i in range(2) for a in "xy"),
+    "/clock": ("clock.sec", "clock.nanosec"),
+}
+
+
+class SerializedSimMessages:
+    """What :class:`SimMessageCache` gives, as serialized bytes (``Publisher.publish``
+    sends them as they are): the same values, 5-10x less time per tick.
+
+    Built from a :class:`SimMessageCache` (its messages are the templates: frame ids, joint
+    names, marker shapes). Raises ``serialized.LayoutError`` if a message's layout cannot be found (then publish
+    the cache's messages instead).
+    """
+
+    def __init__(self, cache: SimMessageCache):
+        from .serialized import FixedLayout
+
+        self.publish_clock = cache.publish_clock
+        self._layouts = [(topic, FixedLayout(msg, _TICK_FIELDS[topic])) for topic, msg in cache.out]
+
+    def fill(self, stamp_ns: int, state: Sequence[float], kinematics: Any,
+             actuation: tuple[float, float, float] | None = None) -> list[tuple[str, bytes]]:
+        v = tick_values(stamp_ns, state, kinematics, actuation)
+        t = (v.sec, v.nanosec)
+        (o, c, f, g) = v.points
+        values = {
+            "odom": t + (v.x, v.y, v.qz, v.qw, v.surge, v.sway, v.yaw_rate),
+            "pose": t + (v.x, v.y, v.qz, v.qw),
+            "twist": t + (v.surge, v.sway, v.yaw_rate),
+            "joint_states": t + (v.theta1, v.theta3, v.fin, v.theta1_rate, v.theta3_rate, v.fin_rate),
+            "fin_angle": t + (v.fin, v.fin_rate),
+            "markers": t + t + t + (v.x, v.y, v.qz, v.qw) + o + c + f + f + g,
+            "/clock": t,
+        }
+        return [(topic, layout.pack(values[topic])) for topic, layout in self._layouts]

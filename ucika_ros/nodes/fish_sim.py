@@ -45,6 +45,7 @@ from visualization_msgs.msg import MarkerArray
 from ucika_ros.bridge import messages
 from ucika_ros.bridge.urdf import robot_description
 from ucika_ros.bridge.power_window import PowerWindow
+from ucika_ros.bridge.serialized import LayoutError
 from ucika_ros.bridge.ros_parameters import (declare_model_parameters, make_validator, model_declarations,
                                              node_descriptor, parameters_from_node)
 from ucika_ros.model.dynamics import FishModel
@@ -367,12 +368,19 @@ class FishSim(Node):
     def sim_time(self) -> float:
         return self.t_ns * 1e-9
 
-    def _message_cache(self) -> messages.SimMessageCache:
-        return messages.SimMessageCache(
+    def _message_cache(self) -> messages.SerializedSimMessages | messages.SimMessageCache:
+        """The tick's messages, as serialized bytes where their layout could be found
+        (bridge/serialized.py: no Python-to-C conversion per publish), else as objects."""
+        cache = messages.SimMessageCache(
             publish_clock=self.publish_clock,
             body_length=2.0 * self.params["body.nose_length"],
             body_width=2.0 * self.params["body.semi_axis_horizontal"],
             body_height=2.0 * self.params["body.semi_axis_vertical"])
+        try:
+            return messages.SerializedSimMessages(cache)
+        except LayoutError as err:  # another middleware's serializer: publish the objects
+            self.get_logger().info(f"publishing message objects ({err})", once=True)
+            return cache
 
     # ------------------------------------------------------------------ parameters
     def _on_set_parameters(self, params):

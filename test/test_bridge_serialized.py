@@ -1,0 +1,116 @@
+"""bridge/serialized.py: messages rewritten in their serialized bytes decode as the messages
+themselves, for rclpy and for an independent, strict CDR reader (rosbags)."""
+
+from __future__ import annotations
+
+import math
+import random
+
+import pytest
+
+pytestmark = pytest.mark.ros
+rclpy = pytest.importorskip("rclpy")
+
+from geometry_msgs.msg import PoseStamped  # noqa: E402
+from rclpy.serialization import deserialize_message, serialize_message  # noqa: E402
+from rosbags.typesys import Stores, get_typestore  # noqa: E402
+from sensor_msgs.msg import JointState  # noqa: E402
+
+from ucika_ros.bridge import messages  # noqa: E402
+from ucika_ros.bridge.serialized import FixedLayout, LayoutError  # noqa: E402
+from ucika_ros.model.dynamics import FishModel  # noqa: E402
+from ucika_ros.model.parameters import Parameters  # noqa: E402
+
+ROSBAGS = get_typestore(Stores.ROS2_JAZZY)
+
+
+def _ros_name(msg) -> str:
+    return f"{type(msg).__module__.split('.')[0]}/msg/{type(msg).__name__}"
+
+
+def _random_ticks(n: int, seed: int = 3):
+    model = FishModel(Parameters.defaults())
+    rng = random.Random(seed)
+    for _ in range(n):
+        state = [rng.uniform(-50, 50), rng.uniform(-50, 50), rng.uniform(-20, 20), rng.uniform(-1, 1),
+                 rng.uniform(-2, 2), rng.uniform(-2, 2), rng.uniform(-5, 5), rng.uniform(-30, 30)]
+        sample = (rng.uniform(-0.4, 0.4), rng.uniform(-5, 5), rng.uniform(-50, 50))
+        stamp_ns = rng.choice([0, 1, rng.randrange(0, 2**31 - 1) * 10**9 + rng.randrange(10**9)])
+        yield stamp_ns, state, model.kinematics(state, sample), sample
+
+
+def test_serialized_ticks_decode_as_the_message_objects():
+    objects = messages.SimMessageCache()
+    serialized = messages.SerializedSimMessages(messages.SimMessageCache())
+    for stamp_ns, state, kin, sample in _random_ticks(300):
+        want = objects.fill(stamp_ns, state, kin, sample)
+        got = serialized.fill(stamp_ns, state, kin, sample)
+        assert [topic for topic, _ in got] == [topic for topic, _ in want] == list(messages.SIM_TOPICS)
+        for (topic, msg), (_, data) in zip(want, got):
+            assert isinstance(data, bytes)
+            # rclpy: the same message as the objects after the serializer's round trip
+            assert deserialize_message(data, type(msg)) == deserialize_message(serialize_message(msg), type(msg)), topic
+            # rosbags (strict: no byte left over): the same numbers
+            decoded = ROSBAGS.deserialize_cdr(data, _ros_name(msg))
+            if topic == "odom":
+                assert decoded.header.stamp.sec * 10**9 + decoded.header.stamp.nanosec == stamp_ns
+                assert (decoded.pose.pose.position.x, decoded.pose.pose.position.y) == (state[0], state[1])
+                assert decoded.child_frame_id == messages.BODY_FRAME
+            if topic == "joint_states":
+                assert list(decoded.name) == list(messages.JOINT_NAMES)
+                assert list(decoded.position) == list(msg.position)
+
+
+def test_a_joint_state_is_as_long_as_the_middleware_sends_it():
+    # rmw_fastrtps's serialize_message gives 4 bytes after an empty `effort` that a strict
+    # reader refuses; the layout keeps the message's own length.
+    msg = JointState(name=["a"], position=[1.0], velocity=[2.0])
+    layout = FixedLayout(msg, ["position[0]", "velocity[0]"])
+    data = layout.pack((3.0, 4.0))
+    decoded = ROSBAGS.deserialize_cdr(data, "sensor_msgs/msg/JointState")
+    assert list(decoded.position) == [3.0] and list(decoded.velocity) == [4.0] and len(decoded.effort) == 0
+    assert len(data) <= len(serialize_message(msg))
+
+
+def test_the_template_is_left_as_given():
+    msg = PoseStamped()
+    msg.header.frame_id = "odom"
+    msg.pose.position.x = 1.5
+    FixedLayout(msg, ["header.stamp.sec", "pose.position.x"])
+    assert msg.pose.position.x == 1.5 and msg.header.stamp.sec == 0 and msg.header.frame_id == "odom"
+
+
+@pytest.mark.parametrize("path", ["header.frame_id", "pose.position", "pose.nothing", "pose[0].x",
+                                  "header.stamp.sec.x", ""])
+def test_a_field_that_is_not_a_number_is_refused(path):
+    with pytest.raises(LayoutError):
+        FixedLayout(PoseStamped(), [path])
+
+
+def test_values_that_do_not_fit_are_a_value_error():
+    layout = FixedLayout(PoseStamped(), ["header.stamp.sec", "header.stamp.nanosec", "pose.position.x"])
+    with pytest.raises(ValueError):
+        layout.pack((0, 0))  # one missing
+    with pytest.raises(ValueError):
+        layout.pack((2**31, 0, 0.0))  # int32 seconds
+    with pytest.raises(ValueError):
+        layout.pack((0, -1, 0.0))  # uint32 nanoseconds
+    # and the layout still works after a refused pack
+    data = layout.pack((7, 8, 9.5))
+    decoded = deserialize_message(data, PoseStamped)
+    assert (decoded.header.stamp.sec, decoded.header.stamp.nanosec, decoded.pose.position.x) == (7, 8, 9.5)
+
+
+def test_a_tick_that_cannot_be_published_raises_before_any_bytes():
+    serialized = messages.SerializedSimMessages(messages.SimMessageCache())
+    model = FishModel(Parameters.defaults())
+    state = [0.0] * 8
+    kin = model.kinematics(state, (0.0, 0.0, 0.0))
+    with pytest.raises(messages.NonFiniteError):
+        serialized.fill(0, [math.nan] + state[1:], kin, (0.0, 0.0, 0.0))
+    with pytest.raises(messages.NonFiniteError):
+        serialized.fill(0, state, kin, (math.inf, 0.0, 0.0))
+    with pytest.raises(ValueError):
+        serialized.fill(-1, state, kin, (0.0, 0.0, 0.0))
+    with pytest.raises(ValueError):
+        serialized.fill(2**31 * 10**9, state, kin, (0.0, 0.0, 0.0))  # beyond builtin_interfaces/Time

@@ -1,0 +1,207 @@
+"""Messages kept as their serialized (CDR) bytes, with their numbers rewritten in place.
+
+rclpy's ``Publisher.publish(msg)`` converts a Python message to its C struct field by field
+before the middleware serialises it: 10-40 us for fish_sim's messages, the largest cost of
+a publish tick (docs/performance.md). ``Publisher.publish(bytes)`` sends bytes that are
+already serialised (1-2 us). fish_sim's messages never change their strings (frame ids,
+joint names, marker namespaces) nor the lengths of their sequences from tick to tick, so
+their layout is fixed: only the numbers move.
+
+:class:`FixedLayout` serialises a template message once with the middleware's own
+serializer (``rclpy.serialization.serialize_message``), finds where each named number lies
+in those bytes by probing (set the field to a sentinel, serialise again, find the one place
+that changed), and from then on writes new values at those offsets. Nothing here knows the
+CDR rules: the layout is whatever the serializer produced, and the probing refuses a field
+it cannot locate unambiguously (then the caller publishes the message objects instead).
+``test/test_bridge_serialized.py`` checks that the bytes are identical to what
+``serialize_message`` gives for the same values.
+"""
+
+from __future__ import annotations
+
+import operator
+import re
+import struct
+from typing import Any, Sequence
+
+__all__ = ["FixedLayout", "LayoutError"]
+
+#: ROS IDL scalar types -> struct format characters.
+_FORMATS = {"double": "d", "float": "f", "int32": "i", "uint32": "I", "int64": "q",
+            "uint64": "Q", "int16": "h", "uint16": "H", "int8": "b", "uint8": "B"}
+_ELEMENT = re.compile(r"^(?:sequence<([\w/]+)(?:, ?<?=?\d+)?>|([\w/]+)\[\d+\])$")
+_STEP = re.compile(r"^(\w+)(?:\[(\d+)\])?$")
+
+
+class LayoutError(ValueError):
+    """A field cannot be located in the template's serialized bytes."""
+
+
+def _resolve(msg: Any, path: str) -> tuple[Any, str, int | None, str]:
+    """(parent object, attribute, index or None, IDL scalar type) of a dotted ``path``
+    such as ``header.stamp.sec`` or ``markers[1].points[2].x``."""
+    obj = msg
+    steps = path.split(".")
+    for i, step in enumerate(steps):
+        m = _STEP.match(step)
+        if m is None:
+            raise LayoutError(f"{path!r}: cannot read {step!r}")
+        name, index = m.group(1), m.group(2)
+        if not hasattr(obj, "get_fields_and_field_types"):
+            raise LayoutError(f"{path!r}: {'.'.join(steps[:i])} is not a message")
+        types = obj.get_fields_and_field_types()
+        if name not in types:
+            raise LayoutError(f"{path!r}: {type(obj).__name__} has no field {name!r}")
+        kind = types[name]
+        if index is not None:
+            element = _ELEMENT.match(kind)
+            if element is None:
+                raise LayoutError(f"{path!r}: {name} is not a sequence or an array")
+            kind = element.group(1) or element.group(2)
+        last = i == len(steps) - 1
+        if last:
+            if kind not in _FORMATS:
+                raise LayoutError(f"{path!r}: {kind} is not a number type")
+            return obj, name, None if index is None else int(index), kind
+        obj = getattr(obj, name)
+        if index is not None:
+            obj = obj[int(index)]
+    raise LayoutError(f"{path!r}: empty path")
+
+
+def _get(parent: Any, name: str, index: int | None) -> Any:
+    value = getattr(parent, name)
+    return value if index is None else value[index]
+
+
+def _set(parent: Any, name: str, index: int | None, value: Any) -> None:
+    if index is None:
+        setattr(parent, name, value)
+    else:
+        getattr(parent, name)[index] = value
+
+
+def _sentinel(kind: str, k: int) -> int | float:
+    """A value whose bytes are unlikely to be anywhere in a template (k: the field's number)."""
+    if kind in ("double", "float"):
+        return -1.0 - (k + 1) / 1024.0 if kind == "float" else -123456.7890123 - k * 1.0e-3
+    bits = {"int8": 7, "uint8": 8, "int16": 15, "uint16": 16}.get(kind, 31)
+    return (0x5A3C1E2D + 977 * k) % (1 << bits) if bits > 8 else (0x5A + k) % (1 << bits)
+
+
+def _decoded_length(data: bytes, msg_type: type) -> int:
+    """The length of the message in ``data``: the shortest prefix that decodes to the same
+    message. ``serialize_message`` can return a few bytes more than the middleware sends for
+    the same message (rmw_fastrtps: 4 after a JointState's empty ``effort``), and strict
+    readers (rosbags) refuse a message with bytes left over."""
+    from rclpy.serialization import deserialize_message
+
+    whole = deserialize_message(data, msg_type)
+    n = len(data)
+    while n > 4:
+        try:
+            if deserialize_message(data[:n - 1], msg_type) != whole:
+                break
+        except Exception:  # noqa: BLE001 - rclpy raises various types for a short buffer
+            break
+        n -= 1
+    return n
+
+
+class FixedLayout:
+    """The serialized bytes of ``template`` with the numbers named by ``fields`` rewritable.
+
+    ``pack(values)`` gives the bytes of the template with ``values`` (one per field, in the
+    order of ``fields``) in place of those fields, everything else as in the template. The
+    template message itself is left as it was given.
+    """
+
+    def __init__(self, template: Any, fields: Sequence[str]):
+        from rclpy.serialization import serialize_message
+
+        self.msg_type = type(template)
+        self.fields = tuple(fields)
+        base = serialize_message(template)
+        if len(base) < 4:
+            raise LayoutError("the serialized template has no encapsulation header")
+        # CDR's encapsulation header: the low bit of the second byte says little-endian.
+        order = "<" if base[1] & 1 else ">"
+        located = []  # (offset, format char, position in fields)
+        resolved = [_resolve(template, path) for path in self.fields]
+        sentinels = [_sentinel(kind, k) for k, (*_, kind) in enumerate(resolved)]
+        for k, (path, (parent, name, index, kind)) in enumerate(zip(self.fields, resolved)):
+            original = _get(parent, name, index)
+            _set(parent, name, index, sentinels[k])
+            try:
+                probe = serialize_message(template)
+            finally:
+                _set(parent, name, index, original)
+            # Padding bytes are not initialised by the serializer (they differ from one
+            # serialisation to the next), so the field is found by its value, once, where
+            # the template does not have it; the check below decodes the result.
+            packed = struct.pack(order + _FORMATS[kind], sentinels[k])
+            at = probe.find(packed)
+            if at < 0 or probe.find(packed, at + 1) >= 0 or base.find(packed) >= 0 \
+                    or len(probe) != len(base):
+                raise LayoutError(f"{self.msg_type.__name__}.{path}: not found at one place in "
+                                  "the serialized bytes")
+            located.append((at, _FORMATS[kind], k))
+        located.sort()
+        for (a, fa, _), (b, _, _) in zip(located, located[1:]):
+            if b < a + struct.calcsize(order + fa):
+                raise LayoutError(f"{self.msg_type.__name__}: two fields overlap at byte {b}")
+        # Runs of adjacent fields: one struct.pack_into each.
+        runs: list[list] = []
+        for at, fmt, k in located:
+            if runs and runs[-1][0] + struct.calcsize(order + runs[-1][1]) == at:
+                runs[-1][1] += fmt
+                runs[-1][2].append(k)
+            else:
+                runs.append([at, fmt, [k]])
+        self._runs = []
+        position = 0
+        for at, fmt, ks in runs:
+            self._runs.append((struct.Struct(order + fmt).pack_into, at, position, position + len(ks)))
+            position += len(ks)
+        order_of_values = [k for _, _, ks in runs for k in ks]
+        getter = operator.itemgetter(*order_of_values)
+        self._ordered = getter if len(order_of_values) > 1 else (lambda values: (getter(values),))
+        self._buffer = bytearray(base[:_decoded_length(base, self.msg_type)])
+        self.size = len(self._buffer)
+        self._verify(template, resolved, sentinels)
+
+    def _verify(self, template: Any, resolved: list, sentinels: list) -> None:
+        """Decode the bytes packed with every sentinel: they must decode as the template with
+        the sentinels in its fields does after the serializer's own round trip (float32
+        fields are rounded), nothing else changed."""
+        from rclpy.serialization import deserialize_message, serialize_message
+
+        originals = [_get(parent, name, index) for parent, name, index, _ in resolved]
+        for (parent, name, index, _), value in zip(resolved, sentinels):
+            _set(parent, name, index, value)
+        try:
+            try:
+                packed = self.pack(sentinels)
+            except ValueError as err:  # a field past the message's end
+                raise LayoutError(f"{self.msg_type.__name__}: {err}") from None
+            decoded = deserialize_message(packed, self.msg_type)
+            same = decoded == deserialize_message(serialize_message(template), self.msg_type)
+        finally:
+            for (parent, name, index, _), value in zip(resolved, originals):
+                _set(parent, name, index, value)
+        if not same:
+            raise LayoutError(f"{self.msg_type.__name__}: the rewritten bytes do not decode to "
+                              "the template with its new values")
+
+    def pack(self, values: Sequence[Any]) -> bytes:
+        """The serialized message with ``values`` in its fields (ValueError if one does not fit its type)."""
+        if len(values) != len(self.fields):
+            raise ValueError(f"{len(self.fields)} values needed, {len(values)} given")
+        ordered = self._ordered(values)
+        buf = self._buffer
+        try:
+            for pack_into, at, lo, hi in self._runs:
+                pack_into(buf, at, *ordered[lo:hi])
+        except struct.error as err:
+            raise ValueError(f"{self.msg_type.__name__}: {err}") from None
+        return bytes(buf)
