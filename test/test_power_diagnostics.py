@@ -57,6 +57,37 @@ def test_the_window_is_bounded_and_restarts_when_time_goes_back():
     assert len(bad) == 2 and bad.values()["mechanical_power [W]"] == 1.5
 
 
+def test_the_running_sums_match_a_window_fed_from_scratch():
+    """values() keeps running sums and a running maximum: after 20 000 samples (spikes of
+    1e6 W among ~1 W ones, the window sliding 200 times over) they match a window that holds
+    only the last samples, to rounding."""
+    import random
+
+    rng = random.Random(5)
+    running = PowerWindow(1.0, 4.0)
+    rows = []
+    for k in range(20_000):
+        t = k * 0.01
+        values = [rng.uniform(-2, 2) for _ in POWER_FIELDS]
+        if k % 997 == 0:
+            values = [v * 1e6 for v in values]
+        sample = PowerSample(*values)
+        pose = (rng.uniform(-5, 5), rng.uniform(-5, 5), rng.uniform(-3, 3))
+        running.add(t, *pose, sample)
+        rows.append((t, pose, sample))
+        if k % 4999 == 0 and k > 0:
+            fresh = PowerWindow(1.0, 4.0)
+            for row_t, row_pose, row_sample in rows[-101:]:
+                fresh.add(row_t, *row_pose, row_sample)
+            assert len(fresh) == len(running) == 101
+            got, want = running.values(), fresh.values()
+            for key in POWER_KEYS:
+                if isinstance(want[key], str):  # 'n/a' (e.g. no efficiency at a mean P_m <= 0)
+                    assert got[key] == want[key], (k, key)
+                else:
+                    assert got[key] == pytest.approx(want[key], rel=1e-9, abs=1e-6), (k, key)
+
+
 @pytest.mark.ros
 def test_fish_sim_diagnostics_carry_the_power_budget(ros_domain_id):
     pytest.importorskip("rclpy")

@@ -33,10 +33,28 @@ class PowerWindow:
             raise ValueError(f"power window = {window!r} s: allowed: a finite number > 0")
         self.window = float(window)
         self.mass = float(mass)
-        self._samples: deque = deque(maxlen=max_samples)
+        self.max_samples = int(max_samples)
+        self._samples: deque = deque()
+        # Running sums of the averaged columns and a monotonic deque for the window's
+        # largest residual: values() costs the same whatever the window holds (fish_sim
+        # publishes /diagnostics each time it starts waiting for tail_actuation).
+        self._sums = [0.0] * 7
+        self._largest: deque = deque()  # (t, |residual|), decreasing residuals
 
     def clear(self) -> None:
         self._samples.clear()
+        self._largest.clear()
+        self._sums = [0.0] * 7
+
+    def _drop_oldest(self) -> None:
+        old = self._samples.popleft()
+        sums = self._sums
+        for i in range(7):
+            sums[i] -= old[3 + i]
+        if self._largest and self._largest[0][0] <= old[0]:
+            self._largest.popleft()
+        if not self._samples:
+            self._sums = [0.0] * 7  # no rounding left over
 
     def __len__(self) -> int:
         return len(self._samples)
@@ -57,11 +75,19 @@ class PowerWindow:
         c, s = math.cos(yaw), math.sin(yaw)
         fx = sample.thrust * c - sample.lateral_force * s
         fy = sample.thrust * s + sample.lateral_force * c
-        self._samples.append((t, x, y, fx, fy, sample.mechanical_power, sample.wake_power,
-                              sample.drag_power, sample.damper_power, abs(sample.energy_residual)))
+        row = (t, x, y, fx, fy, sample.mechanical_power, sample.wake_power,
+               sample.drag_power, sample.damper_power, abs(sample.energy_residual))
+        self._samples.append(row)
+        sums = self._sums
+        for i in range(7):
+            sums[i] += row[3 + i]
+        largest = self._largest
+        while largest and largest[-1][1] <= row[9]:
+            largest.pop()
+        largest.append((t, row[9]))
         start = t - self.window
-        while self._samples and self._samples[0][0] < start - 1e-9:
-            self._samples.popleft()
+        while self._samples and (self._samples[0][0] < start - 1e-9 or len(self._samples) > self.max_samples):
+            self._drop_oldest()
 
     def values(self) -> dict[str, float | str]:
         """The window's means for /diagnostics, by POWER_KEYS ('n/a' where undefined)."""
@@ -72,7 +98,7 @@ class PowerWindow:
         t0, x0, y0 = samples[0][:3]
         t1, x1, y1 = samples[-1][:3]
         span = t1 - t0
-        mean = [sum(s[i] for s in samples) / n for i in range(3, 10)]
+        mean = [total / n for total in self._sums]
         fx, fy, p_m, p_wake, p_drag, p_damper, residual = mean
         dist = math.hypot(x1 - x0, y1 - y0)
         speed = dist / span if span > 0 else 0.0
@@ -93,7 +119,7 @@ class PowerWindow:
             "froude_efficiency": thrust * speed / p_m if p_m > 0 else na,
             "cost_of_transport": p_m / (self.mass * GRAVITY * speed) if speed > 0 else na,
             "energy_residual": residual,
-            "energy_residual_max": max(s[9] for s in samples),
+            "energy_residual_max": self._largest[0][1],
             "mechanical_power_now": samples[-1][5],
         }
         return dict(zip(POWER_KEYS, values.values()))
