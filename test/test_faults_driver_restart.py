@@ -109,7 +109,10 @@ def test_driver_destroyed_and_recreated_in_process(ros_context, ros_executor, sp
             f"held {sim.buffer.start_ns}..{sim.buffer.end_ns}, new driver clock {new.clock_ns} "
             f"sent to {new.sent_end_ns}, command {new.command}")
         assert sim.failure is None and sim.wait_count >= waits
-        assert spin_until(ros_executor, lambda: not sim.waiting)
+        # and it keeps going (as fast as possible it catches up with the driver's horizon
+        # within each callback, so between callbacks it is usually waiting for the next one)
+        t_on = sim.t_ns
+        assert spin_until(ros_executor, lambda: sim.t_ns >= t_on + NS, timeout=4)
         print(f"\ndriver restart (in-process): waited at t = {t_wait * 1e-9:.3f} s, went on to "
               f"{sim.t_ns * 1e-9:.3f} s with the new driver")
     finally:

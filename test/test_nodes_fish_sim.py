@@ -23,6 +23,7 @@ from visualization_msgs.msg import MarkerArray  # noqa: E402
 
 from ucika_ros.bridge import messages  # noqa: E402
 from ucika_ros.model.parameters import load_parameters  # noqa: E402
+from ucika_ros.model.core import STEPS_NON_FINITE  # noqa: E402
 from ucika_ros.nodes.fish_sim import FishSim  # noqa: E402
 
 NS = 1_000_000_000
@@ -194,8 +195,9 @@ def test_actuation_rewriting_the_past_is_refused(ros_context, ros_executor, node
 def test_non_finite_state_stops_and_reset_recovers(ros_context, ros_executor, nodes, spin_until):
     col, sim = nodes(Collector(context=ros_context), _sim(ros_context))
     assert spin_until(ros_executor, lambda: sim.t_ns >= NS // 5)
-    good_step = sim.model.step
-    sim.model.step = lambda *a, **k: [math.nan] * 8                 # a blow-up
+    good_steps = sim.model.steps_on_trajectory
+    # a blow-up: the compiled steps stop before a non-finite state, keeping the last good one
+    sim.model.steps_on_trajectory = lambda state, *a, **k: (list(state), 0, STEPS_NON_FINITE)
     assert spin_until(ros_executor, lambda: any(s.level == DiagnosticStatus.ERROR for s in col.statuses()))
     t, state = sim.t_ns, list(sim.state)
     assert all(math.isfinite(v) for v in state)
@@ -203,7 +205,7 @@ def test_non_finite_state_stops_and_reset_recovers(ros_context, ros_executor, no
     assert sim.t_ns == t                                             # integration stopped
     for m in col.msgs["odom"]:
         assert math.isfinite(m.pose.pose.position.x) and math.isfinite(m.twist.twist.linear.x)
-    sim.model.step = good_step
+    sim.model.steps_on_trajectory = good_steps
     res = _call(ros_executor, spin_until, col, Trigger, "/fish_sim/reset", Trigger.Request())
     assert res.success and sim.failure is None
     assert spin_until(ros_executor, lambda: sim.t_ns >= NS // 5)

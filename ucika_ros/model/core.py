@@ -17,15 +17,18 @@ for one step, or no rows when the phase segments drive the tail.
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 
 from .dynamics import fish_accelerations
-from .integrator import DRIVERS
+from .integrator import DRIVERS, NODES
 from .jit import ENABLED, jit, specialize, uncompiled
-from .motor import phase_sample
+from .motor import NO_ACTUATION, phase_sample, trajectory_interval, trajectory_sample
 from .polynomial import tail_angles
 
-__all__ = ["fish_rhs", "fish", "python", "batch_select", "NO_SAMPLES"]
+__all__ = ["fish_rhs", "fish", "python", "batch_select", "steps_on_trajectory", "NO_SAMPLES",
+           "STEPS_DONE", "STEPS_NON_FINITE", "STEPS_BEYOND_POLYNOMIAL", "STEPS_NO_ACTUATION"]
 
 #: ``samples`` of a system driven by its phase segments.
 NO_SAMPLES = np.zeros((0, 3))
@@ -66,6 +69,46 @@ fish = specialize(DRIVERS, "fish", compiled=ENABLED, parallel=("_batch",), rhs=f
 python = specialize(DRIVERS, "fish_python", compiled=False, rhs=uncompiled(fish_rhs),
                     select=uncompiled(batch_select))
 
+#: steps_on_trajectory's status codes.
+STEPS_DONE, STEPS_NON_FINITE, STEPS_BEYOND_POLYNOMIAL, STEPS_NO_ACTUATION = 0, 1, 2, 3
+_fish_one_step = fish._one_step
+
+
+@jit
+def steps_on_trajectory(m, y, t_ns, dt_ns, n, times, points, rest_before_start, y5, err):
+    """Up to n fixed RKF45 steps of dt_ns from (t_ns, y) [integer ns of sim time], theta1
+    from the driver's trajectory (motor.trajectory_sample on ``times`` [ns], ``points``),
+    each step as FishModel.step takes it: its six stage samples into the system's
+    ``samples`` (m[7]), then one step. y is advanced in place; y5, err are work buffers.
+
+    Returns (steps taken, status): STEPS_DONE; STEPS_NON_FINITE (the next state is not
+    finite: y is the last good one); STEPS_BEYOND_POLYNOMIAL (a stage's theta1 is outside
+    the tail polynomial's range: that step needs the exact linkage, FishModel.step);
+    STEPS_NO_ACTUATION (a stage time with no actuation held)."""
+    samples = m[7]
+    limit = m[2]
+    dt = dt_ns * 1e-9
+    for step in range(n):
+        t = (t_ns + step * dt_ns) * 1e-9
+        for stage in range(6):
+            ts = t + NODES[stage] * dt
+            i = trajectory_interval(times, round(ts * 1e9), rest_before_start)
+            if i == NO_ACTUATION:
+                return step, STEPS_NO_ACTUATION
+            theta1, rate, accel = trajectory_sample(times, points, i, ts)
+            if not abs(theta1) <= limit:
+                return step, STEPS_BEYOND_POLYNOMIAL
+            samples[stage][0] = theta1
+            samples[stage][1] = rate
+            samples[stage][2] = accel
+        _fish_one_step(m, t, y, dt, y5, err)
+        for v in y5:
+            if not math.isfinite(v):
+                return step, STEPS_NON_FINITE
+        for j in range(len(y)):
+            y[j] = y5[j]
+    return n, STEPS_DONE
+
 
 def warm_up() -> float:
     """Compile (or load from the disk cache) every compiled entry point the package uses, on
@@ -87,4 +130,6 @@ def warm_up() -> float:
     power_series(result)
     model = FishModel(params)
     model.step(model.initial_state(), 0.0, 0.005, lambda t: (0.0, 0.0, 0.0))
+    times = np.array([0, 10_000_000], dtype=np.int64)
+    model.steps_on_trajectory(model.initial_state(), 0, 5_000_000, 1, times, np.zeros((2, 3)), False)
     return time.perf_counter() - start

@@ -406,6 +406,26 @@ class FishModel:
         one_step(system, t, y, dt, y5, err)
         return y5.tolist() if ENABLED else list(y5)
 
+    def steps_on_trajectory(self, state: Sequence[float], t_ns: int, dt_ns: int, n: int, times, points,
+                            rest_before_start: bool) -> tuple[list[float], int, int]:
+        """Up to ``n`` steps of ``dt_ns`` from ``state`` at ``t_ns`` [integer ns], theta1 from a
+        driver's trajectory (``times`` [ns] and ``points`` (theta1, rate, accel) rows, read by
+        motor.trajectory_sample; at rest before the first point when ``rest_before_start``),
+        in one compiled call (core.steps_on_trajectory): each step is FishModel.step's.
+
+        Returns (state, steps taken, status code of core.steps_on_trajectory); a step the
+        call stops before (beyond the tail polynomial, no actuation) is the caller's."""
+        from . import core
+
+        if self._step_system is None:
+            self._step_system = (core.fish._one_step, self.system(samples=self._samples))
+        system = self._step_system[1]
+        y = _as_buffer(state)
+        y5, err = self._step_out
+        steps, status = core.steps_on_trajectory(system, y, t_ns, dt_ns, n, times, points,
+                                                 rest_before_start, y5, err)
+        return (y.tolist() if ENABLED else list(y)), steps, status
+
     def kinematics(self, state: Sequence[float], sample: Sequence[float]) -> Kinematics:
         """Positions of M, O, C, F, G and the fin's forces for a state and actuation sample."""
         x, y, yaw, fin, vx, vy, wyaw, wfin = (float(v) for v in state)

@@ -29,6 +29,8 @@ __all__ = [
     "PhaseActuation",
     "ActuationSample",
     "phase_sample",
+    "trajectory_interval",
+    "trajectory_sample",
     "load_torque_schedule",
 ]
 
@@ -152,6 +154,69 @@ def phase_sample(amplitude: float, starts, phases, omegas, t: float, left: bool 
     phase = phases[i] + omega * (t - starts[i])
     s, c = math.sin(phase), math.cos(phase)
     return amplitude * s, amplitude * omega * c, -amplitude * omega * omega * s
+
+
+# --------------------------------------------------------------------------------------------
+# The driver's trajectory as fish_sim receives it: points (theta1, rate, accel) at integer
+# nanoseconds of sim time, quintic Hermite between them (position, rate and acceleration
+# match at both ends of each interval). fish_sim's TrajectoryBuffer holds the points; these
+# functions read them, in Python and in compiled steps (core.steps_on_trajectory).
+
+#: Intervals shorter than this are left-limit intervals, never interpolated across [ns].
+MIN_INTERVAL_NS = 1000
+#: trajectory_interval's answers that are not an interval.
+AT_REST, NO_ACTUATION = -1, -2
+
+
+@jit
+def trajectory_interval(times, k: int, rest_before_start: bool) -> int:
+    """The interval i (points i and i + 1) giving the actuation at k [ns]; AT_REST before
+    the first point when the tail rests until then, NO_ACTUATION where nothing is held.
+
+    Right-continuous at a frequency change, where the driver sends a left-limit point 1 ns
+    before it: k at the change point gets the new motion, k inside the 1 ns interval the
+    old one (never the polynomial across the 1 ns). ``times`` increases (list or array)."""
+    n = len(times)
+    lo, hi = 0, n
+    while lo < hi:  # the last point at or before k
+        mid = (lo + hi) // 2
+        if times[mid] <= k:
+            lo = mid + 1
+        else:
+            hi = mid
+    i = lo - 1
+    if i < 0:
+        return AT_REST if rest_before_start else NO_ACTUATION
+    if i == n - 1:
+        if k != times[n - 1] or n < 2:
+            return NO_ACTUATION
+        return i - 1  # the last point: the last interval at its end
+    if times[i + 1] - times[i] < MIN_INTERVAL_NS and i > 0:
+        return i - 1  # inside a left-limit interval: the motion before it
+    return i
+
+
+@jit
+def trajectory_sample(times, points, i: int, t: float) -> ActuationSample:
+    """(theta1, rate, accel) at t [s] on interval i of the points (trajectory_interval):
+    the quintic Hermite polynomial through points i and i + 1 (rows: theta1 [rad], rate
+    [rad/s], accel [rad/s^2]), evaluated at the exact t."""
+    if i < 0:
+        return 0.0, 0.0, 0.0
+    h = (times[i + 1] - times[i]) * 1e-9
+    p0, v0, a0 = points[i][0], points[i][1], points[i][2]
+    p1, v1, a1 = points[i + 1][0], points[i + 1][1], points[i + 1][2]
+    dp = p1 - p0
+    V0, V1, A0, A1 = h * v0, h * v1, h * h * a0, h * h * a1
+    c1, c2 = V0, 0.5 * A0
+    c3 = 10.0 * dp - 6.0 * V0 - 4.0 * V1 - 1.5 * A0 + 0.5 * A1
+    c4 = -15.0 * dp + 8.0 * V0 + 7.0 * V1 + 1.5 * A0 - A1
+    c5 = 6.0 * dp - 3.0 * V0 - 3.0 * V1 - 0.5 * A0 + 0.5 * A1
+    s = (t - times[i] * 1e-9) / h
+    p = p0 + s * (c1 + s * (c2 + s * (c3 + s * (c4 + s * c5))))
+    dpds = c1 + s * (2.0 * c2 + s * (3.0 * c3 + s * (4.0 * c4 + s * 5.0 * c5)))
+    d2pds2 = 2.0 * c2 + s * (6.0 * c3 + s * (12.0 * c4 + s * 20.0 * c5))
+    return p, dpds / h, d2pds2 / (h * h)
 
 
 class PhaseActuation:

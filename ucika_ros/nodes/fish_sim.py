@@ -48,7 +48,10 @@ from ucika_ros.bridge.power_window import PowerWindow
 from ucika_ros.bridge.serialized import LayoutError
 from ucika_ros.bridge.ros_parameters import (declare_model_parameters, make_validator, model_declarations,
                                              node_descriptor, parameters_from_node)
+from ucika_ros.model.core import STEPS_BEYOND_POLYNOMIAL, STEPS_NON_FINITE
 from ucika_ros.model.dynamics import FishModel
+from ucika_ros.model.jit import ENABLED as JIT_ENABLED
+from ucika_ros.model.motor import NO_ACTUATION, trajectory_interval, trajectory_sample
 from ucika_ros.model.parameters import PARAMETER_SPECS, ParameterError
 from ucika_ros.model.power import power_sample
 from ucika_ros.nodes.runner import run_node
@@ -105,12 +108,9 @@ class ActuationGap(LookupError):
     """The buffer holds no actuation for the requested time."""
 
 
-#: Intervals shorter than this are left-limit intervals, never interpolated across [ns].
-MIN_INTERVAL_NS = 1000
-
-
 class TrajectoryBuffer:
-    """Received tail_actuation points, interpolated by quintic Hermite polynomials.
+    """Received tail_actuation points, quintic Hermite between them (motor.trajectory_sample:
+    the same code in Python and in the compiled steps, FishModel.steps_on_trajectory).
 
     Right-continuous at a frequency change, where the driver sends a left-limit point 1 ns
     before the change: a time that rounds to the change point gets the new motion, a time
@@ -120,13 +120,12 @@ class TrajectoryBuffer:
     def __init__(self):
         self.times: list[int] = []
         self.samples: list[tuple[float, float, float]] = []
-        self._cached, self._lo, self._hi = -1, 0, -1
-        self._coeffs = None
+        self._arrays = None
         self.rest_before_start = False  # tail at rest before the first point
 
     def clear(self) -> None:
         self.times, self.samples = [], []
-        self._cached, self._lo, self._hi = -1, 0, -1
+        self._arrays = None
         self.rest_before_start = False
 
     @property
@@ -144,7 +143,7 @@ class TrajectoryBuffer:
         cut = bisect.bisect_left(self.times, times[0])
         self.times = self.times[:cut] + list(times)
         self.samples = self.samples[:cut] + list(samples)
-        self._cached, self._lo, self._hi = -1, 0, -1
+        self._arrays = None
 
     def prune(self, before_ns: int) -> None:
         """Drop points no longer needed for times >= before_ns."""
@@ -152,53 +151,35 @@ class TrajectoryBuffer:
         if i > 0:
             del self.times[:i]
             del self.samples[:i]
-            self._cached, self._lo, self._hi = -1, 0, -1
+            self._arrays = None
 
     def covers(self, t_ns: int) -> bool:
         return bool(self.times) and (self.times[0] <= t_ns or self.rest_before_start) \
             and t_ns < self.times[-1]
 
+    def arrays(self):
+        """(times [ns], points) as motor.trajectory_sample reads them: int64 and (n, 3) float
+        arrays when the model is compiled, the lists otherwise."""
+        if self._arrays is None:
+            if JIT_ENABLED:
+                import numpy as np
+
+                self._arrays = (np.array(self.times, dtype=np.int64),
+                                np.array(self.samples, dtype=float).reshape(len(self.samples), 3))
+            else:
+                self._arrays = (self.times, self.samples)
+        return self._arrays
+
     def __call__(self, t: float) -> tuple[float, float, float]:
         # The interval is chosen on the integer-ns grid of the points (t rounded to 1 ns):
         # a stage time a rounding error below a point counts as the point. The polynomial
         # is evaluated at the exact t.
-        k = round(t * 1e9)
-        if self._lo <= k < self._hi:  # the cached interval (the usual case)
-            return self._hermite(t)
-        times = self.times
-        n = len(times)
-        i = bisect.bisect_right(times, k) - 1
-        if i < 0:
-            if self.rest_before_start:
-                return 0.0, 0.0, 0.0
-            raise ActuationGap(f"no tail actuation for t = {t!r} s")
-        if i == n - 1:
-            if k != times[-1] or n < 2:
-                raise ActuationGap(f"no tail actuation for t = {t!r} s (held up to {times[-1] * 1e-9!r} s)")
-            i -= 1  # the last point: the last interval at its end
-        elif times[i + 1] - times[i] < MIN_INTERVAL_NS and i > 0:
-            i -= 1  # inside a left-limit interval (1 ns before a change): the motion before it
-        if i != self._cached:
-            h = (times[i + 1] - times[i]) * 1e-9
-            p0, v0, a0 = self.samples[i]
-            p1, v1, a1 = self.samples[i + 1]
-            dp = p1 - p0
-            V0, V1, A0, A1 = h * v0, h * v1, h * h * a0, h * h * a1
-            c3 = 10.0 * dp - 6.0 * V0 - 4.0 * V1 - 1.5 * A0 + 0.5 * A1
-            c4 = -15.0 * dp + 8.0 * V0 + 7.0 * V1 + 1.5 * A0 - A1
-            c5 = 6.0 * dp - 3.0 * V0 - 3.0 * V1 - 0.5 * A0 + 0.5 * A1
-            self._coeffs = (times[i] * 1e-9, h, p0, V0, 0.5 * A0, c3, c4, c5)
-            self._cached = i
-            self._lo, self._hi = times[i], times[i + 1]
-        return self._hermite(t)
-
-    def _hermite(self, t: float) -> tuple[float, float, float]:
-        t0, h, c0, c1, c2, c3, c4, c5 = self._coeffs
-        s = (t - t0) / h
-        p = c0 + s * (c1 + s * (c2 + s * (c3 + s * (c4 + s * c5))))
-        dp = c1 + s * (2.0 * c2 + s * (3.0 * c3 + s * (4.0 * c4 + s * 5.0 * c5)))
-        ddp = 2.0 * c2 + s * (6.0 * c3 + s * (12.0 * c4 + s * 20.0 * c5))
-        return p, dp / h, ddp / (h * h)
+        times, points = self.arrays()
+        i = trajectory_interval(times, round(t * 1e9), self.rest_before_start)
+        if i == NO_ACTUATION:
+            held = f" (held up to {self.times[-1] * 1e-9!r} s)" if self.times else ""
+            raise ActuationGap(f"no tail actuation for t = {t!r} s{held}")
+        return trajectory_sample(times, points, i, t)
 
 
 def _cdr_trajectory_points(data: bytes) -> int | None:
@@ -239,6 +220,10 @@ def _at_rest(t: float) -> tuple[float, float, float]:
     return 0.0, 0.0, 0.0
 
 
+#: No points, the tail at rest: the actuation before any tail_actuation (compiled steps).
+_REST = TrajectoryBuffer()
+
+
 class FishSim(Node):
     """The simulated UC-Ika 1: model integration, publishing, reset and pause."""
 
@@ -271,6 +256,7 @@ class FishSim(Node):
         # Compile (or load from numba's cache) the model's code now, not in the first timer
         # callback: a first compilation takes seconds, far beyond CALLBACK_BUDGET.
         self.model.step(self.model.initial_state(), 0.0, 1e-3, _at_rest)
+        self.model.steps_on_trajectory(self.model.initial_state(), 0, 1_000_000, 1, *_REST.arrays(), True)
         self.model.kinematics(self.model.initial_state(), (0.0, 0.0, 0.0))
         self._dirty = False
         self._declaring = False
@@ -511,9 +497,14 @@ class FishSim(Node):
             return True
         return self.buffer.covers(self.t_ns) and self.t_ns + dt_ns < self.buffer.end_ns
 
+    #: The most steps one compiled call takes (then the wall-time budget is checked again).
+    MAX_STEPS_PER_CALL = 256
+
     def advance(self, max_steps: int, until_ns: int | None = None, budget: float | None = None) -> int:
         """Take up to ``max_steps`` steps (not past ``until_ns``, not beyond ``budget`` wall
-        seconds, checked at publish ticks and every 8 steps), publishing at ticks."""
+        seconds, checked at publish ticks and every MAX_STEPS_PER_CALL steps), publishing at
+        ticks. The steps between two events (a tick, the end of the actuation held,
+        ``until_ns``, ``end_time``) are one compiled call (FishModel.steps_on_trajectory)."""
         done = 0
         deadline = None if budget is None else time.perf_counter() + budget
         while done < max_steps and self.failure is None and not self.paused:
@@ -531,22 +522,19 @@ class FishSim(Node):
             self._set_waiting(False)
             if self.t_ns >= self.next_pub_ns:
                 self.publish_tick()  # the tick at t = 0 (or after a reset), as the run starts
-            t = self.t_ns * 1e-9
-            try:
-                new = self.model.step(self.state, t, dt_ns * 1e-9, self._actuation())
-                ok = len(new) == 8 and math.isfinite(sum(new))
-            except (ArithmeticError, ValueError) as err:
-                ok, new = False, str(err)
-            if not ok:
-                self.failure = (f"integration stopped at t = {t:.6f} s: non-finite state"
-                                + (f" ({new})" if isinstance(new, str) else "") + "; call ~/reset")
-                self.get_logger().error(self.failure)
-                self.publish_diagnostics()
+            # Steps to the next event: each bound is >= 1 (checked above).
+            n = min(max_steps - done, self.MAX_STEPS_PER_CALL,
+                    max(1, -(-(self.next_pub_ns - self.t_ns) // dt_ns)))
+            if until_ns is not None:
+                n = min(n, (until_ns - self.t_ns) // dt_ns)
+            if self.end_ns:
+                n = min(n, (self.end_ns - self.t_ns) // dt_ns)
+            if self.driver_seen:  # every step [t, t + dt] needs points beyond t + dt
+                n = min(n, (self.buffer.end_ns - self.t_ns - 1) // dt_ns)
+            taken = self._take_steps(n, dt_ns)
+            done += taken
+            if self.failure is not None or taken == 0:
                 break
-            self.state = new
-            self.t_ns += dt_ns
-            self.steps += 1
-            done += 1
             if self.t_ns >= self.next_pub_ns:
                 self.publish_tick()
                 if self.driver_seen:
@@ -555,9 +543,49 @@ class FishSim(Node):
                     break  # let the other callbacks (the driver's /clock) run
                 if self.hold is not None and self.hold():
                     break  # an in-process consumer (the recorder) is behind: let it catch up
-            elif deadline is not None and not done & 7 and time.perf_counter() >= deadline:
-                break  # a small step: many steps between ticks; the budget holds all the same
+            elif deadline is not None and time.perf_counter() >= deadline:
+                break  # many steps between ticks: the budget holds all the same
         return done
+
+    def _take_steps(self, n: int, dt_ns: int) -> int:
+        """n steps (fewer if the state turns non-finite); returns the steps taken."""
+        if self.driver_seen:
+            (times, points), rest = self.buffer.arrays(), self.buffer.rest_before_start
+        else:
+            (times, points), rest = _REST.arrays(), True
+        try:
+            new, taken, status = self.model.steps_on_trajectory(self.state, self.t_ns, dt_ns, n,
+                                                                times, points, rest)
+        except (ArithmeticError, ValueError) as err:
+            return self._fail(self.t_ns * 1e-9, str(err))
+        if taken:
+            self.state = new
+            self.t_ns += taken * dt_ns
+            self.steps += taken
+        if status == STEPS_BEYOND_POLYNOMIAL:
+            # theta1 outside the tail polynomial's range: this step on the exact linkage
+            t = self.t_ns * 1e-9
+            try:
+                one = self.model.step(self.state, t, dt_ns * 1e-9, self._actuation())
+                ok = len(one) == 8 and math.isfinite(sum(one))
+            except (ArithmeticError, ValueError) as err:
+                ok, one = False, str(err)
+            if not ok:
+                return taken + self._fail(t, one if isinstance(one, str) else None)
+            self.state = one
+            self.t_ns += dt_ns
+            self.steps += 1
+            taken += 1
+        elif status == STEPS_NON_FINITE:
+            return taken + self._fail(self.t_ns * 1e-9, None)
+        return taken
+
+    def _fail(self, t: float, why: str | None) -> int:
+        self.failure = (f"integration stopped at t = {t:.6f} s: non-finite state"
+                        + (f" ({why})" if why else "") + "; call ~/reset")
+        self.get_logger().error(self.failure)
+        self.publish_diagnostics()
+        return 0
 
     def update(self) -> None:
         rtf = float(self.get_parameter("real_time_factor").value)
