@@ -127,3 +127,28 @@ def test_steps_hand_a_theta1_beyond_the_polynomial_back():
     actuation = _actuation(times, points)
     one = model.step(new, taken * DT_NS * 1e-9, DT_NS * 1e-9, actuation)
     assert all(math.isfinite(v) for v in one)
+
+
+@pytest.mark.parametrize("profile", ["paper", "physical", "calibrated"])
+def test_tick_quantities_are_kinematics_and_the_power_budget(profile):
+    """fish_sim's one compiled call per tick gives what FishModel.kinematics and
+    power.power_sample (Python, the reference) give, on random states."""
+    import random
+
+    from ucika_ros.model import load_profile
+    from ucika_ros.model.power import POWER_FIELDS, power_sample
+
+    model = FishModel(load_profile(profile))
+    limit = model.system()[2]
+    rng = random.Random(11)
+    for _ in range(200):
+        state = [rng.uniform(-3, 3), rng.uniform(-3, 3), rng.uniform(-7, 7), rng.uniform(-0.8, 0.8),
+                 rng.uniform(-1, 1), rng.uniform(-1, 1), rng.uniform(-3, 3), rng.uniform(-20, 20)]
+        sample = (rng.uniform(-limit, limit), rng.uniform(-4, 4), rng.uniform(-40, 40))
+        q = model.tick_quantities(state, sample)
+        kin = model.kinematics(state, sample)
+        power = power_sample(model, state, sample)
+        want = [kin.theta3, kin.theta3_rate] + [v for name in "OCFG" for v in kin.points[name]] \
+            + [getattr(power, name) for name in POWER_FIELDS]
+        assert list(q) == pytest.approx(want, rel=1e-12, abs=1e-12)
+    assert model.tick_quantities(state, (1.01 * limit, 0.0, 0.0)) is None  # the exact linkage's

@@ -180,7 +180,8 @@ def test_a_failing_budget_never_stops_the_state_topics(ros_context, ros_executor
     def broken(*args):
         raise ValueError("broken budget")
 
-    monkeypatch.setattr(fish_sim, "power_sample", broken)
+    monkeypatch.setattr(fish_sim, "power_sample", broken)  # the exact-linkage path
+    monkeypatch.setattr(fish_sim.PowerWindow, "add", broken)  # and the window itself
     sim = fish_sim.FishSim(context=ros_context, parameter_overrides=[
         Parameter("real_time_factor", value=0.0), Parameter("end_time", value=0.5)])
     listener = Node("odom_listener", context=ros_context)

@@ -418,7 +418,10 @@ class SimMessageCache:
 
     def fill(self, stamp_ns: int, state: Sequence[float], kinematics: Any,
              actuation: tuple[float, float, float] | None = None) -> list[tuple[str, Any]]:
-        v = tick_values(stamp_ns, state, kinematics, actuation)
+        return self.fill_values(tick_values(stamp_ns, state, kinematics, actuation))
+
+    def fill_values(self, v: "TickValues") -> list[tuple[str, Any]]:
+        """The messages of one tick from its numbers (:func:`make_tick_values`)."""
         st = Time(sec=v.sec, nanosec=v.nanosec)
         q = Quaternion(x=0.0, y=0.0, z=v.qz, w=v.qw)
 
@@ -479,9 +482,8 @@ class TickValues(NamedTuple):
 
 def tick_values(stamp_ns: int, state: Sequence[float], kinematics: Any,
                 actuation: tuple[float, float, float] | None = None) -> TickValues:
-    """The numbers of one publish tick, checked finite (NonFiniteError) and the stamp >= 0."""
-    s = _state(state)
-    x, y, yaw, fin, _, _, wr, fin_rate = s
+    """The numbers of one publish tick from a kinematics object (see :func:`sim_messages`),
+    checked finite (NonFiniteError) and the stamp >= 0."""
     if actuation is not None:
         theta1, theta1_rate = float(actuation[0]), float(actuation[1])
     else:
@@ -491,17 +493,29 @@ def tick_values(stamp_ns: int, state: Sequence[float], kinematics: Any,
         kinematics, "linkage", default=kinematics)
     theta3 = float(_get(link, "theta3"))
     theta3_rate = float(_get(link, "theta3_rate", "rate3"))
-    _check("joint state", theta1, theta1_rate, theta3, theta3_rate)
     pts = _world_points(kinematics)
     if pts is None or len(pts) < 4:
         raise ValueError("kinematics does not provide the tail points O, C, F, G")
+    return make_tick_values(stamp_ns, state, theta1, theta1_rate, theta3, theta3_rate,
+                            tuple(pts[:4]))
+
+
+def make_tick_values(stamp_ns: int, state: Sequence[float], theta1: float, theta1_rate: float,
+                     theta3: float, theta3_rate: float, points: tuple) -> TickValues:
+    """The numbers of one publish tick (``points``: O, C, F, G as (x, y) pairs in odom),
+    checked finite (NonFiniteError) and the stamp >= 0."""
+    s = _state(state)
+    x, y, yaw, fin, _, _, wr, fin_rate = s
+    _check("joint state", theta1, theta1_rate, theta3, theta3_rate)
+    for px, py in points:
+        _check("tail point", px, py)
     ns = int(stamp_ns)
     if ns < 0:
         raise ValueError(f"stamp {stamp_ns!r} ns is negative")
     surge, sway, _ = body_velocity(s)
     return TickValues(ns // _NS, ns % _NS, x, y, math.sin(0.5 * yaw), math.cos(0.5 * yaw),
                       surge, sway, wr, theta1, theta3, fin, theta1_rate, theta3_rate, fin_rate,
-                      tuple(pts[:4]))
+                      points)
 
 
 _STAMP = ("header.stamp.sec", "header.stamp.nanosec")
@@ -540,7 +554,10 @@ class SerializedSimMessages:
 
     def fill(self, stamp_ns: int, state: Sequence[float], kinematics: Any,
              actuation: tuple[float, float, float] | None = None) -> list[tuple[str, bytes]]:
-        v = tick_values(stamp_ns, state, kinematics, actuation)
+        return self.fill_values(tick_values(stamp_ns, state, kinematics, actuation))
+
+    def fill_values(self, v: TickValues) -> list[tuple[str, bytes]]:
+        """The serialized messages of one tick from its numbers (:func:`make_tick_values`)."""
         t = (v.sec, v.nanosec)
         (o, c, f, g) = v.points
         values = {

@@ -21,11 +21,12 @@ import math
 
 import numpy as np
 
-from .dynamics import fish_accelerations
+from .dynamics import fish_accelerations, tail_points
 from .integrator import DRIVERS, NODES
 from .jit import ENABLED, jit, specialize, uncompiled
 from .motor import NO_ACTUATION, phase_sample, trajectory_interval, trajectory_sample
 from .polynomial import tail_angles
+from .power import power_terms
 
 __all__ = ["fish_rhs", "fish", "python", "batch_select", "steps_on_trajectory", "NO_SAMPLES",
            "STEPS_DONE", "STEPS_NON_FINITE", "STEPS_BEYOND_POLYNOMIAL", "STEPS_NO_ACTUATION"]
@@ -68,6 +69,19 @@ fish = specialize(DRIVERS, "fish", compiled=ENABLED, parallel=("_batch",), rhs=f
 #: The same drivers uncompiled (the reference for the compiled ones; UCIKA_JIT=0 uses them).
 python = specialize(DRIVERS, "fish_python", compiled=False, rhs=uncompiled(fish_rhs),
                     select=uncompiled(batch_select))
+
+@jit
+def tick_quantities(k, tail, limit, mo, oc, cf, x, y, yaw, fin, vx, vy, wyaw, wfin, theta1, w1, a1):
+    """What fish_sim publishes at a tick besides the state (eqs. 2-26 at one instant):
+    theta3 and its rate (the tail polynomial, |theta1| <= limit), the tail points O, C, F, G
+    (dynamics.tail_points) and the power budget (power.power_terms, POWER_FIELDS order):
+    (theta3, theta3_rate, ox, oy, cx, cy, fx, fy, gx, gy, p_m, ..., angle_of_attack)."""
+    theta3, w3, a3 = tail_angles(tail, limit, theta1, w1, a1)
+    forces = fish_accelerations(k, yaw, fin, vx, vy, wyaw, wfin, theta1, w1, a1, theta3, w3, a3)
+    points = tail_points(x, y, yaw, theta1, theta3, mo, oc, cf, forces[4], forces[5])
+    power = power_terms(k, yaw, fin, vx, vy, wyaw, wfin, theta1, w1, forces, theta3, w3)
+    return (theta3, w3) + points + power
+
 
 #: steps_on_trajectory's status codes.
 STEPS_DONE, STEPS_NON_FINITE, STEPS_BEYOND_POLYNOMIAL, STEPS_NO_ACTUATION = 0, 1, 2, 3
@@ -132,4 +146,5 @@ def warm_up() -> float:
     model.step(model.initial_state(), 0.0, 0.005, lambda t: (0.0, 0.0, 0.0))
     times = np.array([0, 10_000_000], dtype=np.int64)
     model.steps_on_trajectory(model.initial_state(), 0, 5_000_000, 1, times, np.zeros((2, 3)), False)
+    model.tick_quantities(model.initial_state(), (0.0, 0.0, 0.0))
     return time.perf_counter() - start

@@ -256,6 +256,24 @@ def fish_accelerations(k, yaw, fin, vx, vy, wyaw, wfin, theta1, w1, a1, theta3, 
 _fish_accelerations = uncompiled(fish_accelerations)
 
 
+@jit
+def tail_points(x, y, yaw, theta1, theta3, mo, oc, cf, rgx, rgy):
+    """The tail's joints in the world frame [m] (Fig. 4): O (the peduncle, mo behind M on
+    the body axis), C (end of link 1, oc from O at yaw + theta1), F (the fin joint, cf from
+    C at yaw + theta3) and G (the fin's centre of pressure, M + (rgx, rgy) of eq. 13):
+    (ox, oy, cx, cy, fx, fy, gx, gy)."""
+    ox = x - mo * math.cos(yaw)
+    oy = y - mo * math.sin(yaw)
+    cx = ox - oc * math.cos(yaw + theta1)
+    cy = oy - oc * math.sin(yaw + theta1)
+    fx = cx - cf * math.cos(yaw + theta3)
+    fy = cy - cf * math.sin(yaw + theta3)
+    return ox, oy, cx, cy, fx, fy, x + rgx, y + rgy
+
+
+_tail_points = uncompiled(tail_points)
+
+
 class FishModel:
     """The equations of motion of UC-Ika 1 for one parameter set."""
 
@@ -426,6 +444,21 @@ class FishModel:
                                                  rest_before_start, y5, err)
         return (y.tolist() if ENABLED else list(y)), steps, status
 
+    def tick_quantities(self, state: Sequence[float], sample: Sequence[float]) -> tuple | None:
+        """What a publish tick needs besides the state, in one compiled call
+        (core.tick_quantities): (theta3, theta3_rate, O, C, F, G as 8 coordinates, then the
+        power budget in power.POWER_FIELDS order). None when theta1 is outside the tail
+        polynomial's range (then kinematics() and power.power_sample, on the exact linkage)."""
+        from . import core
+
+        theta1, w1, a1 = (float(v) for v in sample)
+        k, tail, limit = self.system()[:3]
+        if not abs(theta1) <= limit:
+            return None
+        x, y, yaw, fin, vx, vy, wyaw, wfin = (float(v) for v in state)
+        return core.tick_quantities(k, tail, limit, self.mo, self.oc, self.cf, x, y, yaw, fin, vx, vy, wyaw,
+                                    wfin, theta1, w1, a1)
+
     def kinematics(self, state: Sequence[float], sample: Sequence[float]) -> Kinematics:
         """Positions of M, O, C, F, G and the fin's forces for a state and actuation sample."""
         x, y, yaw, fin, vx, vy, wyaw, wfin = (float(v) for v in state)
@@ -434,10 +467,9 @@ class FishModel:
         out = _fish_accelerations(self.coefficients, yaw, fin, vx, vy, wyaw, wfin, theta1, w1, a1, theta3, w3, a3)
         rgx, rgy, vgx, vgy, normal, nx, ny, v_n, v_t = out[4:13]
         cb, sb = math.cos(yaw), math.sin(yaw)
-        o = (x - self.mo * cb, y - self.mo * sb)
-        c = (o[0] - self.oc * math.cos(yaw + theta1), o[1] - self.oc * math.sin(yaw + theta1))
-        f = (c[0] - self.cf * math.cos(yaw + theta3), c[1] - self.cf * math.sin(yaw + theta3))
-        g = (x + rgx, y + rgy)
+        ox, oy, cx, cy, jx, jy, gx, gy = _tail_points(x, y, yaw, theta1, theta3, self.mo, self.oc, self.cf,
+                                                      rgx, rgy)
+        o, c, f, g = (ox, oy), (cx, cy), (jx, jy), (gx, gy)
         fx, fy = normal * nx, normal * ny
         alpha = math.atan2(-v_n, v_t) if (v_n or v_t) else 0.0
         # eq. 19's arctan form lies in (-pi/2, pi/2]

@@ -53,7 +53,7 @@ from ucika_ros.model.dynamics import FishModel
 from ucika_ros.model.jit import ENABLED as JIT_ENABLED
 from ucika_ros.model.motor import NO_ACTUATION, trajectory_interval, trajectory_sample
 from ucika_ros.model.parameters import PARAMETER_SPECS, ParameterError
-from ucika_ros.model.power import power_sample
+from ucika_ros.model.power import PowerSample, power_sample
 from ucika_ros.nodes.runner import run_node
 
 __all__ = ["FishSim", "TrajectoryBuffer", "main"]
@@ -637,17 +637,27 @@ class FishSim(Node):
     def publish_tick(self) -> None:
         """Publish every state topic at the current sim time."""
         sample = self.current_sample()
+        state = self.state
         try:
-            kin = self.model.kinematics(self.state, sample)
-            out = self._cache.fill(self.t_ns, self.state, kin, sample)
+            quantities = self.model.tick_quantities(state, sample)
+            if quantities is not None:  # one compiled call (core.tick_quantities)
+                q = quantities
+                values = messages.make_tick_values(self.t_ns, state, sample[0], sample[1], q[0], q[1],
+                                                   ((q[2], q[3]), (q[4], q[5]), (q[6], q[7]), (q[8], q[9])))
+                power = PowerSample(*q[10:])
+            else:  # theta1 beyond the tail polynomial: the exact linkage
+                kin = self.model.kinematics(state, sample)
+                values = messages.tick_values(self.t_ns, state, kin, sample)
+                power = None
+            out = self._cache.fill_values(values)
         except (ArithmeticError, ValueError) as err:
             self.get_logger().error(f"not publishing at t = {self.sim_time:.6f} s: {err}")
             out = [("/clock", messages.clock(self.t_ns))] if self.publish_clock else []
         else:
-            state = self.state
             try:  # the budget is a diagnostic: its failure never stops the state topics
-                self.power.add(self.sim_time, state[0], state[1], state[2],
-                               power_sample(self.model, state, sample))
+                if power is None:
+                    power = power_sample(self.model, state, sample)
+                self.power.add(self.sim_time, state[0], state[1], state[2], power)
             except (ArithmeticError, ValueError) as err:
                 self._warn("power", f"no power budget at t = {self.sim_time:.6f} s: {err}")
         for topic, msg in out:
