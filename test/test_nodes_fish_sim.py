@@ -269,3 +269,33 @@ def test_publish_rate_and_fixed_step_change_at_run_time(ros_context, ros_executo
     late = [s for s in stamps if s > t_change + 20_000_000]
     assert len(late) > 5 and all(b - a == 10_000_000 for a, b in zip(late, late[1:]))  # 100 Hz
     assert sim.dt_ns == 1_000_000 and sim.t_ns == 400_000_000
+
+
+@pytest.mark.parametrize("idle", ["paused", "waiting for tail_actuation", "finished"])
+def test_an_idle_fish_sim_as_fast_as_possible_does_not_spin(ros_context, ros_executor, nodes, spin_until, idle):
+    """docs/faults.md F30: as fast as possible (real_time_factor 0) the update timer had
+    period 0, so a paused, waiting or finished fish_sim took a whole core doing nothing.
+    Idle, its timer slows to WAIT_CLOCK_PERIOD; what ends the idleness restores it at once."""
+    import time
+
+    params = {"paused": {"start_paused": True}, "waiting for tail_actuation": {"wait_for_actuation": True},
+              "finished": {"end_time": 0.2}}[idle]
+    col, sim = nodes(Collector(context=ros_context), _sim(ros_context, **params))
+    if idle == "finished":
+        assert spin_until(ros_executor, lambda: sim.finished)
+    spin_until(ros_executor, lambda: False, timeout=0.3)
+    cpu, wall = time.process_time(), time.monotonic()
+    spin_until(ros_executor, lambda: False, timeout=1.5)
+    used = (time.process_time() - cpu) / (time.monotonic() - wall)
+    assert used < 0.3, f"{idle}: {used:.0%} of a core while idle"
+    assert sim.timer.timer_period_ns == round(sim.WAIT_CLOCK_PERIOD * NS)
+    t_idle = sim.t_ns
+    if idle == "paused":
+        res = _call(ros_executor, spin_until, col, SetBool, "/fish_sim/pause", SetBool.Request(data=False))
+        assert res.success
+    elif idle == "waiting for tail_actuation":
+        col.traj.publish(_trajectory(0, NS))
+    else:
+        sim.set_parameters([Parameter("end_time", value=1.0)])
+    assert spin_until(ros_executor, lambda: sim.t_ns >= t_idle + NS // 2, timeout=5)
+    assert sim.timer.timer_period_ns in (0, round(sim.WAIT_CLOCK_PERIOD * NS))

@@ -340,7 +340,22 @@ class FishSim(Node):
         return tuple(float(self.get_parameter(f"initial_pose.{axis}").value) for axis, *_ in INITIAL_POSE)
 
     def _timer_period(self) -> float:
-        return 0.0 if self._rtf == 0.0 else 0.005
+        """5 ms when paced; as fast as possible, 0 (every executor cycle), except while there
+        is nothing to do (waiting for tail_actuation, paused, stopped, finished): then
+        WAIT_CLOCK_PERIOD, so idle callbacks do not take every executor cycle from the
+        others, and what ends the wait (new actuation, ~/pause, ~/reset) sets 0 again."""
+        if self._rtf != 0.0:
+            return 0.005
+        idle = (self.paused or self.failure is not None or self.finished
+                or self.waiting and not self._can_step(self.dt_ns))
+        return self.WAIT_CLOCK_PERIOD if idle else 0.0
+
+    def _retime(self) -> None:
+        """Set the timer's period to what the state asks (_timer_period)."""
+        ns = round(self._timer_period() * _NS)
+        if ns != self.timer.timer_period_ns:
+            self.timer.timer_period_ns = ns
+            self.timer.reset()  # the next call is due one new period from now, not the old one
 
     @property
     def dt_ns(self) -> int:
@@ -487,6 +502,7 @@ class FishSim(Node):
         if first and times[0] > self.t_ns:
             self.buffer.rest_before_start = True  # at rest until the first point
         self.driver_seen = True
+        self._retime()  # a wait may be over
 
     def _actuation(self):
         return self.buffer if self.driver_seen else _at_rest
@@ -533,6 +549,8 @@ class FishSim(Node):
                 n = min(n, (self.buffer.end_ns - self.t_ns - 1) // dt_ns)
             taken = self._take_steps(n, dt_ns)
             done += taken
+            if taken:
+                self.finished = False  # end_time was raised
             if self.failure is not None or taken == 0:
                 break
             if self.t_ns >= self.next_pub_ns:
@@ -591,9 +609,14 @@ class FishSim(Node):
         rtf = float(self.get_parameter("real_time_factor").value)
         if rtf != self._rtf:
             self._rtf = rtf
-            self.timer.timer_period_ns = round(self._timer_period() * _NS)
             self._anchor = None
         self.end_ns = round(self.get_parameter("end_time").value * _NS)
+        try:
+            self._update(rtf)
+        finally:
+            self._retime()
+
+    def _update(self, rtf: float) -> None:
         if self.paused or self.failure is not None:
             self._anchor = None
             return
@@ -725,6 +748,7 @@ class FishSim(Node):
             self.buffer.clear()  # the driver restarts its trajectory when /clock jumps back
         self.publish_tick()
         self.publish_diagnostics()
+        self._retime()
         response.success = True
         x, y, yaw = self.initial_pose
         response.message = f"reset to the initial state at t = 0 s (x {x:g} m, y {y:g} m, yaw {yaw:g} rad)"
@@ -736,6 +760,7 @@ class FishSim(Node):
         if not self.paused and self.publish_clock:
             self.pubs["/clock"].publish(messages.clock(self.t_ns))
         self.publish_diagnostics()
+        self._retime()
         response.success = True
         response.message = ("paused" if self.paused else "running") + f" at t = {self.sim_time:.6f} s"
         return response
