@@ -104,6 +104,8 @@ def test_fish_sim_diagnostics_carry_the_power_budget(ros_domain_id):
         executor.add_node(listener)
         nodes.append(listener)
         nodes[0].publish_diagnostics()           # before any tick: no budget yet
+        # The run lasts a fraction of diagnostics_period (1 s wall): ask for the status often.
+        listener.create_timer(0.01, nodes[0].publish_diagnostics)
 
     result = run_graph(duration=12.0, timeout=120, domain_id=ros_domain_id, on_start=on_start)
     statuses = [s for a in got for s in a.status if s.name == "fish_sim: simulation"]

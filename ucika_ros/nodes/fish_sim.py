@@ -11,7 +11,7 @@
   jitter. ``real_time_factor`` paces it against the wall clock (0: as fast as possible).
 * Publishes (``publish_rate`` Hz of sim time) odom, pose, twist, joint_states, fin_angle,
   markers and /clock; /diagnostics once per ``diagnostics_period`` wall seconds and at once
-  when its level changes, with the power budget (P_m, P_wake, P_drag, thrust, Froude
+  when its level changes (a wait for tail_actuation once it has lasted 0.2 s), with the power budget (P_m, P_wake, P_drag, thrust, Froude
   efficiency, energy residual; ``ucika_ros.bridge.power_window``) over the last
   ``power_window`` seconds of sim time, one sample per publish tick. Every stamp is sim time.
 * Actuation: ``tail_actuation`` (JointTrajectory of ``tail_link1_joint``, see motor_driver).
@@ -268,6 +268,7 @@ class FishSim(Node):
         self.driver_seen = bool(self.get_parameter("wait_for_actuation").value)
         self.failure: str | None = None
         self.waiting = False
+        self._wait_start, self._wait_reported = 0.0, False
         self.steps = 0
         self.wait_count = 0  # times the integration had to wait for tail_actuation
         self.ticks_published = 0
@@ -530,7 +531,9 @@ class FishSim(Node):
             if until_ns is not None and self.t_ns + dt_ns > until_ns:
                 break
             if self.end_ns and self.t_ns + dt_ns > self.end_ns:
-                self.finished = True
+                if not self.finished:
+                    self.finished = True
+                    self.publish_diagnostics()  # "finished", with the run's last budget
                 break
             if not self._can_step(dt_ns):
                 self._set_waiting(True)
@@ -620,6 +623,7 @@ class FishSim(Node):
         if self.paused or self.failure is not None:
             self._anchor = None
             return
+        self._report_wait()
         if self.waiting and self.publish_clock:
             # Keep telling where we wait: a driver started (or restarted) meanwhile needs it.
             now = time.monotonic()
@@ -693,14 +697,26 @@ class FishSim(Node):
             self.next_pub_ns += period
 
     def _set_waiting(self, waiting: bool) -> None:
+        """Waiting for tail_actuation starts or ends. /diagnostics says WARN only for a wait
+        that outlasts WAIT_CLOCK_PERIOD of wall time (_report_wait): as fast as possible,
+        fish_sim waits a few ms for each horizon of the driver, the normal flow, and a
+        WARN/OK pair per horizon would flood /diagnostics. ``actuation_waits`` counts all."""
         if waiting != self.waiting:
             self.waiting = waiting
             if waiting:
                 self.wait_count += 1
-                self._wait_clock_wall = time.monotonic()
+                self._wait_clock_wall = self._wait_start = time.monotonic()
+                self._wait_reported = False
                 # Tell the driver where we are, so it extends the horizon.
                 if self.publish_clock:
                     self.pubs["/clock"].publish(messages.clock(self.t_ns))
+            elif self._wait_reported:
+                self.publish_diagnostics()  # back from a reported wait
+
+    def _report_wait(self) -> None:
+        if self.waiting and not self._wait_reported \
+                and time.monotonic() - self._wait_start >= self.WAIT_CLOCK_PERIOD:
+            self._wait_reported = True
             self.publish_diagnostics()
 
     def status(self) -> tuple[str, str]:
