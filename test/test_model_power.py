@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 
 from ucika_ros.model import MotorCurve, Parameters, simulate
-from ucika_ros.model.power import GRAVITY, power_series, summarize_power
+from ucika_ros.model.power import POWER_FIELDS, GRAVITY, PowerSeries, power_series, summarize_power, window_weights
 
 PAPER = Parameters.defaults()
 CURVE = MotorCurve.from_parameters(PAPER)
@@ -102,8 +102,85 @@ def test_electrical_estimate_only_with_a_motor_efficiency():
     result = simulate(params, duration=6.0)
     summary = result.power_summary((3.0, 6.0))
     sel = result.t >= 3.0
-    assert summary.electrical_power == pytest.approx(np.mean(np.maximum(result.mechanical_power[sel], 0)) / 0.5)
+    positive = np.maximum(result.mechanical_power[sel], 0)   # the time mean, by the trapezoidal rule
+    assert summary.electrical_power == pytest.approx(np.trapezoid(positive, result.t[sel]) / 3.0 / 0.5, rel=1e-12)
     assert summary.to_dict()["window"] == [3.0, 6.0]
+
+
+def _periodic_run(samples_per_period: float, periods: float, frequency: float = 1.3):
+    """A run whose budget is periodic by construction: mean + harmonics below Nyquist, with x
+    advancing at U on average and yaw 0, sampled at ``samples_per_period`` per period."""
+    from types import SimpleNamespace
+
+    rate = samples_per_period * frequency
+    t = np.arange(0.0, periods / frequency + 0.5 / rate, 1.0 / rate)
+    phase = 2 * math.pi * frequency * t
+    p_m = 0.15 + 0.6 * np.sin(2 * phase + 0.3) + 0.2 * np.cos(phase)  # swings far wider than its mean
+    thrust = 0.05 + 0.4 * np.sin(2 * phase + 1.1)
+    series = {name: np.zeros_like(t) for name in POWER_FIELDS}
+    series.update(mechanical_power=p_m, wake_power=0.5 * p_m, thrust=thrust,
+                  lateral_force=0.3 * np.sin(phase), energy_residual=1e-3 * np.cos(3 * phase))
+    power = PowerSeries(t=t, **series)
+    run = SimpleNamespace(t=t, x=0.29 * t + 0.01 * np.sin(phase + 0.2), y=np.zeros_like(t), yaw=np.zeros_like(t),
+                          fin_angle=0.2 * np.sin(phase), params={"body.mass": 4.0, "motor.efficiency": 0.0},
+                          power=power)
+    return run, frequency
+
+
+@pytest.mark.parametrize("samples_per_period", [8, 37, 200])
+def test_window_means_over_whole_periods_are_the_true_means(samples_per_period):
+    """Over k whole periods of uniform samples every mean is the signal's true mean (to
+    rounding), whatever sample the window starts at; the plain mean of the samples in the
+    closed window counts the first phase twice and is off by far more."""
+    run, f = _periodic_run(samples_per_period, periods=9)
+    t = run.t
+    for first in (0, 3, samples_per_period + 1):
+        window = (float(t[first]), float(t[first + 4 * samples_per_period]))  # 4 periods
+        summary = summarize_power(run, window)
+        assert summary.window == window
+        assert summary.mechanical_power == pytest.approx(0.15, abs=1e-12)
+        assert summary.wake_power == pytest.approx(0.075, abs=1e-12)
+        assert summary.thrust == pytest.approx(0.05, abs=1e-12)
+        assert summary.mean_speed == pytest.approx(0.29, abs=1e-12)
+        assert summary.energy_residual_mean == pytest.approx(0.0, abs=1e-15)
+        assert summary.froude_efficiency == pytest.approx(0.05 * 0.29 / 0.15, rel=1e-10)
+        closed = np.mean(run.power.mechanical_power[first:first + 4 * samples_per_period + 1])
+        assert abs(closed - 0.15) > 1e-3 / samples_per_period   # what the rule fixes
+
+
+def test_window_ends_between_samples_are_interpolated():
+    """A window of whole periods whose ends fall between samples: the mean of the linear
+    interpolant converges at second order in the sample spacing (the samples in the window
+    alone at first order)."""
+    errors = []
+    for n in (23.3, 46.6, 93.2):
+        run, f = _periodic_run(n, periods=9)
+        window = (1.37 / f, 5.37 / f)
+        summary = summarize_power(run, window)
+        assert summary.window == pytest.approx(window, abs=1e-15)
+        errors.append(abs(summary.mechanical_power - 0.15))
+    assert errors[0] > 1e-6                       # the test sees an error to converge
+    assert errors[1] < errors[0] / 3.5 and errors[2] < errors[1] / 3.5
+
+
+def test_window_weights_are_the_trapezoidal_rule_of_the_interpolant():
+    """Uneven samples, ends anywhere: the weights integrate the piecewise-linear interpolant."""
+    rng = np.random.default_rng(7)
+    for _ in range(300):
+        t = np.cumsum(rng.uniform(0.01, 1.0, rng.integers(3, 30)))
+        f = rng.normal(size=t.size)
+        a, b = np.sort(rng.uniform(t[0] - 0.5, t[-1] + 0.5, 2))
+        if rng.random() < 0.3:
+            a = float(t[rng.integers(t.size)]) + 1e-10  # within the 1e-9 s snap of a sample
+        t0, t1 = max(a, t[0]), min(b, t[-1])
+        if t1 - t0 < 1e-6:
+            continue
+        span, w, u0, u1 = window_weights(t, a, b)
+        knots = np.concatenate(([u0], t[(t > u0) & (t < u1)], [u1]))
+        want = np.trapezoid(np.interp(knots, t, f), knots) / (u1 - u0)
+        assert w @ f[span] == pytest.approx(want, rel=1e-12, abs=1e-12)
+        assert w.sum() == pytest.approx(1.0, abs=1e-12) and np.all(w >= 0)
+        assert u0 == pytest.approx(t0, abs=1e-9) and u1 == pytest.approx(t1, abs=1e-9)
 
 
 def test_bad_windows_are_refused():

@@ -57,6 +57,43 @@ def test_the_window_is_bounded_and_restarts_when_time_goes_back():
     assert len(bad) == 2 and bad.values()["mechanical_power [W]"] == 1.5
 
 
+def test_the_running_window_over_whole_periods_gives_the_true_mean():
+    """fish_sim's window over whole periods of a periodic budget (N ticks per period): the
+    true means to rounding, as summarize_power's (a window that averaged its samples, both
+    ends included, counts one phase twice: 0.6 W / N of error here)."""
+    n, f = 40, 1.25
+    w = PowerWindow(4.0 / f, 4.0)
+    for k in range(12 * n + 1):
+        t = k / (n * f)
+        phase = 2 * math.pi * f * t
+        values = dict.fromkeys(POWER_FIELDS, 0.0)
+        values.update(mechanical_power=0.15 + 0.6 * math.sin(2 * phase + 0.3), thrust=0.05 + 0.4 * math.sin(2 * phase),
+                      energy_residual=1e-3 * math.cos(phase))
+        w.add(t, 0.29 * t + 0.01 * math.sin(phase), 0.0, 0.0, PowerSample(**values))
+    values = w.values()
+    assert len(w) == 4 * n + 1 and values["power_window [s]"] == pytest.approx(4.0 / f)
+    assert values["mechanical_power [W]"] == pytest.approx(0.15, abs=1e-12)
+    assert values["thrust [N]"] == pytest.approx(0.05, abs=1e-12)
+    assert values["mean_speed [m/s]"] == pytest.approx(0.29, abs=1e-12)
+    assert values["froude_efficiency"] == pytest.approx(0.05 * 0.29 / 0.15, rel=1e-10)
+
+
+def test_a_reset_starts_the_sums_afresh():
+    """Time going back (a reset) empties the window, its running sums and its maximum: what
+    follows is averaged as by a new window."""
+    def sample(value):
+        return PowerSample(*([value] * len(POWER_FIELDS)))
+
+    w, fresh = PowerWindow(10.0, 4.0), PowerWindow(10.0, 4.0)
+    for i in range(20):
+        w.add(1.0 + 0.1 * i, 0.0, 0.0, 0.0, sample(100.0))   # a large residual before the reset
+    for i in range(5):
+        for window in (w, fresh):
+            window.add(0.1 * i, 0.01 * i, 0.0, 0.0, sample(1.0 + i))
+    assert len(w) == 5 and w.values() == fresh.values()
+    assert w.values()["energy_residual_max [W]"] == 5.0
+
+
 def test_the_running_sums_match_a_window_fed_from_scratch():
     """values() keeps running sums and a running maximum: after 20 000 samples (spikes of
     1e6 W among ~1 W ones, the window sliding 200 times over) they match a window that holds

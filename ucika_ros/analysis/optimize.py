@@ -283,7 +283,7 @@ def power_metrics(params, result, metrics) -> dict[str, Any]:
     torque at f must cover.
     """
     window = (metrics.cruise_window_start, metrics.cruise_window_end)
-    power = result.power_summary(_power_window(result, *window))
+    power = result.power_summary(window)
     p_m = power.mechanical_power
     sel = (result.t >= window[0] - 1e-9) & (result.t <= window[1] + 1e-9)
     freq = float(np.median(result.frequency))
@@ -305,12 +305,6 @@ _ROW_KEYS = ("cruise_speed", "froude_efficiency", "cost_of_transport", "speed_pe
              "error")
 
 
-def _power_window(result, start: float, end: float) -> tuple[float, float]:
-    """[start, end) on the samples: a mean over whole periods counts each phase once."""
-    dt = float(result.t[1] - result.t[0])
-    return start, end - 0.5 * dt
-
-
 def _unsteadiness(result, traj, metrics, frequency: float, periods: float) -> float:
     """How far a run is from its limit cycle: the relative change of the cruise speed and of the
     Froude efficiency between the cruising window at the end of the run and the same window
@@ -322,9 +316,8 @@ def _unsteadiness(result, traj, metrics, frequency: float, periods: float) -> fl
     window = (half - periods / frequency, half)
     early = compute_metrics(traj, window=window, frequency=frequency)
     change = abs(early.cruise_speed - metrics.cruise_speed) / max(metrics.cruise_speed, 1e-12)
-    late_eta = result.power_summary(_power_window(result, metrics.cruise_window_start,
-                                                  metrics.cruise_window_end)).froude_efficiency
-    early_eta = result.power_summary(_power_window(result, *window)).froude_efficiency
+    late_eta = result.power_summary((metrics.cruise_window_start, metrics.cruise_window_end)).froude_efficiency
+    early_eta = result.power_summary(window).froude_efficiency
     if late_eta is not None and early_eta is not None and late_eta > 0:
         change = max(change, abs(early_eta - late_eta) / late_eta)
     return float(change)

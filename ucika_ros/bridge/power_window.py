@@ -2,9 +2,11 @@
 
 fish_sim adds one sample per publish tick (``ucika_ros.model.power.power_sample`` of the
 state it publishes); the offline writer adds the samples of a run's power series. The
-window's means follow ``ucika_ros.model.power.summarize_power``: U is the displacement of M
-over the window divided by its length, T the mean fin force along that course, the
-Froude efficiency T U / P_m and the cost of transport P_m / (m g U). No ROS import.
+window's means follow ``ucika_ros.model.power.summarize_power`` over the window's span (its
+first to its last sample): time means by the trapezoidal rule (so that over whole periods of
+uniform samples each phase counts once), U the displacement of M over the span divided by its
+length, T the mean fin force along that course, the Froude efficiency T U / P_m and the cost
+of transport P_m / (m g U). No ROS import.
 """
 
 from __future__ import annotations
@@ -35,9 +37,10 @@ class PowerWindow:
         self.mass = float(mass)
         self.max_samples = int(max_samples)
         self._samples: deque = deque()
-        # Running sums of the averaged columns and a monotonic deque for the window's
-        # largest residual: values() costs the same whatever the window holds (fish_sim
-        # publishes /diagnostics each time it starts waiting for tail_actuation).
+        # Running integrals (trapezoidal rule, one term per interval between samples) of
+        # the averaged columns and a monotonic deque for the window's largest residual:
+        # values() costs the same whatever the window holds (fish_sim publishes
+        # /diagnostics each time it starts waiting for tail_actuation).
         self._sums = [0.0] * 7
         self._largest: deque = deque()  # (t, |residual|), decreasing residuals
 
@@ -46,15 +49,22 @@ class PowerWindow:
         self._largest.clear()
         self._sums = [0.0] * 7
 
+    @staticmethod
+    def _interval(a: tuple, b: tuple, i: int) -> float:
+        """The integral of column i over the interval from sample a to sample b [unit s]."""
+        return 0.5 * (a[i] + b[i]) * (b[0] - a[0])
+
     def _drop_oldest(self) -> None:
         old = self._samples.popleft()
-        sums = self._sums
-        for i in range(7):
-            sums[i] -= old[3 + i]
+        if self._samples:
+            new_first = self._samples[0]
+            sums = self._sums
+            for i in range(7):
+                sums[i] -= self._interval(old, new_first, 3 + i)  # the same number add() added
         if self._largest and self._largest[0][0] <= old[0]:
             self._largest.popleft()
-        if not self._samples:
-            self._sums = [0.0] * 7  # no rounding left over
+        if len(self._samples) < 2:
+            self._sums = [0.0] * 7  # no interval left: no rounding left over
 
     def __len__(self) -> int:
         return len(self._samples)
@@ -67,7 +77,7 @@ class PowerWindow:
             if t == last:
                 return  # the same tick again
             if t < last:
-                self._samples.clear()  # time went back (a reset): a new run
+                self.clear()  # time went back (a reset): a new run
         values = (t, x, y, yaw, sample.thrust, sample.lateral_force, sample.mechanical_power,
                   sample.wake_power, sample.drag_power, sample.damper_power, sample.energy_residual)
         if not all(math.isfinite(v) for v in values):
@@ -77,10 +87,12 @@ class PowerWindow:
         fy = sample.thrust * s + sample.lateral_force * c
         row = (t, x, y, fx, fy, sample.mechanical_power, sample.wake_power,
                sample.drag_power, sample.damper_power, abs(sample.energy_residual))
+        if self._samples:
+            previous = self._samples[-1]
+            sums = self._sums
+            for i in range(7):
+                sums[i] += self._interval(previous, row, 3 + i)
         self._samples.append(row)
-        sums = self._sums
-        for i in range(7):
-            sums[i] += row[3 + i]
         largest = self._largest
         while largest and largest[-1][1] <= row[9]:
             largest.pop()
@@ -94,11 +106,10 @@ class PowerWindow:
         samples = self._samples
         if len(samples) < 2:
             return dict.fromkeys(POWER_KEYS, "n/a")
-        n = len(samples)
         t0, x0, y0 = samples[0][:3]
         t1, x1, y1 = samples[-1][:3]
         span = t1 - t0
-        mean = [total / n for total in self._sums]
+        mean = [total / span for total in self._sums]
         fx, fy, p_m, p_wake, p_drag, p_damper, residual = mean
         dist = math.hypot(x1 - x0, y1 - y0)
         speed = dist / span if span > 0 else 0.0

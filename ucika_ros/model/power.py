@@ -19,7 +19,10 @@ Per output sample (world frame, SI; docs/model.md, "Power budget"):
   the printed eqs. 25-26 (docs/model.md).
 * ``thrust`` [N]: the fin force along the body's x axis; ``angle_of_attack`` [rad] (eq. 19).
 
-``summarize_power`` averages over a window (default: the last 10 s of the run).
+``summarize_power`` averages over a window (default: the last 10 s of the run): the time
+mean (1/(t1 - t0)) integral_t0^t1 f dt of the samples' piecewise-linear interpolant (the
+trapezoidal rule, ``window_weights``), so that a mean over whole periods of uniform samples
+counts each phase once.
 """
 
 from __future__ import annotations
@@ -34,7 +37,7 @@ from .jit import jit, uncompiled
 from .polynomial import tail_angles
 
 __all__ = ["PowerSeries", "PowerSummary", "PowerSample", "POWER_FIELDS", "power_sample", "power_series",
-           "summarize_power", "GRAVITY"]
+           "summarize_power", "window_weights", "GRAVITY"]
 
 GRAVITY = 9.80665  # m/s^2, standard gravity (cost of transport)
 
@@ -192,9 +195,70 @@ def power_series(result) -> PowerSeries:
     return PowerSeries(t=result.t, **out)
 
 
+def window_weights(t: np.ndarray, start: float, stop: float) -> tuple[slice, np.ndarray, float, float]:
+    """Weights w such that ``w @ f[span]`` is the time mean of f over the window,
+    (1/(t1 - t0)) integral_t0^t1 f_hat dt, with f_hat the piecewise-linear interpolant of the
+    samples f(t) (t increasing) and [t0, t1] = [start, stop] clipped to the samples (an end
+    within 1e-9 s of a sample is moved onto it). Returns (span, w, t0, t1); ``span`` covers
+    the samples in the window and those just outside it that an end is interpolated from.
+
+    Why the trapezoidal rule: the plain mean of the samples in the closed window [t0, t1]
+    counts the phase at t0 twice over whole periods (f(t1) = f(t0)), and P_m swings far wider
+    than its mean (at 50 Hz that moved the `calibrated` Froude efficiency by up to 2.2 %). With t0 and t1
+    on uniform samples the trapezoidal weights (1/2 at each end) give exactly the mean of the
+    half-open window [t0, t1), which over whole periods of N samples is exact for every
+    harmonic below N/2 per period. They also weigh uneven samples by the time they stand
+    for, and an end between two samples is interpolated, not moved to the nearest sample.
+    """
+    tol = 1e-9
+    t0, t1 = max(float(start), float(t[0])), min(float(stop), float(t[-1]))
+
+    def snap(when: float) -> float:
+        k = int(np.searchsorted(t, when))
+        for j in (k - 1, k):
+            if 0 <= j < t.size and abs(float(t[j]) - when) <= tol:
+                return float(t[j])
+        return when
+
+    t0, t1 = snap(t0), snap(t1)
+    first = int(np.searchsorted(t, t0, side="left"))   # first sample >= t0
+    last = int(np.searchsorted(t, t1, side="right")) - 1  # last sample <= t1
+    lo = first if t[first] == t0 else first - 1
+    hi = last if t[last] == t1 else last + 1
+    inside = t[first:last + 1]
+    knots = np.concatenate(([t0], inside[(inside > t0) & (inside < t1)], [t1]))
+    gaps = np.diff(knots)
+    knot_w = np.zeros(knots.size)
+    knot_w[:-1] += 0.5 * gaps
+    knot_w[1:] += 0.5 * gaps
+    knot_w /= t1 - t0
+    w = np.zeros(hi - lo + 1)
+    inner = first + (0 if t[first] > t0 else 1)  # the first sample strictly inside
+    w[inner - lo:inner - lo + knots.size - 2] += knot_w[1:-1]
+    # an end at tk between samples a and a + 1: f_hat(tk) = (1 - lam) f[a] + lam f[a + 1]
+    for tk, wk, a in ((t0, knot_w[0], lo), (t1, knot_w[-1], last)):
+        if t[a] == tk:
+            w[a - lo] += wk
+        else:
+            lam = (tk - float(t[a])) / float(t[a + 1] - t[a])
+            w[a - lo] += (1.0 - lam) * wk
+            w[a + 1 - lo] += lam * wk
+    return slice(lo, hi + 1), w, t0, t1
+
+
 def summarize_power(result, window: tuple[float, float] | None = None, series: PowerSeries | None = None) -> PowerSummary:
     """Window means of the power budget of ``result`` (default window: its last 10 s, or
-    its second half if it is shorter than 20 s)."""
+    its second half if it is shorter than 20 s).
+
+    Each mean is the time mean over [t0, t1] of the samples' piecewise-linear interpolant
+    (``window_weights``: the trapezoidal rule, ends interpolated; [t0, t1] is ``window``
+    clipped to the run, reported as ``PowerSummary.window``). With t0 and t1 on uniform
+    samples it is the mean of the half-open window [t0, t1), so over whole periods each phase
+    counts once. U is the displacement of M from t0 to t1 (interpolated) divided by t1 - t0;
+    T the mean fin force along that course; the maxima (|residual|, |alpha|) and the fin
+    amplitude are taken over the samples in [t0, t1]. At least two samples must lie in the
+    window.
+    """
     from .parameters import ParameterError
 
     t = result.t
@@ -210,34 +274,41 @@ def summarize_power(result, window: tuple[float, float] | None = None, series: P
         raise ParameterError(f"power window = {window!r}: fewer than two samples of the run "
                              f"(0 to {t_end:g} s)")
     s = series if series is not None else result.power
-    i0, i1 = sel[0], sel[-1]
-    duration = float(t[i1] - t[i0])
-    dx, dy = float(result.x[i1] - result.x[i0]), float(result.y[i1] - result.y[i0])
+    span, weights, t0, t1 = window_weights(t, start, stop)
+
+    def mean(values) -> float:
+        return float(weights @ values[span])
+
+    def at(values, when: float) -> float:
+        return float(np.interp(when, t[span], values[span]))
+
+    duration = t1 - t0
+    dx, dy = at(result.x, t1) - at(result.x, t0), at(result.y, t1) - at(result.y, t0)
     speed = math.hypot(dx, dy) / duration
     if speed > 0.0:
         ux, uy = dx / (speed * duration), dy / (speed * duration)
     else:
-        ux, uy = math.cos(float(result.yaw[i0])), math.sin(float(result.yaw[i0]))
-    cb, sb = np.cos(result.yaw[sel]), np.sin(result.yaw[sel])
-    fx = s.thrust[sel] * cb - s.lateral_force[sel] * sb
-    fy = s.thrust[sel] * sb + s.lateral_force[sel] * cb
-    thrust = float(np.mean(fx * ux + fy * uy))
-    p_m = float(np.mean(s.mechanical_power[sel]))
+        ux, uy = math.cos(float(result.yaw[sel[0]])), math.sin(float(result.yaw[sel[0]]))
+    yaw = result.yaw[span]
+    cb, sb = np.cos(yaw), np.sin(yaw)
+    fx = s.thrust[span] * cb - s.lateral_force[span] * sb
+    fy = s.thrust[span] * sb + s.lateral_force[span] * cb
+    thrust = float(weights @ (fx * ux + fy * uy))
+    p_m = mean(s.mechanical_power)
     params = result.params
     mass = float(params["body.mass"])
     froude = thrust * speed / p_m if p_m > 0.0 else None
     cot = p_m / (mass * GRAVITY * speed) if speed > 0.0 else None
     efficiency = float(params["motor.efficiency"])
-    electrical = (float(np.mean(np.maximum(s.mechanical_power[sel], 0.0))) / efficiency
-                  if efficiency > 0.0 else None)
-    residual = s.energy_residual[sel]
+    electrical = mean(np.maximum(s.mechanical_power, 0.0)) / efficiency if efficiency > 0.0 else None
+    residual = s.energy_residual
     fin = result.fin_angle[sel]
     return PowerSummary(
-        window=(float(t[i0]), float(t[i1])), mean_speed=speed, thrust=thrust, mechanical_power=p_m,
-        wake_power=float(np.mean(s.wake_power[sel])), drag_power=float(np.mean(s.drag_power[sel])),
-        damper_power=float(np.mean(s.damper_power[sel])), froude_efficiency=froude, cost_of_transport=cot,
-        energy_residual=float(np.mean(np.abs(residual))), energy_residual_max=float(np.max(np.abs(residual))),
-        energy_residual_mean=float(np.mean(residual)),
+        window=(t0, t1), mean_speed=speed, thrust=thrust, mechanical_power=p_m,
+        wake_power=mean(s.wake_power), drag_power=mean(s.drag_power),
+        damper_power=mean(s.damper_power), froude_efficiency=froude, cost_of_transport=cot,
+        energy_residual=mean(np.abs(residual)), energy_residual_max=float(np.max(np.abs(residual[sel]))),
+        energy_residual_mean=mean(residual),
         max_angle_of_attack=float(np.max(np.abs(s.angle_of_attack[sel]))),
         fin_joint_amplitude=0.5 * float(np.max(fin) - np.min(fin)),
         electrical_power=electrical)
