@@ -106,6 +106,9 @@ def test_cli_compare(sim_bag, tmp_path, capsys):
     report = tmp_path / "report"
     assert main(["compare", str(sim_bag), "--tank", str(PAPER), "--report", str(report)]) == 0
     assert (report / "report.md").is_file() and (report / "metrics.json").is_file()
+    # the bag's parameter set names its profile (load_parameters(): the default, calibrated)
+    assert "- run: bag run (parameters of profile 'calibrated')" in (report / "report.md").read_text()
+    assert json.loads((report / "metrics.json").read_text())["settings"]["run"]["profile"] == "calibrated"
     out = capsys.readouterr().out
     assert "cruise_speed" in out
     # A 10 s run is far from the 0.29 m/s cruise: a 1 % tolerance fails with exit status 1.

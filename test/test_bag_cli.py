@@ -55,6 +55,31 @@ def test_info_prints_what_ros2_bag_info_prints(capsys, bag_dir):
 
     assert status == 0 and "body.mass" not in out
     assert f"Parameters:        {len(PARAMETER_SPECS)} stored" in out
+    assert "no profile named" in out  # Parameters.defaults() is built on no profile
+
+
+@pytest.mark.parametrize("profile", ["paper", "physical"])
+def test_an_offline_bag_names_its_profile_to_every_reader(capsys, tmp_path, profile):
+    """``ucika simulate --profile NAME --bag``: the bag's parameter set says which profile it
+    was built on, in ``ucika bag info``, the reader, the metadata.yaml and the analysis."""
+    import yaml
+
+    from ucika_ros.analysis.bagdata import trajectory_from_bag
+    from ucika_ros.bag import open_bag
+    from ucika_ros.model.parameters import load_profile
+
+    bag_path = tmp_path / "sim"
+    status, _, _ = run(capsys, "simulate", "--profile", profile, "--duration", "1", "--rate", "20", "--bag",
+                       str(bag_path), "--no-progress")
+    assert status == 0
+    status, out, _ = run(capsys, "bag", "info", str(bag_path), "--no-parameters")
+    assert status == 0 and f"profile '{profile}'" in out
+    bag = open_bag(bag_path)
+    assert bag.parameters_profile == profile and bag.parameters == load_profile(profile).to_flat()
+    custom = yaml.safe_load((bag_path / "metadata.yaml").read_text())["rosbag2_bagfile_information"]["custom_data"]
+    assert custom["ucika_ros.parameters_profile"] == profile
+    traj = trajectory_from_bag(bag_path)
+    assert traj.meta["profile"] == profile and traj.meta["params"].profile == profile
 
 
 def test_export_csv(capsys, bag_dir, tmp_path):

@@ -69,7 +69,95 @@ def test_recorder_records_raw_messages_qos_and_parameters(ros_context, ros_execu
     assert bag.topics["/odom"].offered_qos_profiles[0]["reliability"] == "reliable"
     assert bag.parameters["body.mass"] == 4.12  # the recorder's own (no fish_sim here)
     assert bag.custom_data["ucika_ros.parameters_source"] == "own"
+    assert bag.parameters_profile == "calibrated"  # the recorder's own profile parameter
     assert all(m.publish_time > 0 for m in bag.messages())
+
+
+def test_recorder_labels_the_parameters_with_fish_sims_profile(ros_context, ros_executor, spin_until,
+                                                               tmp_path, capsys):
+    """fish_sim on the paper profile, the recorder on its default (calibrated): the bag's set
+    is fish_sim's, labelled paper, and every offline reader says so."""
+    from rclpy.parameter import Parameter
+
+    from ucika_ros.analysis.bagdata import trajectory_from_bag
+    from ucika_ros.bag.writer import PARAMETERS_PROFILE
+    from ucika_ros.model.parameters import load_parameters, load_profile
+    from ucika_ros.nodes.fish_sim import FishSim
+
+    sim = FishSim(context=ros_context, parameter_overrides=[
+        Parameter("profile", value="paper"), Parameter("real_time_factor", value=1.0)])
+    rec = _recorder(ros_context, tmp_path / "rec", discovery_period=0.05)
+    for node in (sim, rec):
+        ros_executor.add_node(node)
+    try:
+        assert spin_until(ros_executor, lambda: rec.writer.parameters and rec.writer.message_count > 50,
+                          timeout=20)
+    finally:
+        ros_executor.remove_node(rec)
+        rec.destroy_node()
+        sim.destroy_node()
+    bag = open_bag(tmp_path / "rec")
+    assert bag.custom_data["ucika_ros.parameters_source"] == "from fish_sim"
+    assert bag.custom_data[PARAMETERS_PROFILE] == "paper" and bag.parameters_profile == "paper"
+    paper = load_profile("paper")
+    assert bag.parameters == paper.to_flat() != load_profile("calibrated").to_flat()
+    (tmp_path / "params.yaml").write_text(bag.parameters_yaml)  # a params file naming its profile
+    assert load_parameters(tmp_path / "params.yaml").profile == "paper"
+    traj = trajectory_from_bag(tmp_path / "rec")
+    assert traj.meta["profile"] == "paper" and traj.meta["params"].profile == "paper"
+    assert main(["bag", "info", str(tmp_path / "rec"), "--no-parameters"]) == 0
+    assert "profile 'paper'" in capsys.readouterr().out
+
+
+def test_recorder_stores_no_profile_it_cannot_vouch_for(ros_context, ros_executor, spin_until, tmp_path):
+    """A parameters_from node whose ``profile`` is no shipped profile: its values are stored,
+    its label is not."""
+    from rclpy.node import Node
+
+    from ucika_ros.bag.writer import PARAMETERS_PROFILE
+    from ucika_ros.bridge.ros_parameters import model_declarations
+    from ucika_ros.model.parameters import load_profile
+
+    other = Node("not_fish_sim", context=ros_context)
+    other.declare_parameters("", model_declarations(base=load_profile("physical").replace({"body.mass": 4.5}),
+                                                    with_profile=False))
+    other.declare_parameter("profile", "tuna\n  body.mass: 99")
+    rec = _recorder(ros_context, tmp_path / "rec", discovery_period=0.05, parameters_from="not_fish_sim")
+    for node in (other, rec):
+        ros_executor.add_node(node)
+    try:
+        assert spin_until(ros_executor, lambda: bool(rec.writer.parameters), timeout=20)
+    finally:
+        ros_executor.remove_node(rec)
+        rec.destroy_node()
+        other.destroy_node()
+    bag = open_bag(tmp_path / "rec")
+    assert bag.custom_data["ucika_ros.parameters_source"] == "from not_fish_sim"
+    assert bag.parameters == load_profile("physical").replace({"body.mass": 4.5}).to_flat()
+    assert bag.parameters_profile is None and PARAMETERS_PROFILE not in bag.custom_data
+
+
+def test_recorder_refuses_a_node_that_lacks_model_parameters(ros_context, ros_executor, spin_until, tmp_path):
+    """A parameters_from node that declares only some model parameters: rclpy answers none of
+    them, so the recorder stores its own set (and says so), not the specs' defaults as that
+    node's."""
+    from rclpy.node import Node
+
+    other = Node("half_sim", context=ros_context)
+    other.declare_parameter("body.mass", 4.5)
+    rec = _recorder(ros_context, tmp_path / "rec", discovery_period=0.05, parameters_from="half_sim",
+                    profile="physical")
+    for node in (other, rec):
+        ros_executor.add_node(node)
+    try:
+        assert spin_until(ros_executor, lambda: bool(rec.writer.parameters), timeout=20)
+    finally:
+        ros_executor.remove_node(rec)
+        rec.destroy_node()
+        other.destroy_node()
+    bag = open_bag(tmp_path / "rec")
+    assert bag.custom_data["ucika_ros.parameters_source"] == "own"
+    assert bag.parameters_profile == "physical" and bag.parameters["body.mass"] != 4.5
 
 
 def test_recorder_refuses_an_existing_bag(ros_context, tmp_path):
@@ -132,6 +220,7 @@ def test_graph_run_records_a_bag(tmp_path):
     # The run stops when the monitor has the last odom; the recorder may be a tick behind.
     assert result.t[-1] - 0.1 <= stamps[-1] <= result.t[-1]
     assert bag.custom_data["ucika_ros.parameters_source"] == "from fish_sim"
+    assert bag.parameters_profile == "calibrated"
     from rosbags.highlevel import AnyReader
 
     with AnyReader([tmp_path / "graph"]) as reader:

@@ -15,8 +15,8 @@ from ucika_ros.bag import BagError, BagWriter, UnknownTypeError, open_bag, type_
 from ucika_ros.bag.codec import encode
 from ucika_ros.bag.typedefs import DELIMITER, share_directory
 from ucika_ros.bag.writer import (CUSTOM_DATA_PREFIX, PARAMETERS_ATTACHMENT,
-                                  PARAMETERS_METADATA, _SafeFile)
-from ucika_ros.model.parameters import Parameters
+                                  PARAMETERS_METADATA, PARAMETERS_PROFILE, _SafeFile)
+from ucika_ros.model.parameters import ParameterError, Parameters, load_parameters, load_profile
 
 ODOM = "nav_msgs/msg/Odometry"
 JOINT = "sensor_msgs/msg/JointState"
@@ -209,6 +209,40 @@ def test_parameters_are_stored_three_ways(tmp_path):
     with open(tmp_path / "p" / "p_0.mcap", "rb") as fh:
         record = next(m for m in make_reader(fh).iter_metadata() if m.name == PARAMETERS_METADATA)
     assert record.metadata["body.mass"] == "4.5"
+
+
+def test_the_parameters_carry_the_profile_they_were_built_on(tmp_path):
+    """A profile's set (Parameters.profile) or a flat set with ``profile=``: the params file in
+    the bag names it (and loads back to the same set with the same label), custom_data too;
+    a set without one names none."""
+    paper = load_profile("paper")
+    for name, params, profile in (("labelled", paper, None), ("flat", paper.to_flat(), "paper")):
+        with BagWriter(tmp_path / name) as writer:
+            writer.set_parameters(params, profile=profile)
+            writer.write("/odom", ODOM, odom_cdr(0), 0, 0)
+        bag = open_bag(tmp_path / name)
+        assert bag.parameters_profile == "paper" == writer.profile
+        assert bag.custom_data[PARAMETERS_PROFILE] == "paper"
+        (tmp_path / f"{name}.yaml").write_text(bag.parameters_yaml)
+        back = load_parameters(tmp_path / f"{name}.yaml")
+        assert back.profile == "paper" and back.to_flat() == paper.to_flat()
+    bag = open_bag(write_sample(tmp_path / "none", n=2, params=Parameters.defaults()))
+    assert bag.parameters_profile is None and PARAMETERS_PROFILE not in bag.custom_data
+    with BagWriter(tmp_path / "bad") as writer:
+        with pytest.raises(ParameterError, match="unknown profile"):
+            writer.set_parameters(paper, profile="tuna")
+        assert writer.parameters == {} and writer.profile is None  # nothing stored
+
+
+def test_the_profile_is_read_from_custom_data_and_only_a_shipped_one(tmp_path):
+    """A bag whose params file names no profile falls back to custom_data; a label that is
+    not a shipped profile (hostile or from elsewhere) is not passed on."""
+    for label, want in (("physical", "physical"), ("tuna\nbody.mass: 9", None), ("", None)):
+        path = tmp_path / f"b{len(label)}"
+        with BagWriter(path, parameters=Parameters.defaults()) as writer:
+            writer.set_custom_data(PARAMETERS_PROFILE, label)
+            writer.write("/odom", ODOM, odom_cdr(0), 0, 0)
+        assert open_bag(path).parameters_profile == want, label
 
 
 # ----------------------------------------------------------------- failures

@@ -3,7 +3,9 @@
 Times are the message header stamps (sim time when recorded with ``use_sim_time``), or the
 log times when a stamp is zero. The trajectory's clock starts where the bag's does (the
 first odom stamp is kept, not shifted to 0). The tail tip comes from the joint_states
-(theta1, theta3, fin angle) and the run's parameters stored in the bag (eqs. 9-10).
+(theta1, theta3, fin angle) and the run's parameters stored in the bag (eqs. 9-10);
+``meta["params"]`` is that set, labelled with the bag's profile, and ``meta["profile"]``
+the profile's name (None when the bag names none).
 """
 
 from __future__ import annotations
@@ -52,6 +54,7 @@ def trajectory_from_bag(path: str | Path, odom_topic: str | None = None,
     try:
         bag = open_bag(path)
         bag.require_messages()
+        profile = bag.parameters_profile
         odom_topic = bag.topic(odom_topic).name if odom_topic else find_topic(bag, "odom", "nav_msgs/msg/Odometry")
         if odom_topic is None:
             raise AnalysisError(f"bag '{path}' has no odom topic (nav_msgs/msg/Odometry); topics: "
@@ -87,7 +90,7 @@ def trajectory_from_bag(path: str | Path, odom_topic: str | None = None,
                 from ucika_ros.model.parameters import Parameters
 
                 flat = bag.parameters
-                params = Parameters(flat) if flat else None
+                params = Parameters(flat, profile=bag.parameters_profile) if flat else None
             except Exception:
                 params = None
             if params is not None:
@@ -109,7 +112,9 @@ def trajectory_from_bag(path: str | Path, odom_topic: str | None = None,
                     tail = tail_tip_from_angles(x, y, yaw, th1, th3, th4, params)
     except BagError as err:
         raise AnalysisError(str(err)) from None
-    meta = {"odom_topic": odom_topic, "fin_topic": fin_topic, "joints_topic": joints_topic}
+    # the profile the bag's parameter set was built on (None: not named), for reports
+    meta = {"odom_topic": odom_topic, "fin_topic": fin_topic, "joints_topic": joints_topic,
+            "profile": profile}
     if params is not None:
         meta["params"] = params
     return Trajectory(t=t, x=x, y=y, yaw=yaw, fin_angle=fin,

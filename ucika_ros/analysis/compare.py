@@ -392,7 +392,8 @@ def compare(run: Any, tank: Any, tolerances: str | Mapping[str, float] | None = 
     run_params = run_rec.meta.get("params")
     settings["run"] = {"window": [run_m.cruise_window_start, run_m.cruise_window_end],
                        "frequency": run_m.tail_beat_frequency,
-                       "profile": getattr(run_params, "profile", None) if run_params is not None else None}
+                       "profile": (getattr(run_params, "profile", None) if run_params is not None else None)
+                       or run_rec.meta.get("profile")}
     f_tank = tank_metrics.get("tail_beat_frequency")
     if f_tank:
         rel = (run_m.tail_beat_frequency - f_tank) / f_tank
@@ -671,8 +672,11 @@ def write_report(comp: Comparison, outdir: str | Path, fmt: str = "png", dpi: fl
     outdir.mkdir(parents=True, exist_ok=True)
     comp.settings["figures"] = {"format": fmt, "dpi": dpi}
     comp.figures = _figures(comp, outdir, fmt, dpi)
+    run_profile = (comp.settings.get("run") or {}).get("profile")
+    run_line = comp.run_label + (f" (parameters of profile '{run_profile}')"
+                                 if run_profile and not comp.run_label.startswith("model") else "")
     lines = ["# Run vs tank comparison", "",
-             f"- run: {comp.run_label}", f"- tank: {comp.tank_label}",
+             f"- run: {run_line}", f"- tank: {comp.tank_label}",
              f"- mode: {'steady state (phase-averaged cycles)' if comp.mode == 'steady' else 'from rest (aligned at the start of motion)'}",
              f"- result: {'PASS' if comp.ok else 'FAIL'}"
              + ("" if comp.tolerances else " (no tolerances given)"), ""]

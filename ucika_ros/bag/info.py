@@ -99,8 +99,10 @@ def format_info(bag: Bag, show_parameters: bool = True, count_gaps: bool = False
             lines.append(" " * width + text)
     params = bag.parameters
     if params:
+        profile = bag.parameters_profile
         row("Parameters", f"{len(params)} stored (MCAP metadata 'ucika_ros/parameters', "
-                          f"attachment 'parameters.yaml', custom_data)")
+                          f"attachment 'parameters.yaml', custom_data), "
+                          + (f"profile '{profile}'" if profile else "no profile named"))
         if show_parameters:
             name_width = max(len(n) for n in params)
             for name, value in params.items():

@@ -740,6 +740,26 @@ class Bag:
         return {k[len(CUSTOM_DATA_PREFIX):]: _parse_scalar(v)
                 for k, v in self.custom_data.items() if k.startswith(CUSTOM_DATA_PREFIX)}
 
+    @property
+    def parameters_profile(self) -> str | None:
+        """The profile (config/profiles/<name>.yaml) the run's parameter set was built on: the
+        ``profile`` line of the attachment, else ``custom_data``
+        ``ucika_ros.parameters_profile``; None if the bag names none or not a shipped one."""
+        from ucika_ros.bag.writer import PARAMETERS_PROFILE
+        from ucika_ros.model.parameters import PROFILE_NAMES, PROFILE_PARAMETER
+
+        text = self.parameters_yaml
+        if text:
+            try:
+                tree = bounded_yaml.load(text)
+                named = tree["/**"]["ros__parameters"].get(PROFILE_PARAMETER)
+            except Exception:  # not our params file: try custom_data
+                named = None
+            if isinstance(named, str) and named in PROFILE_NAMES:
+                return named
+        named = self.custom_data.get(PARAMETERS_PROFILE)
+        return named if named in PROFILE_NAMES else None
+
     def require_messages(self, topics: Iterable[str] | None = None) -> None:
         if self.message_count == 0:
             raise BagError(f"bag '{self.path}' holds no messages")

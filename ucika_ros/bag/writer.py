@@ -28,7 +28,7 @@ from ucika_ros.bag.errors import BagError
 from ucika_ros.bag.typedefs import type_info, normalize_type
 
 __all__ = ["BagWriter", "QosProfile", "DEFAULT_QOS", "qos_to_dicts", "qos_string",
-           "PARAMETERS_METADATA", "PARAMETERS_ATTACHMENT", "CUSTOM_DATA_PREFIX",
+           "PARAMETERS_METADATA", "PARAMETERS_ATTACHMENT", "CUSTOM_DATA_PREFIX", "PARAMETERS_PROFILE",
            "DEFAULT_CHUNK_SIZE"]
 
 #: mcap C++ writer's default chunk size, which rosbag2 uses.
@@ -36,6 +36,8 @@ DEFAULT_CHUNK_SIZE = 768 * 1024
 PARAMETERS_METADATA = "ucika_ros/parameters"
 PARAMETERS_ATTACHMENT = "parameters.yaml"
 CUSTOM_DATA_PREFIX = "ucika_ros.parameters."
+#: custom_data key of the profile (config/profiles/<name>.yaml) the parameter set was built on.
+PARAMETERS_PROFILE = "ucika_ros.parameters_profile"
 ROS_DISTRO = "jazzy"
 METADATA_VERSION = 9
 
@@ -200,7 +202,8 @@ class BagWriter:
     ``parameters`` (``Parameters`` or a flat dict of dotted names) is stored three ways: an
     MCAP metadata record ``ucika_ros/parameters``, an attachment ``parameters.yaml`` (a ROS
     params file) and ``custom_data`` entries ``ucika_ros.parameters.<name>`` of
-    metadata.yaml.
+    metadata.yaml. The profile the set was built on (``Parameters.profile``), when known, is
+    the params file's ``profile`` line and ``custom_data`` ``ucika_ros.parameters_profile``.
     """
 
     def __init__(self, path: str | os.PathLike, *, parameters: Any = None,
@@ -242,6 +245,7 @@ class BagWriter:
                     library=f"ucika_ros {ucika_ros.__version__}; {LIBRARY_IDENTIFIER}")
         self._header_end = self._file.tell()
         self.parameters: dict[str, Any] = {}
+        self.profile: str | None = None
         if parameters is not None:
             self._store_parameters(parameters)
 
@@ -270,23 +274,29 @@ class BagWriter:
         raise failure from None
 
     # -- parameters -----------------------------------------------------------------------
-    def set_parameters(self, parameters: Any) -> None:
-        """Store the run's parameter set (once; for a writer opened without one)."""
+    def set_parameters(self, parameters: Any, profile: str | None = None) -> None:
+        """Store the run's parameter set (once; for a writer opened without one). ``profile``
+        (a shipped profile's name) labels it, else ``parameters.profile`` if it has one."""
         if self.closed:
             raise BagError(f"bag '{self.path}' is closed")
         if self.parameters:
             raise BagError(f"bag '{self.path}' already holds a parameter set")
-        self._store_parameters(parameters)
+        self._store_parameters(parameters, profile)
 
-    def _store_parameters(self, parameters: Any) -> None:
-        from ucika_ros.model.parameters import Parameters, dump_parameters
+    def _store_parameters(self, parameters: Any, profile: str | None = None) -> None:
+        import dataclasses
+
+        from ucika_ros.model.parameters import Parameters, check_profile_name, dump_parameters
 
         if isinstance(parameters, Parameters):
             params_obj = parameters
         else:
             params_obj = Parameters(dict(parameters))
+        if profile is not None:
+            params_obj = dataclasses.replace(params_obj, profile=check_profile_name(profile))
         flat = params_obj.to_flat()
         self.parameters = dict(flat)
+        self.profile = params_obj.profile
         text = dump_parameters(params_obj, header="Parameters of the run recorded in this bag "
                                "(ROS 2 params file; ucika simulate --params FILE)")
         self._guard(self._writer.add_metadata, PARAMETERS_METADATA,
@@ -295,6 +305,8 @@ class BagWriter:
                     "application/yaml", text.encode())
         for name, value in flat.items():
             self._custom_data[CUSTOM_DATA_PREFIX + name] = _param_text(value)
+        if params_obj.profile is not None:
+            self._custom_data[PARAMETERS_PROFILE] = params_obj.profile
 
     # -- topics and messages --------------------------------------------------------------
     def add_topic(self, topic: str, type_name: str,

@@ -24,7 +24,10 @@
   timestamp DDS reports, as rosbag2 does.
 * The model parameter set goes into the bag: fetched from ``parameters_from`` (default
   ``fish_sim``) over its parameter services, else the recorder's own model parameters (from
-  the same ``--params-file``).
+  the same ``--params-file``), labelled with the ``profile`` it was built on (that node's
+  ``profile`` parameter, else the recorder's): the params file's ``profile`` line and
+  ``custom_data`` ``ucika_ros.parameters_profile``; ``ucika_ros.parameters_source`` says
+  where the set came from.
 * Chunks are flushed every ``flush_period`` wall seconds (0: only when full), so a killed
   recorder loses at most that much; ``ucika bag repair`` completes such a bag.
 """
@@ -47,7 +50,7 @@ from ucika_ros.bag.gaps import GAPS_PREFIX, STAMPED_TYPES, GridGaps, cdr_stamp_n
 from ucika_ros.bag.writer import DEFAULT_CHUNK_SIZE, BagWriter, QosProfile
 from ucika_ros.bridge.ros_parameters import (declare_model_parameters, make_validator, model_declarations,
                                              node_descriptor, parameters_from_node)
-from ucika_ros.model.parameters import PARAMETER_SPECS, ParameterError
+from ucika_ros.model.parameters import PARAMETER_SPECS, PROFILE_NAMES, PROFILE_PARAMETER, ParameterError
 from ucika_ros.nodes.drain import take_waiting
 from ucika_ros.nodes.runner import run_node
 
@@ -126,6 +129,7 @@ class Recorder(Node):
         self._params_done = False
         self._param_client = None
         self._param_future = None
+        self._fetched: dict | None = None  # the values fetched, while their profile is asked for
         self._param_source = str(self.get_parameter("parameters_from").value)
         self._last_flush = time.monotonic()
         self._flush_period = float(self.get_parameter("flush_period").value)
@@ -177,30 +181,56 @@ class Recorder(Node):
 
         try:
             values = future.result().values
+            if len(values) != len(PARAMETER_SPECS):
+                # rclpy answers nothing at all when one name is not declared
+                raise ValueError("it does not declare every model parameter")
             flat = {spec.name: parameter_value_to_python(v)
                     for spec, v in zip(PARAMETER_SPECS, values)}
             flat = {k: (float(v) if isinstance(v, int) and not isinstance(v, bool)
                         and isinstance(next(s.default for s in PARAMETER_SPECS if s.name == k), float)
                         else v) for k, v in flat.items() if v is not None}
-            self._store_parameters(flat, f"from {self._param_source}")
         except Exception as err:  # a node without these parameters: use ours
             self.get_logger().warn(f"parameters of '{self._param_source}' unusable ({err}); "
                                    "storing the recorder's own")
             self._store_own_parameters()
+            return
+        # Its profile is asked for on its own: a node without one still gives its values.
+        self._fetched = flat
+        try:
+            self._param_client.get_parameters([PROFILE_PARAMETER]).add_done_callback(self._on_profile)
+        except Exception:  # the service went away: the values without a label
+            self._store_parameters(flat, f"from {self._param_source}", None)
+
+    def _on_profile(self, future) -> None:
+        from rclpy.parameter import parameter_value_to_python
+
+        try:
+            values = future.result().values
+            profile = parameter_value_to_python(values[0]) if values else None
+        except Exception:  # no profile to be had: the values without a label
+            profile = None
+        if profile is not None and profile not in PROFILE_NAMES:
+            # a label we cannot vouch for: the values are stored, the label is not
+            self.get_logger().warn(f"'{self._param_source}' names profile {str(profile)[:80]!r}, not one "
+                                   f"of {', '.join(PROFILE_NAMES)}: its parameter set is stored "
+                                   "without a profile")
+            profile = None
+        self._store_parameters(self._fetched, f"from {self._param_source}", profile)
 
     def _store_own_parameters(self) -> None:
         try:
-            self._store_parameters(parameters_from_node(self).to_flat(), "own")
+            own = parameters_from_node(self)
+            self._store_parameters(own.to_flat(), "own", own.profile)
         except ParameterError as err:
             self.get_logger().error(f"cannot store the parameter set: {err}")
             self._params_done = True
 
-    def _store_parameters(self, flat: dict, source: str) -> None:
+    def _store_parameters(self, flat: dict, source: str, profile: str | None) -> None:
         if self._params_done or self.writer.closed:
             return
         self._params_done = True
         try:
-            self.writer.set_parameters(flat)
+            self.writer.set_parameters(flat, profile=profile)
             self.writer.set_custom_data("ucika_ros.parameters_source", source)
         except (BagError, ParameterError) as err:
             self.get_logger().error(f"cannot store the parameter set: {err}")
@@ -364,6 +394,8 @@ class Recorder(Node):
         """Store the parameters (if not yet), write the summary and metadata.yaml."""
         if self.writer.closed:
             return
+        if not self._params_done and self._fetched is not None:  # the profile did not come in time
+            self._store_parameters(self._fetched, f"from {self._param_source}", None)
         if not self._params_done:
             self._store_own_parameters()
         for topic, g in self.gaps.items():
