@@ -1,20 +1,24 @@
 """fish_sim + motor_driver with the package's parameter file.
 
     ros2 launch ucika_ros sim.launch.py
+    ros2 launch ucika_ros sim.launch.py profile:=paper
     ros2 launch ucika_ros sim.launch.py params_file:=/path/to/params.yaml motor_driver:=false
 
-Arguments: ``params_file`` (default ``share/ucika_ros/config/ucika1.yaml``), ``motor_driver``
-(start the motor driver, default true), ``namespace`` (default empty), ``use_sim_time``
-(default false), ``dds`` (``UCIKA_DDS`` for the nodes: empty, the default, leaves the
-choice to the nodes' rule: your DDS setup when you configured one, else the package's
-loopback-only profile; ``loopback`` or ``system`` force either; docs/nodes.md).
+Arguments: ``params_file`` (default ``share/ucika_ros/config/ucika1.yaml``), ``profile``
+(``paper``, ``physical`` or ``calibrated``: the nodes' ``profile`` parameter, which replaces
+the params file's ``profile`` line as ``ucika ... --profile`` does; the file's own values
+still win over the profile's; default empty: the file's line, else ``calibrated``),
+``motor_driver`` (start the motor driver, default true), ``namespace`` (default empty),
+``use_sim_time`` (default false), ``dds`` (``UCIKA_DDS`` for the nodes: empty, the default,
+leaves the choice to the nodes' rule: your DDS setup when you configured one, else the
+package's loopback-only profile; ``loopback`` or ``system`` force either; docs/nodes.md).
 """
 
 import os
 
 from ament_index_python.packages import get_package_share_directory
 from launch import LaunchDescription
-from launch.actions import DeclareLaunchArgument, SetEnvironmentVariable
+from launch.actions import DeclareLaunchArgument, OpaqueFunction, SetEnvironmentVariable
 from launch.conditions import IfCondition
 from launch.substitutions import EnvironmentVariable, LaunchConfiguration
 from launch_ros.actions import Node
@@ -22,23 +26,46 @@ from launch_ros.actions import Node
 PACKAGE = "ucika_ros"
 
 
-def generate_launch_description():
-    share = get_package_share_directory(PACKAGE)
-    params_file = LaunchConfiguration("params_file")
-    namespace = LaunchConfiguration("namespace")
-    use_sim_time = LaunchConfiguration("use_sim_time")
+def _nodes(context):
+    """The nodes, once the arguments are known: ``profile`` is passed only when it is given,
+    so that without it the params file's own ``profile`` line holds (a parameter given after
+    the file wins over the file's)."""
+    overrides = {"use_sim_time": LaunchConfiguration("use_sim_time")}
+    profile = context.launch_configurations.get("profile", "")
+    if profile:
+        overrides["profile"] = profile  # the nodes check the name (one line, exit status 2)
     common = {
         "package": PACKAGE,
-        "namespace": namespace,
+        "namespace": LaunchConfiguration("namespace"),
         "output": "screen",
-        "parameters": [params_file, {"use_sim_time": use_sim_time}],
+        "parameters": [LaunchConfiguration("params_file"), overrides],
     }
+    return [
+        Node(executable="fish_sim", name="fish_sim", **common),
+        Node(
+            executable="motor_driver",
+            name="motor_driver",
+            condition=IfCondition(LaunchConfiguration("motor_driver")),
+            **common,
+        ),
+    ]
+
+
+def generate_launch_description():
+    share = get_package_share_directory(PACKAGE)
     return LaunchDescription(
         [
             DeclareLaunchArgument(
                 "params_file",
                 default_value=os.path.join(share, "config", "ucika1.yaml"),
                 description="ROS 2 params file shared by the nodes",
+            ),
+            DeclareLaunchArgument(
+                "profile",
+                default_value="",
+                description="parameter profile of the nodes (paper, physical, calibrated; "
+                "config/profiles/<name>.yaml); replaces the params file's profile line; "
+                "empty: the file's",
             ),
             DeclareLaunchArgument(
                 "motor_driver", default_value="true", description="start motor_driver"
@@ -54,12 +81,6 @@ def generate_launch_description():
                 "loopback), 'loopback' or 'system'",
             ),
             SetEnvironmentVariable("UCIKA_DDS", LaunchConfiguration("dds")),
-            Node(executable="fish_sim", name="fish_sim", **common),
-            Node(
-                executable="motor_driver",
-                name="motor_driver",
-                condition=IfCondition(LaunchConfiguration("motor_driver")),
-                **common,
-            ),
+            OpaqueFunction(function=_nodes),
         ]
     )

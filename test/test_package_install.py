@@ -508,7 +508,7 @@ def test_launch_file_against_stub_launch_and_the_installed_share(venv, monkeypat
 
     kinds = {
         "launch": ["LaunchDescription"],
-        "launch.actions": ["DeclareLaunchArgument", "SetEnvironmentVariable"],
+        "launch.actions": ["DeclareLaunchArgument", "OpaqueFunction", "SetEnvironmentVariable"],
         "launch.conditions": ["IfCondition"],
         "launch.substitutions": ["EnvironmentVariable", "LaunchConfiguration"],
         "launch_ros": [],
@@ -525,7 +525,23 @@ def test_launch_file_against_stub_launch_and_the_installed_share(venv, monkeypat
     module = importlib.util.module_from_spec(spec)
     spec.loader.exec_module(module)
     (entities,) = module.generate_launch_description().args
-    nodes = [e for e in entities if type(e).__name__ == "Node"]
+    # The nodes are made once the arguments are known (OpaqueFunction): `profile` is passed
+    # to them only when given, after the params file so that it replaces the file's line.
+    (opaque,) = [e for e in entities if type(e).__name__ == "OpaqueFunction"]
+
+    def nodes_for(**arguments):
+        context = types.SimpleNamespace(launch_configurations=arguments)
+        return opaque.kwargs["function"](context)
+
+    for given in ("paper", "physical"):
+        for node in nodes_for(profile=given):
+            file_, overrides = node.kwargs["parameters"]
+            assert file_.args == ("params_file",) and overrides["profile"] == given
+            assert overrides["use_sim_time"].args == ("use_sim_time",)
+    for arguments in ({"profile": ""}, {}):
+        for node in nodes_for(**arguments):
+            assert "profile" not in node.kwargs["parameters"][1]   # the file's line holds
+    nodes = nodes_for()
     assert {n.kwargs["executable"] for n in nodes} == {"fish_sim", "motor_driver"}
     assert all(n.kwargs["package"] == PACKAGE for n in nodes)
     assert {n.kwargs["executable"] for n in nodes} <= set(CONSOLE_SCRIPTS)
@@ -541,3 +557,8 @@ def test_launch_file_against_stub_launch_and_the_installed_share(venv, monkeypat
     (env_action,) = [e for e in entities if type(e).__name__ == "SetEnvironmentVariable"]
     assert env_action.args[0] == "UCIKA_DDS" and env_action.args[1].args == ("dds",)
     assert defaults["dds"].args == ("UCIKA_DDS",) and defaults["dds"].kwargs == {"default_value": ""}
+    assert defaults["profile"] == ""
+    from ucika_ros.model.parameters import PROFILE_NAMES
+
+    (profile_arg,) = [e for e in entities if type(e).__name__ == "DeclareLaunchArgument" and e.args[0] == "profile"]
+    assert all(name in profile_arg.kwargs["description"] for name in PROFILE_NAMES)
