@@ -39,12 +39,11 @@
   <exec_depend>python3-tqdm</exec_depend>
   <!-- compiles the model's hot path (ucika_ros/model/jit.py); without it the same code runs as plain Python -->
   <exec_depend>python3-numba</exec_depend>
-  <!-- rosdep has no python3-mcap key; the `mcap-ros2-support` key (pip) pulls in `mcap`. -->
+  <!-- rosdep has no python3-mcap key; the `mcap-ros2-support` key (pip) pulls in `mcap`, and
+       mcap requires `zstandard` and `lz4`, which the bag reader also imports (it inflates
+       chunks itself, within limits). rosdep has no key for either (rosdistro's
+       rosdep/python.yaml as of 2026-08, commit 8468e88), so they come with this one. -->
   <exec_depend>mcap-ros2-support</exec_depend>
-  <!-- the bag reader inflates chunks itself, within limits (mcap pulls both in from PyPI);
-       the keys are the Debian package names -->
-  <exec_depend>python3-zstandard</exec_depend>
-  <exec_depend>python3-lz4</exec_depend>
 
   <test_depend>python3-pytest</test_depend>
   <test_depend>python3-hypothesis</test_depend>

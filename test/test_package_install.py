@@ -57,9 +57,17 @@ PYTHON_LIBS = {
     "numba": ("python3-numba", "numba"),
     "mcap": ("mcap-ros2-support", "mcap"),  # rosdep has no python3-mcap; mcap-ros2-support pulls it
     "mcap_ros2": ("mcap-ros2-support", "mcap-ros2-support"),
-    "numba": ("python3-numba", "numba"),
-    "zstandard": ("python3-zstandard", "zstandard"),
-    "lz4": ("python3-lz4", "lz4"),
+    # no rosdep key exists for either; mcap (pulled by mcap-ros2-support) requires both
+    "zstandard": ("mcap-ros2-support", "zstandard"),
+    "lz4": ("mcap-ros2-support", "lz4"),
+}
+# The non-ROS rosdep keys of package.xml, each checked to exist, with an Ubuntu noble (Jazzy's
+# platform) rule, in rosdistro's rosdep/python.yaml (github.com/ros/rosdistro, commit
+# 8468e88ccd52, 2026-08-22). `rosdep install` stops at the first key it cannot resolve, so a
+# new key must be checked there before it is added here.
+CHECKED_ROSDEP_KEYS = {
+    "python3-numpy", "python3-scipy", "python3-yaml", "python3-matplotlib", "python3-tqdm",
+    "python3-numba", "mcap-ros2-support", "python3-pytest", "python3-hypothesis", "python3-rosbags-pip",
 }
 # ROS packages that are Python modules themselves (no .msg/.srv submodule).
 ROS_PYTHON_PACKAGES = {
@@ -123,6 +131,17 @@ def test_package_xml_is_format_3_ament_python():
 def test_package_xml_lists_required_exec_depends():
     exec_depends = {e.text for e in _package_xml().findall("exec_depend")}
     assert REQUIRED_EXEC_DEPENDS <= exec_depends, REQUIRED_EXEC_DEPENDS - exec_depends
+
+
+def test_every_rosdep_key_was_checked_against_rosdistro():
+    """Keys that are not ROS packages must be rosdistro keys (python3-zstandard and python3-lz4,
+    Debian's package names, are not: rosdep install failed on them)."""
+    root = _package_xml()
+    keys = {e.text.strip() for tag in ("depend", "exec_depend", "build_depend", "test_depend")
+            for e in root.findall(tag)}
+    python_keys = {k for k in keys if k.startswith("python3-") or k in {v[0] for v in PYTHON_LIBS.values()}}
+    assert python_keys <= CHECKED_ROSDEP_KEYS, sorted(python_keys - CHECKED_ROSDEP_KEYS)
+    assert {v[0] for v in PYTHON_LIBS.values()} <= CHECKED_ROSDEP_KEYS
 
 
 def test_every_import_has_a_dependency():
