@@ -114,3 +114,17 @@ def test_a_tick_that_cannot_be_published_raises_before_any_bytes():
         serialized.fill(-1, state, kin, (0.0, 0.0, 0.0))
     with pytest.raises(ValueError):
         serialized.fill(2**31 * 10**9, state, kin, (0.0, 0.0, 0.0))  # beyond builtin_interfaces/Time
+
+
+def test_layouts_built_one_after_another_find_their_fields():
+    """The serializer's spare bytes keep what earlier serialisations left there (sentinels of
+    earlier layouts included): every layout draws its own sentinels and searches only the
+    message, so building many in a row never fails nor finds a field in padding."""
+    for _ in range(30):
+        serialized = messages.SerializedSimMessages(messages.SimMessageCache())
+        for (topic, layout) in serialized._layouts:
+            assert layout.size > 4, topic
+    stamp_ns, state, kin, sample = next(_random_ticks(1, seed=8))
+    want = messages.SimMessageCache().fill(stamp_ns, state, kin, sample)
+    for (topic, msg), (_, data) in zip(want, serialized.fill(stamp_ns, state, kin, sample)):
+        assert deserialize_message(data, type(msg)) == deserialize_message(serialize_message(msg), type(msg)), topic

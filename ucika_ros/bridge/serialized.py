@@ -20,6 +20,7 @@ it cannot locate unambiguously (then the caller publishes the message objects in
 from __future__ import annotations
 
 import operator
+import random
 import re
 import struct
 from typing import Any, Sequence
@@ -81,19 +82,30 @@ def _set(parent: Any, name: str, index: int | None, value: Any) -> None:
         getattr(parent, name)[index] = value
 
 
-def _sentinel(kind: str, k: int) -> int | float:
-    """A value whose bytes are unlikely to be anywhere in a template (k: the field's number)."""
-    if kind in ("double", "float"):
-        return -1.0 - (k + 1) / 1024.0 if kind == "float" else -123456.7890123 - k * 1.0e-3
-    bits = {"int8": 7, "uint8": 8, "int16": 15, "uint16": 16}.get(kind, 31)
-    return (0x5A3C1E2D + 977 * k) % (1 << bits) if bits > 8 else (0x5A + k) % (1 << bits)
+def _sentinels(kinds: Sequence[str], rng: random.Random) -> list[int | float]:
+    """Distinct values, one per field, drawn afresh for each layout: padding bytes keep what
+    earlier serialisations left in the serializer's memory, their sentinels included."""
+    out: list[int | float] = []
+    seen: set = set()
+    for kind in kinds:
+        while True:
+            if kind in ("double", "float"):
+                value = -float(rng.randrange(1 << 20, 1 << 23)) - rng.randrange(1, 1 << 20) / (1 << 20)
+            else:
+                bits = {"int8": 7, "uint8": 8, "int16": 15, "uint16": 16}.get(kind, 31)
+                value = rng.randrange(1 << (bits - 1), 1 << bits)
+            if value not in seen:
+                seen.add(value)
+                out.append(value)
+                break
+    return out
 
 
 def _decoded_length(data: bytes, msg_type: type) -> int:
     """The length of the message in ``data``: the shortest prefix that decodes to the same
     message. ``serialize_message`` can return a few bytes more than the middleware sends for
-    the same message (rmw_fastrtps: 4 after a JointState's empty ``effort``), and strict
-    readers (rosbags) refuse a message with bytes left over."""
+    the same message (rmw_fastrtps: 4 after a JointState's empty ``effort``), uninitialised;
+    strict readers (rosbags) refuse a message with bytes left over."""
     from rclpy.serialization import deserialize_message
 
     whole = deserialize_message(data, msg_type)
@@ -126,23 +138,44 @@ class FixedLayout:
             raise LayoutError("the serialized template has no encapsulation header")
         # CDR's encapsulation header: the low bit of the second byte says little-endian.
         order = "<" if base[1] & 1 else ">"
-        located = []  # (offset, format char, position in fields)
         resolved = [_resolve(template, path) for path in self.fields]
-        sentinels = [_sentinel(kind, k) for k, (*_, kind) in enumerate(resolved)]
-        for k, (path, (parent, name, index, kind)) in enumerate(zip(self.fields, resolved)):
-            original = _get(parent, name, index)
-            _set(parent, name, index, sentinels[k])
+        rng = random.Random()
+        for attempt in range(4):  # a sentinel can occur by chance in padding: try others
+            sentinels = _sentinels([kind for *_, kind in resolved], rng)
             try:
-                probe = serialize_message(template)
-            finally:
-                _set(parent, name, index, original)
-            # Padding bytes are not initialised by the serializer (they differ from one
-            # serialisation to the next), so the field is found by its value, once, where
-            # the template does not have it; the check below decodes the result.
+                located = self._locate(template, resolved, sentinels, base, order)
+                break
+            except LayoutError:
+                if attempt == 3:
+                    raise
+        self._finish(template, resolved, sentinels, base, order, located)
+
+    def _locate(self, template, resolved, sentinels, base, order) -> list:
+        """(offset, format char, field number) of each field, by its sentinel."""
+        from rclpy.serialization import serialize_message
+
+        located = []
+        # Every field at once gets a sentinel of its own; one serialisation then shows where
+        # each lies: the one place its bytes occur. (Padding bytes are not initialised by
+        # the serializer, so the fields are found by their values, not by a difference to
+        # the template; _verify decodes the result.)
+        originals = [_get(parent, name, index) for parent, name, index, _ in resolved]
+        try:
+            for (parent, name, index, _), value in zip(resolved, sentinels):
+                _set(parent, name, index, value)
+            probe = serialize_message(template)
+        finally:
+            for (parent, name, index, _), value in zip(resolved, originals):
+                _set(parent, name, index, value)
+        if len(probe) != len(base):
+            raise LayoutError(f"{self.msg_type.__name__}: the layout depends on the values")
+        # Search the message only: the bytes after it are uninitialised memory, which can hold
+        # the sentinels themselves (freed copies of the message's C struct).
+        probe = probe[:_decoded_length(probe, self.msg_type)]
+        for k, (path, (*_, kind)) in enumerate(zip(self.fields, resolved)):
             packed = struct.pack(order + _FORMATS[kind], sentinels[k])
             at = probe.find(packed)
-            if at < 0 or probe.find(packed, at + 1) >= 0 or base.find(packed) >= 0 \
-                    or len(probe) != len(base):
+            if at < 0 or probe.find(packed, at + 1) >= 0:
                 raise LayoutError(f"{self.msg_type.__name__}.{path}: not found at one place in "
                                   "the serialized bytes")
             located.append((at, _FORMATS[kind], k))
@@ -150,6 +183,9 @@ class FixedLayout:
         for (a, fa, _), (b, _, _) in zip(located, located[1:]):
             if b < a + struct.calcsize(order + fa):
                 raise LayoutError(f"{self.msg_type.__name__}: two fields overlap at byte {b}")
+        return located
+
+    def _finish(self, template, resolved, sentinels, base, order, located) -> None:
         # Runs of adjacent fields: one struct.pack_into each.
         runs: list[list] = []
         for at, fmt, k in located:
