@@ -275,7 +275,7 @@ def test_publish_rate_and_fixed_step_change_at_run_time(ros_context, ros_executo
 def test_an_idle_fish_sim_as_fast_as_possible_does_not_spin(ros_context, ros_executor, nodes, spin_until, idle):
     """docs/faults.md F30: as fast as possible (real_time_factor 0) the update timer had
     period 0, so a paused, waiting or finished fish_sim took a whole core doing nothing.
-    Idle, its timer slows to WAIT_CLOCK_PERIOD; what ends the idleness restores it at once."""
+    Idle, its timer slows to IDLE_PERIOD; what ends the idleness restores it at once."""
     import time
 
     params = {"paused": {"start_paused": True}, "waiting for tail_actuation": {"wait_for_actuation": True},
@@ -288,7 +288,7 @@ def test_an_idle_fish_sim_as_fast_as_possible_does_not_spin(ros_context, ros_exe
     spin_until(ros_executor, lambda: False, timeout=1.5)
     used = (time.process_time() - cpu) / (time.monotonic() - wall)
     assert used < 0.3, f"{idle}: {used:.0%} of a core while idle"
-    assert sim.timer.timer_period_ns == round(sim.WAIT_CLOCK_PERIOD * NS)
+    assert sim.timer.timer_period_ns == round(sim.IDLE_PERIOD * NS)
     t_idle = sim.t_ns
     if idle == "paused":
         res = _call(ros_executor, spin_until, col, SetBool, "/fish_sim/pause", SetBool.Request(data=False))
@@ -298,4 +298,4 @@ def test_an_idle_fish_sim_as_fast_as_possible_does_not_spin(ros_context, ros_exe
     else:
         sim.set_parameters([Parameter("end_time", value=1.0)])
     assert spin_until(ros_executor, lambda: sim.t_ns >= t_idle + NS // 2, timeout=5)
-    assert sim.timer.timer_period_ns in (0, round(sim.WAIT_CLOCK_PERIOD * NS))
+    assert sim.timer.timer_period_ns in (0, round(sim.IDLE_PERIOD * NS))

@@ -241,6 +241,9 @@ class FishSim(Node):
     MAX_ACTUATION_BYTES = 64 * MAX_ACTUATION_POINTS + 4096
     #: While waiting for tail_actuation, /clock is re-published this often [wall s].
     WAIT_CLOCK_PERIOD = 0.2
+    #: The update timer's period while there is nothing to do, as fast as possible [wall s]:
+    #: a fraction of WAIT_CLOCK_PERIOD, so the re-published /clock keeps its pace.
+    IDLE_PERIOD = 0.05
 
     def __init__(self, node_name: str = "fish_sim", **kwargs):
         super().__init__(node_name, **kwargs)
@@ -343,13 +346,13 @@ class FishSim(Node):
     def _timer_period(self) -> float:
         """5 ms when paced; as fast as possible, 0 (every executor cycle), except while there
         is nothing to do (waiting for tail_actuation, paused, stopped, finished): then
-        WAIT_CLOCK_PERIOD, so idle callbacks do not take every executor cycle from the
-        others, and what ends the wait (new actuation, ~/pause, ~/reset) sets 0 again."""
+        IDLE_PERIOD, so idle callbacks do not take every executor cycle from the others, and
+        what ends the wait (new actuation, ~/pause, ~/reset) sets 0 again."""
         if self._rtf != 0.0:
             return 0.005
         idle = (self.paused or self.failure is not None or self.finished
                 or self.waiting and not self._can_step(self.dt_ns))
-        return self.WAIT_CLOCK_PERIOD if idle else 0.0
+        return self.IDLE_PERIOD if idle else 0.0
 
     def _retime(self) -> None:
         """Set the timer's period to what the state asks (_timer_period)."""
