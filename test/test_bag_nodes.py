@@ -109,6 +109,20 @@ def test_recorder_labels_the_parameters_with_fish_sims_profile(ros_context, ros_
     assert "profile 'paper'" in capsys.readouterr().out
 
 
+def _record_parameters_of(other, rec, ros_executor, spin_until, path):
+    """Spin the recorder until it has stored a parameter set (from ``other``), close it,
+    destroy both nodes; the bag."""
+    for node in (other, rec):
+        ros_executor.add_node(node)
+    try:
+        assert spin_until(ros_executor, lambda: bool(rec.writer.parameters), timeout=20)
+    finally:
+        ros_executor.remove_node(rec)
+        rec.destroy_node()
+        other.destroy_node()
+    return open_bag(path)
+
+
 def test_recorder_stores_no_profile_it_cannot_vouch_for(ros_context, ros_executor, spin_until, tmp_path):
     """A parameters_from node whose ``profile`` is no shipped profile: its values are stored,
     its label is not."""
@@ -123,15 +137,7 @@ def test_recorder_stores_no_profile_it_cannot_vouch_for(ros_context, ros_executo
                                                     with_profile=False))
     other.declare_parameter("profile", "tuna\n  body.mass: 99")
     rec = _recorder(ros_context, tmp_path / "rec", discovery_period=0.05, parameters_from="not_fish_sim")
-    for node in (other, rec):
-        ros_executor.add_node(node)
-    try:
-        assert spin_until(ros_executor, lambda: bool(rec.writer.parameters), timeout=20)
-    finally:
-        ros_executor.remove_node(rec)
-        rec.destroy_node()
-        other.destroy_node()
-    bag = open_bag(tmp_path / "rec")
+    bag = _record_parameters_of(other, rec, ros_executor, spin_until, tmp_path / "rec")
     assert bag.custom_data["ucika_ros.parameters_source"] == "from not_fish_sim"
     assert bag.parameters == load_profile("physical").replace({"body.mass": 4.5}).to_flat()
     assert bag.parameters_profile is None and PARAMETERS_PROFILE not in bag.custom_data
@@ -147,15 +153,7 @@ def test_recorder_refuses_a_node_that_lacks_model_parameters(ros_context, ros_ex
     other.declare_parameter("body.mass", 4.5)
     rec = _recorder(ros_context, tmp_path / "rec", discovery_period=0.05, parameters_from="half_sim",
                     profile="physical")
-    for node in (other, rec):
-        ros_executor.add_node(node)
-    try:
-        assert spin_until(ros_executor, lambda: bool(rec.writer.parameters), timeout=20)
-    finally:
-        ros_executor.remove_node(rec)
-        rec.destroy_node()
-        other.destroy_node()
-    bag = open_bag(tmp_path / "rec")
+    bag = _record_parameters_of(other, rec, ros_executor, spin_until, tmp_path / "rec")
     assert bag.custom_data["ucika_ros.parameters_source"] == "own"
     assert bag.parameters_profile == "physical" and bag.parameters["body.mass"] != 4.5
 
