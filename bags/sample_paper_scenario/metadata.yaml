@@ -231,6 +231,7 @@ rosbag2_bagfile_information:
     ucika_ros.parameters.body.yaw_inertia: '0.299'
     ucika_ros.parameters.body.semi_axis_vertical: '0.075'
     ucika_ros.parameters.body.semi_axis_horizontal: '0.06'
+    ucika_ros.parameters.body.semi_axis_length: '0.213'
     ucika_ros.parameters.body.nose_length: '0.213'
     ucika_ros.parameters.body.area_x: '0.014'
     ucika_ros.parameters.body.area_y: '0.078'
@@ -239,10 +240,12 @@ rosbag2_bagfile_information:
     ucika_ros.parameters.fin.span: '0.17'
     ucika_ros.parameters.fin.half_chord: '0.028'
     ucika_ros.parameters.fin.spring_stiffness: '9.62'
+    ucika_ros.parameters.fin.stall_angle: '0.2617993877991494'
     ucika_ros.parameters.fin.damping: '0.0'
     ucika_ros.parameters.motor.amplitude: '0.1308996938995747'
     ucika_ros.parameters.motor.curve_slope: '-0.366'
     ucika_ros.parameters.motor.curve_intercept: '2.667'
+    ucika_ros.parameters.motor.efficiency: '0.0'
     ucika_ros.parameters.fluid.density: '998.0'
     ucika_ros.parameters.drag.cx: '0.4'
     ucika_ros.parameters.drag.cy: '0.85'
@@ -250,6 +253,11 @@ rosbag2_bagfile_information:
     ucika_ros.parameters.interpretation.drag_frame: world
     ucika_ros.parameters.interpretation.fin_moment_arm: centre_of_mass
     ucika_ros.parameters.interpretation.fin_inertia: absolute
+    ucika_ros.parameters.interpretation.fin_added_mass: implicit
+    ucika_ros.parameters.interpretation.body_yaw_moment: printed
+    ucika_ros.parameters.physics.body_added_mass: 'false'
+    ucika_ros.parameters.physics.fin_aspect_ratio: 'false'
+    ucika_ros.parameters.physics.lift_stall: 'false'
     ucika_ros.parameters.integrator.method: rkf45
     ucika_ros.parameters.integrator.rtol: '0.001'
     ucika_ros.parameters.integrator.atol: 1e-05
@@ -257,4 +265,5 @@ rosbag2_bagfile_information:
     ucika_ros.parameters.integrator.max_step: '0.05'
     ucika_ros.parameters.scenario.duration: '40.0'
     ucika_ros.parameters.scenario.torque: '4.554644808743169'
+    ucika_ros.parameters_profile: paper
   ros_distro: jazzy
