@@ -299,3 +299,24 @@ def test_an_idle_fish_sim_as_fast_as_possible_does_not_spin(ros_context, ros_exe
         sim.set_parameters([Parameter("end_time", value=1.0)])
     assert spin_until(ros_executor, lambda: sim.t_ns >= t_idle + NS // 2, timeout=5)
     assert sim.timer.timer_period_ns in (0, round(sim.IDLE_PERIOD * NS))
+
+
+def test_pruning_keeps_what_is_still_needed_and_bounds_the_buffer():
+    from ucika_ros.nodes.fish_sim import TrajectoryBuffer
+
+    buf = TrajectoryBuffer()
+    msg = _trajectory(0, 20 * NS)  # 2001 points, 10 ms apart
+    times = [messages.stamp_to_ns(msg.header.stamp) + messages.duration_to_ns(p.time_from_start)
+             for p in msg.points]
+    buf.replace(times, [(p.positions[0], p.velocities[0], p.accelerations[0]) for p in msg.points])
+    probes = [t * 1e-9 for t in range(0, 20 * NS, 7_777_777)]
+    before = {t: buf(t) for t in probes}
+    for t_ns in range(0, 20 * NS, 20_000_000):  # fish_sim prunes at every tick
+        buf.prune(t_ns)
+        assert buf.start_ns <= t_ns
+        assert sum(1 for t in buf.times if t <= t_ns) <= TrajectoryBuffer.PRUNE_BATCH + 1
+        if t_ns % NS == 0:  # what is still needed is interpolated as before
+            for t in probes:
+                if t * 1e9 >= t_ns:
+                    assert buf(t) == before[t]
+    assert len(buf.times) < 2001

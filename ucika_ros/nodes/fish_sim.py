@@ -145,10 +145,14 @@ class TrajectoryBuffer:
         self.samples = self.samples[:cut] + list(samples)
         self._arrays = None
 
+    #: prune() drops points only once this many are no longer needed: each drop rebuilds the
+    #: arrays the compiled steps read, and fish_sim prunes at every publish tick.
+    PRUNE_BATCH = 256
+
     def prune(self, before_ns: int) -> None:
-        """Drop points no longer needed for times >= before_ns."""
+        """Drop points no longer needed for times >= before_ns (in batches of PRUNE_BATCH)."""
         i = bisect.bisect_right(self.times, before_ns) - 1
-        if i > 0:
+        if i >= self.PRUNE_BATCH:
             del self.times[:i]
             del self.samples[:i]
             self._arrays = None
