@@ -511,6 +511,10 @@ class FishSim(Node):
             self.buffer.rest_before_start = True  # at rest until the first point
         self.driver_seen = True
         self._retime()  # a wait may be over
+        if self._rtf == 0.0 and self.waiting and self._can_step(self.dt_ns):
+            # As fast as possible, go on in this callback (bounded by AFAP_BUDGET, as the
+            # timer's): one executor cycle per horizon of the driver less.
+            self.update()
 
     def _actuation(self):
         return self.buffer if self.driver_seen else _at_rest
