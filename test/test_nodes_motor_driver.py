@@ -230,6 +230,22 @@ def test_a_first_trajectory_outrun_is_started_again_further_ahead(graph, spin_un
     assert messages.stamp_to_ns(harness.msgs[-1].header.stamp) == 100 * NS + MAX_START_LEAD_NS
 
 
+def test_the_driver_listens_to_joint_states_only_while_a_start_may_need_them(graph, spin_until):
+    """joint_states (50 Hz) is what a (re)start continues from: the driver listens until
+    fish_sim runs on its trajectory, and again once fish_sim waits (a repeated /clock)."""
+    driver, harness, ex = graph
+    assert driver._joint_sub is not None
+    harness.torque.publish(Float64(data=2.0))
+    assert spin_until(ex, lambda: harness.msgs)
+    harness.send_clock(driver.last_effect_ns + 20_000_000)  # fish_sim runs on our points
+    assert spin_until(ex, lambda: driver._joint_sub is None)
+    t = driver.clock_ns
+    for _ in range(3):  # waiting: fish_sim re-publishes the same clock
+        harness.send_clock(t)
+        spin_until(ex, lambda: False, timeout=0.05)
+    assert spin_until(ex, lambda: driver._joint_sub is not None)
+
+
 def test_command_flood_cannot_run_the_horizon_away(graph, spin_until):
     driver, harness, ex = graph
     harness.torque.publish(Float64(data=2.0))

@@ -153,9 +153,10 @@ class MotorDriver(Node):
         self.joint: tuple[int, float, float] | None = None  # (stamp, theta1, rate) measured
         self.joint_state_timeout = 1.0  # s of wall time a restart waits for joint_states
         # fish_sim latches joint_states: a (re)started driver gets the tail's last state at once.
-        self.create_subscription(JointState, "joint_states", self.on_joint_states,
-                                 QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE,
-                                            durability=DurabilityPolicy.TRANSIENT_LOCAL))
+        # Only a start needs it, so the driver listens until fish_sim runs on its trajectory
+        # and again while fish_sim waits (_listen_to_joints): not 50 callbacks per sim second.
+        self._joint_sub = None
+        self._listen_to_joints(True)
         self._deferred_start: tuple[float, float] | None = None  # (omega, since) waiting for joint_states
         self.create_subscription(Clock, "/clock", self.on_clock,
                                  # depth 1: always the latest clock, however far behind
@@ -285,6 +286,8 @@ class MotorDriver(Node):
                 self._start(2.0 * math.pi * self.curve.frequency(self.command))
             return  # at t > 0: the next clock tells whether fish_sim runs or waits
         if t == self.clock_ns:
+            if self._stuck[2] >= 2:  # the third time: fish_sim waits (it re-publishes /clock)
+                self._listen_to_joints(True)  # a restart may need the tail's state
             if self.sent_end_ns is None and self.command is not None:
                 self._stuck = (t, self._stuck[1], self._stuck[2] + 1)
                 self._start(2.0 * math.pi * self.curve.frequency(self.command))  # it waits
@@ -311,12 +314,25 @@ class MotorDriver(Node):
         if self.sent_end_ns is not None and t > self.sent_end_ns and self.command is not None:
             self._outrun()
             return
+        if self.last_effect_ns is not None and self.last_effect_ns < t <= (self.sent_end_ns or -1):
+            self._listen_to_joints(False)  # fish_sim runs on our trajectory
         if self.sent_end_ns is not None and self.sent_end_ns - t < self.low_water_ns:
             if self.pending_omega is not None:
                 omega, self.pending_omega = self.pending_omega, None
                 self._apply(omega)
             else:
                 self._publish(self.sent_end_ns, _ceil(t + self.horizon_ns, self.grid_ns))
+
+    def _listen_to_joints(self, listen: bool) -> None:
+        if listen and self._joint_sub is None:
+            self.joint = None  # what comes now is the tail as it is
+            self._joint_sub = self.create_subscription(
+                JointState, "joint_states", self.on_joint_states,
+                QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE,
+                           durability=DurabilityPolicy.TRANSIENT_LOCAL))
+        elif not listen and self._joint_sub is not None:
+            self.destroy_subscription(self._joint_sub)
+            self._joint_sub = None
 
     def on_joint_states(self, msg: JointState) -> None:
         """The measured link-1 angle (fish_sim's joint_states): where a (re)started
