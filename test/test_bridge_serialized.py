@@ -128,3 +128,36 @@ def test_layouts_built_one_after_another_find_their_fields():
     want = messages.SimMessageCache().fill(stamp_ns, state, kin, sample)
     for (topic, msg), (_, data) in zip(want, serialized.fill(stamp_ns, state, kin, sample)):
         assert deserialize_message(data, type(msg)) == deserialize_message(serialize_message(msg), type(msg)), topic
+
+
+@pytest.mark.parametrize("points", [1, 2, 11, 51, 64])
+def test_serialized_trajectories_decode_as_joint_trajectory(points):
+    """motor_driver's tail_actuation as bytes: the message joint_trajectory builds, for
+    rclpy and for rosbags (strict), whatever the stamp and the point times."""
+    from trajectory_msgs.msg import JointTrajectory
+
+    serialized = messages.SerializedTrajectories()
+    rng = random.Random(points)
+    for _ in range(20):
+        stamp = rng.randrange(0, 2**31 - 1) * 10**9 + rng.randrange(10**9)
+        times = sorted(stamp + rng.randrange(0, 10**10) for _ in range(points))
+        samples = [(rng.uniform(-0.2, 0.2), rng.uniform(-3, 3), rng.uniform(-40, 40)) for _ in range(points)]
+        data = serialized(stamp, times, samples)
+        assert isinstance(data, bytes)
+        want = messages.joint_trajectory(stamp, times, samples)
+        assert deserialize_message(data, JointTrajectory) == \
+            deserialize_message(serialize_message(want), JointTrajectory)
+        decoded = ROSBAGS.deserialize_cdr(data, "trajectory_msgs/msg/JointTrajectory")
+        assert [p.positions[0] for p in decoded.points] == [s[0] for s in samples]
+
+
+def test_serialized_trajectories_refuse_what_joint_trajectory_refuses():
+    serialized = messages.SerializedTrajectories(max_points=4)
+    with pytest.raises(messages.NonFiniteError):
+        serialized(0, [0, 1], [(0.0, math.nan, 0.0), (0.0, 0.0, 0.0)])
+    with pytest.raises(ValueError):
+        serialized(10, [5, 12], [(0.0, 0.0, 0.0)] * 2)  # a point before the stamp
+    with pytest.raises(ValueError):
+        serialized(0, [0, 1, 2], [(0.0, 0.0, 0.0)] * 2)
+    big = serialized(0, list(range(5)), [(0.0, 0.0, 0.0)] * 5)  # beyond max_points: the object
+    assert not isinstance(big, bytes) and len(big.points) == 5

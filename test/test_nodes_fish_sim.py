@@ -163,6 +163,9 @@ def test_waits_when_actuation_runs_out(ros_context, ros_executor, nodes, spin_un
     before = len(col.statuses())
     col.traj.publish(_trajectory(300_000_000, 600_000_000))
     assert spin_until(ros_executor, lambda: sim.t_ns > 300_000_000 and sim.waiting)
+    # what fish_sim published up to there reaches the collector too (a cycle or two later)
+    assert spin_until(ros_executor, lambda: col.msgs["joint_states"] and messages.stamp_to_ns(
+        col.msgs["joint_states"][-1].header.stamp) > 300_000_000)
     js = col.msgs["joint_states"][-1]
     t = messages.stamp_to_ns(js.header.stamp) * 1e-9
     assert js.position[0] == pytest.approx(0.1 * math.sin(10.0 * t), abs=1e-9)

@@ -357,6 +357,67 @@ def joint_trajectory(stamp_ns: int, times_ns: Sequence[int],
     return msg
 
 
+class SerializedTrajectories:
+    """:func:`joint_trajectory` as serialized bytes (``Publisher.publish`` sends them as
+    they are): one ``serialized.FixedLayout`` per point count, the last ``keep`` counts kept.
+    The same message, without a Python object per point and its conversion to C. Where no
+    layout is found for a count (another middleware's serializer), the message object."""
+
+    def __init__(self, joint: str = TAIL_JOINT, keep: int = 64, max_points: int = 64):
+        self.joint = joint
+        self.keep = int(keep)
+        self.max_points = int(max_points)  # a layout costs ~0.15 ms per point to build
+        self._layouts: dict[int, Any] = {}
+
+    def layout(self, n: int):
+        """The layout of n points (None: none found, or more than max_points), built on first use."""
+        if not 0 < n <= self.max_points:
+            return None
+        layout = self._layouts.pop(n, False)
+        if layout is False:
+            from .serialized import FixedLayout, LayoutError
+
+            template = joint_trajectory(0, list(range(n)), [(0.0, 0.0, 0.0)] * n, self.joint)
+            fields = ["header.stamp.sec", "header.stamp.nanosec"] + [
+                f"points[{i}].{f}" for i in range(n)
+                for f in ("positions[0]", "velocities[0]", "accelerations[0]", "time_from_start.sec",
+                          "time_from_start.nanosec")]
+            try:
+                layout = FixedLayout(template, fields)
+            except LayoutError:
+                layout = None
+            while len(self._layouts) >= self.keep:
+                self._layouts.pop(next(iter(self._layouts)))  # the least recently used
+        self._layouts[n] = layout  # most recently used last
+        return layout
+
+    def __call__(self, stamp_ns: int, times_ns: Sequence[int],
+                 samples: Sequence[tuple[float, float, float]]) -> bytes | JointTrajectory:
+        import numpy as np
+
+        n = len(times_ns)
+        if len(samples) != n:
+            raise ValueError("as many times as samples are needed")
+        layout = self.layout(n)
+        if layout is None:
+            return joint_trajectory(stamp_ns, times_ns, samples, self.joint)
+        values = np.asarray(samples, dtype=float).reshape(n, 3)
+        if not np.all(np.isfinite(values)):
+            raise NonFiniteError(f"actuation is not finite ({values[~np.isfinite(values)][0]!r}); "
+                                 "refusing to publish it")
+        stamp_ns = int(stamp_ns)
+        offsets = [int(t) - stamp_ns for t in times_ns]
+        if stamp_ns < 0 or min(offsets) < 0:
+            raise ValueError(f"stamp {stamp_ns} ns and point times must be >= 0 and >= the stamp")
+        flat = np.empty(2 + 5 * n)
+        flat[0], flat[1] = stamp_ns // _NS, stamp_ns % _NS
+        points = flat[2:].reshape(n, 5)
+        points[:, :3] = values
+        points[:, 3] = [d // _NS for d in offsets]
+        points[:, 4] = [d % _NS for d in offsets]
+        return layout.pack_array(flat)
+
+
 # --------------------------------------------------------------------------- one publish tick
 
 

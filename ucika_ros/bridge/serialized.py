@@ -120,6 +120,33 @@ def _decoded_length(data: bytes, msg_type: type) -> int:
     return n
 
 
+def _occurrences(data: bytes, pattern: bytes) -> list[int]:
+    places, at = [], data.find(pattern)
+    while at >= 0:
+        places.append(at)
+        at = data.find(pattern, at + 1)
+    return places
+
+
+def _message_length(data: bytes, msg_type: type, patterns: Sequence[bytes]) -> int:
+    """The length of the message in ``data`` (a serialisation with the sentinel bytes
+    ``patterns`` in its fields). When the message ends with one of the fields (a
+    JointTrajectory ends with its last point's time), the end of the last field is its
+    length: one decoding checks it. Otherwise (a JointState ends with the count of its empty
+    ``effort``), _decoded_length's search from the end."""
+    from rclpy.serialization import deserialize_message
+
+    ends = [data.find(p) + len(p) for p in patterns if data.find(p) >= 0]
+    if ends:
+        end = max(ends)
+        try:
+            if deserialize_message(data[:end], msg_type) == deserialize_message(data, msg_type):
+                return end
+        except Exception:  # noqa: BLE001 - the message goes on after its last field
+            pass
+    return _decoded_length(data, msg_type)
+
+
 class FixedLayout:
     """The serialized bytes of ``template`` with the numbers named by ``fields`` rewritable.
 
@@ -171,19 +198,37 @@ class FixedLayout:
             raise LayoutError(f"{self.msg_type.__name__}: the layout depends on the values")
         # Search the message only: the bytes after it are uninitialised memory, which can hold
         # the sentinels themselves (freed copies of the message's C struct).
-        probe = probe[:_decoded_length(probe, self.msg_type)]
-        for k, (path, (*_, kind)) in enumerate(zip(self.fields, resolved)):
-            packed = struct.pack(order + _FORMATS[kind], sentinels[k])
-            at = probe.find(packed)
-            if at < 0 or probe.find(packed, at + 1) >= 0:
+        patterns = [struct.pack(order + _FORMATS[kind], value) for (*_, kind), value in zip(resolved, sentinels)]
+        self.size = _message_length(probe, self.msg_type, patterns)
+        probe = probe[:self.size]
+        for k, (path, packed, (*_, kind)) in enumerate(zip(self.fields, patterns, resolved)):
+            places = _occurrences(probe, packed)
+            if len(places) > 1:  # also in padding (uninitialised bytes): decode to tell
+                places = [at for at in places if self._holds(probe, at, path, order + _FORMATS[kind],
+                                                              sentinels[k])]
+            if len(places) != 1:
                 raise LayoutError(f"{self.msg_type.__name__}.{path}: not found at one place in "
                                   "the serialized bytes")
-            located.append((at, _FORMATS[kind], k))
+            located.append((places[0], _FORMATS[kind], k))
         located.sort()
         for (a, fa, _), (b, _, _) in zip(located, located[1:]):
             if b < a + struct.calcsize(order + fa):
                 raise LayoutError(f"{self.msg_type.__name__}: two fields overlap at byte {b}")
         return located
+
+    def _holds(self, probe: bytes, at: int, path: str, fmt: str, sentinel) -> bool:
+        """Whether the bytes at ``at`` are field ``path``: another value written there
+        decodes into that field."""
+        from rclpy.serialization import deserialize_message
+
+        other = sentinel + 1
+        changed = probe[:at] + struct.pack(fmt, other) + probe[at + struct.calcsize(fmt):]
+        try:
+            decoded = deserialize_message(changed, self.msg_type)
+        except Exception:  # noqa: BLE001 - the bytes were structure (a length): not the field
+            return False
+        parent, name, index, _ = _resolve(decoded, path)
+        return _get(parent, name, index) == other
 
     def _finish(self, template, resolved, sentinels, base, order, located) -> None:
         # Runs of adjacent fields: one struct.pack_into each.
@@ -202,8 +247,8 @@ class FixedLayout:
         order_of_values = [k for _, _, ks in runs for k in ks]
         getter = operator.itemgetter(*order_of_values)
         self._ordered = getter if len(order_of_values) > 1 else (lambda values: (getter(values),))
-        self._buffer = bytearray(base[:_decoded_length(base, self.msg_type)])
-        self.size = len(self._buffer)
+        self._buffer = bytearray(base[:self.size])  # the template's layout is the probe's
+        self._order, self._located, self._views = order, located, None
         self._verify(template, resolved, sentinels)
 
     def _verify(self, template: Any, resolved: list, sentinels: list) -> None:
@@ -241,3 +286,44 @@ class FixedLayout:
         except struct.error as err:
             raise ValueError(f"{self.msg_type.__name__}: {err}") from None
         return bytes(buf)
+
+    def pack_array(self, values) -> bytes:
+        """pack() for many fields at once: ``values`` a float array in the order of
+        ``fields`` (integer fields as exact floats), written through one numpy view of the
+        bytes per number type (CDR aligns each type, so its fields are elements of one view)."""
+        import numpy as np
+
+        values = np.asarray(values, dtype=float)
+        if values.shape != (len(self.fields),):
+            raise ValueError(f"{len(self.fields)} values needed, got shape {values.shape}")
+        if self._views is None:
+            self._views = self._make_views()
+        if not self._views:  # the types are not each aligned alike: one struct per run
+            return self.pack(values.tolist())
+        for view, elements, picks in self._views:
+            chosen = values[picks]
+            if view.dtype.kind in "iu":
+                info = np.iinfo(view.dtype)
+                if not (np.all(chosen == np.floor(chosen)) and chosen.min() >= info.min
+                        and chosen.max() <= info.max):
+                    raise ValueError(f"{self.msg_type.__name__}: a value does not fit {view.dtype}")
+            view[elements] = chosen
+        return bytes(self._buffer)
+
+    def _make_views(self) -> list:
+        import numpy as np
+
+        by_format: dict[str, list] = {}
+        for at, fmt, k in self._located:
+            by_format.setdefault(fmt, []).append((at, k))
+        views = []
+        for fmt, entries in by_format.items():
+            dtype = np.dtype(self._order + fmt)
+            first = entries[0][0] % dtype.itemsize
+            if any(at % dtype.itemsize != first for at, _ in entries):
+                return []
+            view = np.frombuffer(self._buffer, dtype=dtype, offset=first,
+                                 count=(self.size - first) // dtype.itemsize)
+            views.append((view, np.array([(at - first) // dtype.itemsize for at, _ in entries]),
+                          np.array([k for _, k in entries])))
+        return views

@@ -54,7 +54,7 @@ from ucika_ros.model.jit import ENABLED as JIT_ENABLED
 from ucika_ros.model.motor import NO_ACTUATION, trajectory_interval, trajectory_sample
 from ucika_ros.model.parameters import PARAMETER_SPECS, ParameterError
 from ucika_ros.model.power import PowerSample, power_sample
-from ucika_ros.nodes.runner import run_node
+from ucika_ros.nodes.runner import publisher_events, run_node
 
 __all__ = ["FishSim", "TrajectoryBuffer", "main"]
 
@@ -289,11 +289,14 @@ class FishSim(Node):
         self._reset_time()
 
         qos = QoSProfile(depth=STATE_QOS_DEPTH)
-        self.pubs = {topic: self.create_publisher(kind, topic, JOINT_STATES_QOS if topic == "joint_states" else qos)
+        events = publisher_events()  # no QoS event handlers: fewer entities per executor wait
+        self.pubs = {topic: self.create_publisher(kind, topic, JOINT_STATES_QOS if topic == "joint_states" else qos,
+                                                  event_callbacks=events)
                      for topic, kind in _TYPES.items() if topic != "/clock" or self.publish_clock}
-        self.diag_pub = self.create_publisher(DiagnosticArray, "/diagnostics", 10)
+        self.diag_pub = self.create_publisher(DiagnosticArray, "/diagnostics", 10, event_callbacks=events)
         # The URDF, latched as robot_state_publisher latches it (rviz2, Foxglove read it).
-        self.description_pub = self.create_publisher(String, "robot_description", DESCRIPTION_QOS)
+        self.description_pub = self.create_publisher(String, "robot_description", DESCRIPTION_QOS,
+                                                     event_callbacks=events)
         self.publish_description()
         self.tf_pub, self._tf_message = None, None
         try:
@@ -302,7 +305,7 @@ class FishSim(Node):
             pass  # said once, in the startup line
         else:
             self._tf_message = TFMessage
-            self.tf_pub = self.create_publisher(TFMessage, "/tf", QoSProfile(depth=100))
+            self.tf_pub = self.create_publisher(TFMessage, "/tf", QoSProfile(depth=100), event_callbacks=events)
         # raw: the size and the point count are checked on the CDR bytes before decoding
         self.create_subscription(JointTrajectory, "tail_actuation", self.on_actuation_data,
                                  QoSProfile(depth=1000), raw=True)

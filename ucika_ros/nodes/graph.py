@@ -89,12 +89,13 @@ class ScenarioNode(Node):
             depth=1, durability=DurabilityPolicy.TRANSIENT_LOCAL))
         self.sent = False
         self.go = True  # run_graph holds it back until the recorder listens
-        self.create_timer(0.01, self._tick)
+        self._timer = self.create_timer(0.01, self._tick)
 
     def _tick(self):
         if self.go and not self.sent and self.pub.get_subscription_count() > 0:
             self.pub.publish(Float64(data=self.torque))
             self.sent = True
+            self._timer.cancel()  # latched: nothing more to do (and no more executor cycles)
 
 
 class OdomMonitor(Node):

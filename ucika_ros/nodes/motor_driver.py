@@ -55,7 +55,7 @@ from ucika_ros.bridge import messages
 from ucika_ros.bridge.ros_parameters import (declare_model_parameters, make_validator, model_declarations,
                                              node_descriptor, parameters_from_node, specs_named)
 from ucika_ros.model.motor import MotorCurve, PhaseActuation
-from ucika_ros.nodes.runner import run_node
+from ucika_ros.nodes.runner import publisher_events, run_node
 
 __all__ = ["MotorDriver", "main"]
 
@@ -147,8 +147,18 @@ class MotorDriver(Node):
         self.outruns = 0  # first trajectories fish_sim ran past before taking them (F29)
         self._warned: dict[str, float] = {}
 
-        self.pub = self.create_publisher(JointTrajectory, "tail_actuation", QoSProfile(depth=100))
-        self.diag_pub = self.create_publisher(DiagnosticArray, "/diagnostics", 10)
+        # tail_actuation as bytes (messages.SerializedTrajectories: no Python object per point,
+        # no conversion to C); the layouts of the usual point counts are built here, not in a
+        # callback (horizon / point_period + 1..3 as fish_sim runs as fast as possible,
+        # refill / point_period + 1..3 paced; other counts up to 64 points on first use).
+        self._trajectories = messages.SerializedTrajectories(max_points=64)
+        for points in {self.horizon_ns // self.grid_ns, max(0, self.horizon_ns - self.low_water_ns) // self.grid_ns}:
+            for extra in (1, 2, 3):
+                self._trajectories.layout(points + extra)
+        events = publisher_events()  # no QoS event handlers: fewer entities per executor wait
+        self.pub = self.create_publisher(JointTrajectory, "tail_actuation", QoSProfile(depth=100),
+                                         event_callbacks=events)
+        self.diag_pub = self.create_publisher(DiagnosticArray, "/diagnostics", 10, event_callbacks=events)
         self.create_subscription(Float64, "/motor_torque", self.on_torque, 10)
         self.joint: tuple[int, float, float] | None = None  # (stamp, theta1, rate) measured
         self.joint_state_timeout = 1.0  # s of wall time a restart waits for joint_states
@@ -408,7 +418,7 @@ class MotorDriver(Node):
             if t >= end_ns:
                 break
             t = min(_ceil(t + 1, self.grid_ns), end_ns)
-        msg = messages.joint_trajectory(times[0], times, samples)
+        msg = self._trajectories(times[0], times, samples)  # serialized bytes where it can
         self.pub.publish(msg)
         self.messages_sent += 1
         self.sent_end_ns = end_ns

@@ -21,7 +21,18 @@ import signal
 import sys
 from typing import Callable, Iterable
 
-__all__ = ["run_node", "params_files", "check_params_file", "wants_help"]
+__all__ = ["run_node", "params_files", "check_params_file", "wants_help", "publisher_events"]
+
+
+def publisher_events():
+    """``event_callbacks`` for fish_sim's and motor_driver's publishers: without rclpy's
+    default QoS event handlers. Each handler (two per publisher) is an entity of every
+    executor wait; without them the node graph ran 3-7 % faster (docs/performance.md).
+    A subscriber that asks for an incompatible QoS or type is still told so: its own
+    handlers (the defaults of rclpy and rclcpp) log it."""
+    from rclpy.event_handler import PublisherEventCallbacks
+
+    return PublisherEventCallbacks(use_default_callbacks=False)
 
 
 def _before_ros_args(argv: list[str]) -> list[str]:
