@@ -240,9 +240,13 @@ def test_the_driver_listens_to_joint_states_only_while_a_start_may_need_them(gra
     harness.send_clock(driver.last_effect_ns + 20_000_000)  # fish_sim runs on our points
     assert spin_until(ex, lambda: driver._joint_sub is None)
     t = driver.clock_ns
-    for _ in range(3):  # waiting: fish_sim re-publishes the same clock
+    for _ in range(3):  # a clock repeated at once: not yet
         harness.send_clock(t)
-        spin_until(ex, lambda: False, timeout=0.05)
+        spin_until(ex, lambda: False, timeout=0.02)
+    assert driver._joint_sub is None
+    for _ in range(3):  # waiting: fish_sim re-publishes the same clock (every 0.2 s)
+        spin_until(ex, lambda: False, timeout=0.1)
+        harness.send_clock(t)
     assert spin_until(ex, lambda: driver._joint_sub is not None)
 
 

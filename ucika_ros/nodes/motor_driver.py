@@ -103,6 +103,10 @@ def _ceil(t_ns: int, grid_ns: int) -> int:
 class MotorDriver(Node):
     """Torque command -> phase-continuous tail actuation published ahead of the sim clock."""
 
+    #: Wall seconds /clock must repeat one value before the driver listens to joint_states
+    #: again (well before restart_after, so the latched state is in when a restart needs it).
+    JOINTS_AFTER = 0.2
+
     def __init__(self, node_name: str = "motor_driver", **kwargs):
         super().__init__(node_name, **kwargs)
         # The horizon follows /clock through the driver's own subscription (whatever
@@ -296,8 +300,11 @@ class MotorDriver(Node):
                 self._start(2.0 * math.pi * self.curve.frequency(self.command))
             return  # at t > 0: the next clock tells whether fish_sim runs or waits
         if t == self.clock_ns:
-            if self._stuck[2] >= 2:  # the third time: fish_sim waits (it re-publishes /clock)
-                self._listen_to_joints(True)  # a restart may need the tail's state
+            if self._stuck[2] >= 2 and now - self._stuck[1] >= self.JOINTS_AFTER:
+                # fish_sim waits (it re-publishes /clock): a restart may need the tail's state.
+                # Not sooner: a subscription costs ~10 ms to make, and a clock that jumps
+                # back and forth must not make one per message.
+                self._listen_to_joints(True)
             if self.sent_end_ns is None and self.command is not None:
                 self._stuck = (t, self._stuck[1], self._stuck[2] + 1)
                 self._start(2.0 * math.pi * self.curve.frequency(self.command))  # it waits
