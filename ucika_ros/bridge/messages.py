@@ -421,6 +421,19 @@ class SerializedTrajectories:
 # --------------------------------------------------------------------------- one publish tick
 
 
+def _joint_angles(kinematics: Any, actuation: tuple[float, float, float] | None) -> tuple[float, ...]:
+    """(theta1, theta1 rate, theta3, theta3 rate) of a tick: theta1 from ``actuation`` (or
+    the kinematics' ``theta1``), theta3 from the kinematics (or under its ``linkage``)."""
+    if actuation is not None:
+        theta1, theta1_rate = float(actuation[0]), float(actuation[1])
+    else:
+        theta1 = float(_get(kinematics, "theta1"))
+        theta1_rate = float(_get(kinematics, "theta1_rate", "rate1"))
+    link = kinematics if _get(kinematics, "theta3") is not None else _get(  # dynamics.Kinematics
+        kinematics, "linkage", default=kinematics)
+    return theta1, theta1_rate, float(_get(link, "theta3")), float(_get(link, "theta3_rate", "rate3"))
+
+
 def sim_messages(stamp_ns: int, state: Sequence[float], kinematics: Any,
                  actuation: tuple[float, float, float] | None = None, *,
                  publish_clock: bool = True, diagnostic: DiagnosticArray | None = None,
@@ -434,15 +447,7 @@ def sim_messages(stamp_ns: int, state: Sequence[float], kinematics: Any,
     and ``/diagnostics``, as in docs/CONTRACTS.md.
     """
     s = _state(state)
-    if actuation is not None:
-        theta1, theta1_rate = float(actuation[0]), float(actuation[1])
-    else:
-        theta1 = float(_get(kinematics, "theta1"))
-        theta1_rate = float(_get(kinematics, "theta1_rate", "rate1"))
-    link = kinematics if _get(kinematics, "theta3") is not None else _get(  # dynamics.Kinematics
-        kinematics, "linkage", default=kinematics)
-    theta3 = float(_get(link, "theta3"))
-    theta3_rate = float(_get(link, "theta3_rate", "rate3"))
+    theta1, theta1_rate, theta3, theta3_rate = _joint_angles(kinematics, actuation)
     out: list[tuple[str, Any]] = [
         ("odom", odometry(stamp_ns, s)),
         ("pose", pose_stamped(stamp_ns, s)),
@@ -545,15 +550,7 @@ def tick_values(stamp_ns: int, state: Sequence[float], kinematics: Any,
                 actuation: tuple[float, float, float] | None = None) -> TickValues:
     """The numbers of one publish tick from a kinematics object (see :func:`sim_messages`),
     checked finite (NonFiniteError) and the stamp >= 0."""
-    if actuation is not None:
-        theta1, theta1_rate = float(actuation[0]), float(actuation[1])
-    else:
-        theta1 = float(_get(kinematics, "theta1"))
-        theta1_rate = float(_get(kinematics, "theta1_rate", "rate1"))
-    link = kinematics if _get(kinematics, "theta3") is not None else _get(
-        kinematics, "linkage", default=kinematics)
-    theta3 = float(_get(link, "theta3"))
-    theta3_rate = float(_get(link, "theta3_rate", "rate3"))
+    theta1, theta1_rate, theta3, theta3_rate = _joint_angles(kinematics, actuation)
     pts = _world_points(kinematics)
     if pts is None or len(pts) < 4:
         raise ValueError("kinematics does not provide the tail points O, C, F, G")

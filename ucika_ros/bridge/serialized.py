@@ -7,14 +7,14 @@ already serialised (1-2 us). fish_sim's messages never change their strings (fra
 joint names, marker namespaces) nor the lengths of their sequences from tick to tick, so
 their layout is fixed: only the numbers move.
 
-:class:`FixedLayout` serialises a template message once with the middleware's own
-serializer (``rclpy.serialization.serialize_message``), finds where each named number lies
-in those bytes by probing (set the field to a sentinel, serialise again, find the one place
-that changed), and from then on writes new values at those offsets. Nothing here knows the
-CDR rules: the layout is whatever the serializer produced, and the probing refuses a field
-it cannot locate unambiguously (then the caller publishes the message objects instead).
-``test/test_bridge_serialized.py`` checks that the bytes are identical to what
-``serialize_message`` gives for the same values.
+:class:`FixedLayout` serialises a template message with the middleware's own serializer
+(``rclpy.serialization.serialize_message``), once with a sentinel in every named number,
+finds where each sentinel lies in those bytes, and from then on writes new values at those
+offsets. Nothing here knows the CDR rules: the layout is whatever the serializer produced,
+checked by decoding the rewritten bytes; a field that cannot be located unambiguously is
+refused (then the caller publishes the message objects instead).
+``test/test_bridge_serialized.py`` checks that the bytes decode, with rclpy and with
+rosbags, to the messages the objects give for the same values.
 """
 
 from __future__ import annotations
@@ -136,7 +136,7 @@ def _message_length(data: bytes, msg_type: type, patterns: Sequence[bytes]) -> i
     ``effort``), _decoded_length's search from the end."""
     from rclpy.serialization import deserialize_message
 
-    ends = [data.find(p) + len(p) for p in patterns if data.find(p) >= 0]
+    ends = [at + len(p) for p in patterns for at in (data.find(p),) if at >= 0]
     if ends:
         end = max(ends)
         try:
@@ -170,16 +170,17 @@ class FixedLayout:
         for attempt in range(4):  # a sentinel can occur by chance in padding: try others
             sentinels = _sentinels([kind for *_, kind in resolved], rng)
             try:
-                located = self._locate(template, resolved, sentinels, base, order)
+                located, reference = self._locate(template, resolved, sentinels, base, order)
                 break
             except LayoutError:
                 if attempt == 3:
                     raise
-        self._finish(template, resolved, sentinels, base, order, located)
+        self._finish(sentinels, base, order, located, reference)
 
-    def _locate(self, template, resolved, sentinels, base, order) -> list:
-        """(offset, format char, field number) of each field, by its sentinel."""
-        from rclpy.serialization import serialize_message
+    def _locate(self, template, resolved, sentinels, base, order) -> tuple[list, Any]:
+        """(offset, format char, field number) of each field, by its sentinel, and the
+        template with the sentinels in its fields as the serializer's round trip gives it."""
+        from rclpy.serialization import deserialize_message, serialize_message
 
         located = []
         # Every field at once gets a sentinel of its own; one serialisation then shows where
@@ -214,7 +215,7 @@ class FixedLayout:
         for (a, fa, _), (b, _, _) in zip(located, located[1:]):
             if b < a + struct.calcsize(order + fa):
                 raise LayoutError(f"{self.msg_type.__name__}: two fields overlap at byte {b}")
-        return located
+        return located, deserialize_message(probe, self.msg_type)
 
     def _holds(self, probe: bytes, at: int, path: str, fmt: str, sentinel) -> bool:
         """Whether the bytes at ``at`` are field ``path``: another value written there
@@ -230,7 +231,7 @@ class FixedLayout:
         parent, name, index, _ = _resolve(decoded, path)
         return _get(parent, name, index) == other
 
-    def _finish(self, template, resolved, sentinels, base, order, located) -> None:
+    def _finish(self, sentinels, base, order, located, reference) -> None:
         # Runs of adjacent fields: one struct.pack_into each.
         runs: list[list] = []
         for at, fmt, k in located:
@@ -249,28 +250,19 @@ class FixedLayout:
         self._ordered = getter if len(order_of_values) > 1 else (lambda values: (getter(values),))
         self._buffer = bytearray(base[:self.size])  # the template's layout is the probe's
         self._order, self._located, self._views = order, located, None
-        self._verify(template, resolved, sentinels)
+        self._verify(sentinels, reference)
 
-    def _verify(self, template: Any, resolved: list, sentinels: list) -> None:
-        """Decode the bytes packed with every sentinel: they must decode as the template with
-        the sentinels in its fields does after the serializer's own round trip (float32
-        fields are rounded), nothing else changed."""
-        from rclpy.serialization import deserialize_message, serialize_message
+    def _verify(self, sentinels: list, reference: Any) -> None:
+        """Decode the bytes packed with every sentinel: they must decode as ``reference``,
+        the template with the sentinels in its fields after the serializer's own round trip
+        (float32 fields are rounded), nothing else changed."""
+        from rclpy.serialization import deserialize_message
 
-        originals = [_get(parent, name, index) for parent, name, index, _ in resolved]
-        for (parent, name, index, _), value in zip(resolved, sentinels):
-            _set(parent, name, index, value)
         try:
-            try:
-                packed = self.pack(sentinels)
-            except ValueError as err:  # a field past the message's end
-                raise LayoutError(f"{self.msg_type.__name__}: {err}") from None
-            decoded = deserialize_message(packed, self.msg_type)
-            same = decoded == deserialize_message(serialize_message(template), self.msg_type)
-        finally:
-            for (parent, name, index, _), value in zip(resolved, originals):
-                _set(parent, name, index, value)
-        if not same:
+            packed = self.pack(sentinels)
+        except ValueError as err:  # a field past the message's end
+            raise LayoutError(f"{self.msg_type.__name__}: {err}") from None
+        if deserialize_message(packed, self.msg_type) != reference:
             raise LayoutError(f"{self.msg_type.__name__}: the rewritten bytes do not decode to "
                               "the template with its new values")
 

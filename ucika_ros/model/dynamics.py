@@ -414,15 +414,20 @@ class FishModel:
                 return new
             row = samples[stage]
             row[0], row[1], row[2] = theta1, rate, accel
-        if self._step_system is None:
-            from . import core
-
-            self._step_system = (core.fish._one_step, self.system(samples=samples))
-        one_step, system = self._step_system
+        one_step, system = self._stepping()
         y = _as_buffer(state)
         y5, err = self._step_out
         one_step(system, t, y, dt, y5, err)
         return y5.tolist() if ENABLED else list(y5)
+
+    def _stepping(self) -> tuple:
+        """(core.fish._one_step, the system whose per-stage samples are ``self._samples``):
+        what step() and steps_on_trajectory() run, made once."""
+        if self._step_system is None:
+            from . import core
+
+            self._step_system = (core.fish._one_step, self.system(samples=self._samples))
+        return self._step_system
 
     def steps_on_trajectory(self, state: Sequence[float], t_ns: int, dt_ns: int, n: int, times, points,
                             rest_before_start: bool) -> tuple[list[float], int, int]:
@@ -435,9 +440,7 @@ class FishModel:
         call stops before (beyond the tail polynomial, no actuation) is the caller's."""
         from . import core
 
-        if self._step_system is None:
-            self._step_system = (core.fish._one_step, self.system(samples=self._samples))
-        system = self._step_system[1]
+        system = self._stepping()[1]
         y = _as_buffer(state)
         y5, err = self._step_out
         steps, status = core.steps_on_trajectory(system, y, t_ns, dt_ns, n, times, points,
@@ -452,7 +455,7 @@ class FishModel:
         from . import core
 
         theta1, w1, a1 = (float(v) for v in sample)
-        k, tail, limit = self.system()[:3]
+        k, tail, limit = self._stepping()[1][:3]  # made once, not a new system per tick
         if not abs(theta1) <= limit:
             return None
         x, y, yaw, fin, vx, vy, wyaw, wfin = (float(v) for v in state)

@@ -680,9 +680,8 @@ class FishSim(Node):
         sample = self.current_sample()
         state = self.state
         try:
-            quantities = self.model.tick_quantities(state, sample)
-            if quantities is not None:  # one compiled call (core.tick_quantities)
-                q = quantities
+            q = self.model.tick_quantities(state, sample)
+            if q is not None:  # one compiled call (core.tick_quantities)
                 values = messages.make_tick_values(self.t_ns, state, sample[0], sample[1], q[0], q[1],
                                                    ((q[2], q[3]), (q[4], q[5]), (q[6], q[7]), (q[8], q[9])))
                 power = PowerSample(*q[10:])

@@ -156,7 +156,8 @@ class MotorDriver(Node):
         # callback (horizon / point_period + 1..3 as fish_sim runs as fast as possible,
         # refill / point_period + 1..3 paced; other counts up to 64 points on first use).
         self._trajectories = messages.SerializedTrajectories(max_points=64)
-        for points in {self.horizon_ns // self.grid_ns, max(0, self.horizon_ns - self.low_water_ns) // self.grid_ns}:
+        refill_ns = self.horizon_ns - self.low_water_ns
+        for points in {self.horizon_ns // self.grid_ns, refill_ns // self.grid_ns}:
             for extra in (1, 2, 3):
                 self._trajectories.layout(points + extra)
         events = publisher_events()  # no QoS event handlers: fewer entities per executor wait
