@@ -248,13 +248,6 @@ def _the_real_driver_drives_it(ros_context, ros_executor, spin_until, graph, sim
     )
 
 
-# Known regression (open, in the issue notes): since the ROS-free engine, a fish_sim free-running
-# at rest as fast as possible gets ahead of the driver's view of /clock by 20-120 s of sim time
-# in this in-process graph, so the driver's restarts (at most 60 s ahead) never catch it. Kept
-# running, not skipped: it passes when the driver keeps up and reports XPASS then.
-@pytest.mark.xfail(
-    reason="fish_sim at rest outruns the driver's /clock view by > 60 s (regression)", strict=False
-)
 @pytest.mark.parametrize("stale", ["wholly before", "negative stamp"])
 def test_a_stale_first_actuation_does_not_wedge_fish_sim(ros_context, ros_executor, spin_until, graph, stale):
     """A stale first tail_actuation (wholly before the sim time, or with a negative stamp) is
@@ -438,9 +431,6 @@ def test_driver_ranges_that_do_not_work_together_are_refused(ros_context):
     driver.destroy_node()
 
 
-@pytest.mark.xfail(
-    reason="fish_sim at rest outruns the driver's /clock view by > 60 s (regression)", strict=False
-)
 def test_replaying_a_bag_with_tail_actuation_does_not_wedge_fish_sim(
     ros_context, ros_executor, spin_until, graph, tmp_path
 ):

@@ -211,8 +211,8 @@ def test_first_command_on_a_running_clock_starts_ahead(graph, spin_until):
 def test_a_first_trajectory_outrun_is_started_again_further_ahead(graph, spin_until):
     """When fish_sim, free-running at rest, runs past the first trajectory before it arrives
     (its clock passes everything sent), the driver starts again, twice as far ahead of the
-    clock each time, at most MAX_START_LEAD_NS, with phase 0 (the tail at rest)."""
-    from ucika_ros.nodes.motor_driver import MAX_START_LEAD_NS
+    clock each time (outrun_lead_ns, tested on its own below), with phase 0 (the tail at rest)."""
+    from ucika_ros.nodes.motor_driver import outrun_lead_ns
 
     driver, harness, ex = graph
     harness.send_clock(NS)
@@ -228,7 +228,10 @@ def test_a_first_trajectory_outrun_is_started_again_further_ahead(graph, spin_un
         assert spin_until(ex, lambda: len(harness.msgs) == k + 1)
         start = messages.stamp_to_ns(harness.msgs[-1].header.stamp)
         assert driver.outruns == k
-        assert start == clock + lead * 2**k == driver.last_effect_ns
+        expected = outrun_lead_ns(k, lead, driver.grid_ns, driver.clock_rate)
+        assert expected >= lead * 2**k
+        on_grid = -(-(clock + expected) // driver.grid_ns) * driver.grid_ns  # the point grid
+        assert start == on_grid == driver.last_effect_ns
         assert harness.buffer(start * 1e-9) == pytest.approx((0.0, A * omega, 0.0), abs=1e-15)
         _assert_exact(harness.buffer, start * 1e-9, harness.buffer.end_ns * 1e-9, omega, t0=start * 1e-9)
     # A clock inside what was sent is the usual case: no new start.
@@ -238,7 +241,56 @@ def test_a_first_trajectory_outrun_is_started_again_further_ahead(graph, spin_un
     driver.outruns = 60  # far behind many times: the lead stops growing
     harness.send_clock(100 * NS)
     assert spin_until(ex, lambda: len(harness.msgs) == 4)
-    assert messages.stamp_to_ns(harness.msgs[-1].header.stamp) == 100 * NS + MAX_START_LEAD_NS
+    furthest = 100 * NS + outrun_lead_ns(60, lead, driver.grid_ns, driver.clock_rate)
+    assert (
+        messages.stamp_to_ns(harness.msgs[-1].header.stamp) == -(-furthest // driver.grid_ns) * driver.grid_ns
+    )
+
+
+def test_the_driver_measures_the_clock_rate(graph, spin_until):
+    """The driver measures how fast /clock runs (sim seconds per wall second of receipt): a
+    clock sent 2 s of sim time per 20 ms of wall time (at most 100x real time, slower when the
+    sender is held up) is measured above 10x; a clock that stops is measured at 0."""
+    driver, harness, ex = graph
+    assert driver.clock_rate is None  # nothing measured yet
+    t = NS
+    for _ in range(40):  # 0.8 s of wall time at least
+        harness.send_clock(t)
+        spin_until(ex, lambda: False, timeout=0.02)
+        t += 2 * NS
+    assert spin_until(ex, lambda: driver.clock_ns == t - 2 * NS)
+    assert driver.clock_rate is not None and driver.clock_rate > 10.0, driver.clock_rate
+    for _ in range(20):  # fish_sim waiting: the same clock again
+        harness.send_clock(t - 2 * NS)
+        spin_until(ex, lambda: False, timeout=0.03)
+    assert driver.clock_rate == 0.0
+
+
+def test_the_outrun_lead_doubles_in_sim_time_and_in_wall_time_of_the_clock_rate():
+    """The restart lead doubles from start_lead in sim time (capped at MAX_START_LEAD_NS) and,
+    when the clock's rate is known, is at least that rate times a doubling wall-time lead
+    (capped at MAX_START_LEAD_WALL): a clock 1000x faster than real time is caught within a
+    few restarts, where a sim-time lead capped at 60 s never catches a lag of 100 s."""
+    from ucika_ros.nodes.motor_driver import (
+        MAX_START_LEAD_NS,
+        MAX_START_LEAD_WALL,
+        START_LEAD_WALL,
+        outrun_lead_ns,
+    )
+
+    lead, grid = NS // 10, NS // 50
+    # no rate measured (or a waiting clock): the sim-time doubling alone
+    assert [outrun_lead_ns(k, lead, grid, None) for k in (1, 2, 3)] == [2 * lead, 4 * lead, 8 * lead]
+    assert outrun_lead_ns(50, lead, grid, None) == MAX_START_LEAD_NS
+    assert outrun_lead_ns(3, lead, grid, 0.0) == outrun_lead_ns(3, lead, grid, float("nan")) == 8 * lead
+    # real time: the sim-time lead is the larger (0.1 s x 2^k > 1 x 0.05 s x 2^k)
+    assert outrun_lead_ns(2, lead, grid, 1.0) == 4 * lead
+    # 1000x real time: the wall-time lead rules, and it passes any fixed sim-time cap
+    assert outrun_lead_ns(1, lead, grid, 1000.0) == round(1000.0 * 2 * START_LEAD_WALL * NS)
+    assert outrun_lead_ns(4, lead, grid, 1000.0) > MAX_START_LEAD_NS
+    assert outrun_lead_ns(60, lead, grid, 1000.0) == round(1000.0 * MAX_START_LEAD_WALL * NS)
+    # a grid coarser than start_lead: doubling from the grid
+    assert outrun_lead_ns(1, lead, 4 * lead, None) == 8 * lead
 
 
 def test_the_driver_listens_to_joint_states_only_while_a_start_may_need_them(graph, spin_until):

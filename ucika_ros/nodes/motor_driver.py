@@ -25,7 +25,8 @@ trajectory (after start or a reset) starts at the clock's grid point at once whe
 waits (clock 0, or the same clock repeated: fish_sim re-publishes it while it waits), and
 ``start_lead`` (0.1 s) ahead when it runs at rest (when the clock then passes all that was
 sent, fish_sim never took it: it ran past it before it arrived, and the driver starts
-again twice as far ahead, up to 60 s); with phase 0, or the phase continuing
+again twice as far ahead, in sim time and in wall time of the clock's rate:
+``outrun_lead_ns``); with phase 0, or the phase continuing
 the tail motion fish_sim's ``joint_states`` shows (a restarted driver). When fish_sim keeps
 waiting at a repeated clock for ``restart_after`` although more was sent (it refused our
 points), the trajectory is sent again from the clock's grid point.
@@ -142,8 +143,34 @@ NODE_PARAMETERS = (
 )
 
 
-#: The furthest ahead of /clock a first trajectory is started after being outrun [ns].
+#: The furthest ahead of /clock a first trajectory is started after being outrun [ns]
+#: (sim time; a faster clock may take the wall-time lead below further).
 MAX_START_LEAD_NS = 60 * NS_PER_S
+#: The first outrun's lead in wall time of the clock's measured rate [s]: a fish_sim
+#: free-running at rest N times faster than real time passes N x its delivery latency.
+START_LEAD_WALL = 0.05
+#: The most wall time of the clock's rate a restart is started ahead [s].
+MAX_START_LEAD_WALL = 30.0
+#: Wall time over which the clock's rate (sim s per wall s) is measured [s].
+CLOCK_RATE_WINDOW = 0.25
+
+
+def outrun_lead_ns(outruns: int, start_lead_ns: int, grid_ns: int, clock_rate: float | None) -> int:
+    """How far ahead of the clock the driver starts after ``outruns`` outruns [ns].
+
+    Twice as far each time in sim time (from ``start_lead``, at most MAX_START_LEAD_NS), and,
+    when the clock's rate is known (sim seconds per wall second), at least that rate times a
+    wall-time lead that also doubles (from START_LEAD_WALL, at most MAX_START_LEAD_WALL):
+    the delivery latency that lets fish_sim pass a start is wall time, so how much sim time
+    it covers grows with the clock's rate, and no fixed sim-time lead keeps up with a fast one.
+    """
+    sim_lead = min(max(start_lead_ns, grid_ns) << min(outruns, 40), MAX_START_LEAD_NS)
+    if clock_rate is None or not math.isfinite(clock_rate) or clock_rate <= 0.0:
+        return sim_lead
+    wall_lead = min(START_LEAD_WALL * 2.0 ** min(outruns, 40), MAX_START_LEAD_WALL)
+    return max(sim_lead, round(clock_rate * wall_lead * NS_PER_S))
+
+
 #: The most trajectory points one message may hold (horizon / point_period).
 MAX_POINTS_PER_HORIZON = 5000
 
@@ -206,13 +233,15 @@ class MotorDriver(Node):
         self.clock_seen = False
         self.clock_msgs = 0
         self._stuck = (0, 0.0, 0)  # (clock value, wall time it first came, repeats)
+        self.clock_rate: float | None = None  # sim s per wall s of /clock, as last measured
+        self._rate_mark: tuple[float, int] | None = None  # (wall time, clock) the measure began
         self.restarts = 0
         self.restart_after = float(self.get_parameter("restart_after").value)
         self.last_command_clock_ns: int | None = None
         self.rejected = 0
         self.clamped = 0
         self.messages_sent = 0
-        self.outruns = 0  # first trajectories fish_sim ran past before taking them (F29)
+        self.outruns = 0  # first trajectories fish_sim ran past before taking them
         self._warned: dict[str, float] = {}
 
         # tail_actuation as bytes (messages.SerializedTrajectories: no Python object per point,
@@ -350,9 +379,9 @@ class MotorDriver(Node):
     def _outrun(self) -> None:
         """The clock passed everything we sent: fish_sim never took our trajectory (once it
         has one, it waits at its end). Free-running at rest, it ran past our start before
-        the message came (docs/faults.md F29). Start again, twice as far ahead each time."""
+        the message came. Start again, twice as far ahead each time (outrun_lead_ns)."""
         self.outruns += 1
-        lead = min(max(self.start_lead_ns, self.grid_ns) << min(self.outruns, 40), MAX_START_LEAD_NS)
+        lead = outrun_lead_ns(self.outruns, self.start_lead_ns, self.grid_ns, self.clock_rate)
         self._warn(
             "outrun",
             f"fish_sim's clock {self.clock_ns * 1e-9:.6f} s passed the tail_actuation "
@@ -433,6 +462,7 @@ class MotorDriver(Node):
             return
         now = time.monotonic()
         self.clock_msgs += 1
+        self._measure_clock_rate(now, t)
         if not self.clock_seen:
             self.clock_seen = True
             self.clock_ns = t
@@ -482,6 +512,15 @@ class MotorDriver(Node):
                 self._apply(omega, bias)
             else:
                 self._publish(self.sent_end_ns, _ceil(t + self.horizon_ns, self.grid_ns))
+
+    def _measure_clock_rate(self, now: float, t: int) -> None:
+        """The clock's rate over CLOCK_RATE_WINDOW of wall time (a jump back starts again)."""
+        mark = self._rate_mark
+        if mark is None or t < mark[1]:
+            self._rate_mark = (now, t)
+        elif now - mark[0] >= CLOCK_RATE_WINDOW:
+            self.clock_rate = (t - mark[1]) * 1e-9 / (now - mark[0])
+            self._rate_mark = (now, t)
 
     def _listen_to_joints(self, listen: bool) -> None:
         if listen and self._joint_sub is None:
