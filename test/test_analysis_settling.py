@@ -97,3 +97,91 @@ def test_a_sweep_settles_each_run_or_says_which_are_not():
     assert any("--duration" in n and "limit cycle" in n for n in short.notes)
     # The 40 s run is the transient: 35 % slow at 0.5 Hz.
     assert short.rows[0]["cruise_speed"] < 0.8 * row["cruise_speed"]
+
+
+class _FakeProblem:
+    """The attributes of a fit problem that the settling rule reads and sets."""
+
+    def __init__(self, duration, fixed=None):
+        from ucika_ros.analysis.fit import SearchRuns
+
+        self.duration = duration
+        self.fixed_duration = fixed
+        self.settle_frequency = 1.0
+        self.settle_periods = 5
+        self.search = SearchRuns()
+        self.cache = {"stale": 1}
+
+
+def test_every_run_of_a_fit_search_is_lengthened_to_its_limit_cycle(monkeypatch):
+    """A run of the search that drifts makes every later run longer (and is itself rerun) until
+    it settles; a given --duration is refused instead; past 480 s the run is counted."""
+    from ucika_ros.analysis import steady
+    from ucika_ros.analysis.fit import _settled_evaluation
+
+    # A transient that decays as 0.3 exp(-t / 40 s): settled (0.2 %) after 200 s.
+    monkeypatch.setattr(steady, "run_drift", lambda result, f, n: 0.3 * math.exp(-result / 40.0))
+    problem = _FakeProblem(45.0)
+    result, drift = _settled_evaluation(problem, lambda: problem.duration)
+    assert result == 360.0 == problem.duration and abs(drift) <= STEADY_DRIFT
+    assert (problem.search.runs, problem.search.lengthened, problem.search.unsettled) == (1, 3, [])
+    assert problem.cache == {}
+    # The next run starts at the longer length and needs nothing more.
+    _settled_evaluation(problem, lambda: problem.duration)
+    assert (problem.search.runs, problem.search.lengthened) == (2, 3)
+    assert "2 model runs, their length doubled 3 times" in problem.search.summary()
+    fixed = _FakeProblem(45.0, fixed=45.0)
+    with pytest.raises(NotSettledError, match=r"after 45 s.*--duration 90"):
+        _settled_evaluation(fixed, lambda: fixed.duration)
+    # A transient slower than 480 s: the run is kept, counted and said.
+    monkeypatch.setattr(steady, "run_drift", lambda result, f, n: 0.3 * math.exp(-result / 400.0))
+    slow = _FakeProblem(45.0)
+    result, drift = _settled_evaluation(slow, lambda: slow.duration)
+    assert result == 480.0 and slow.search.unsettled == [(480.0, drift)]
+    assert "1 still not settled at 480 s" in slow.search.summary()
+
+
+def test_a_fit_to_cruising_figures_settles_every_run_of_its_search(tmp_path):
+    """Started at a drag the model settles fast with, the search reaches one that settles later:
+    the runs are lengthened as it goes, and the fitted yaml says so."""
+    trial = _summary(tmp_path, 0.243, 0.75)
+    fit = fit_parameters(
+        trial, ["drag.cx"], base_params=CALIBRATED, x0={"drag.cx": 1.0}, max_nfev=20, bounds="drag.cx=0.02:2"
+    )
+    assert fit.search["runs"] >= fit.nfev and fit.search["unsettled"] == []
+    assert fit.search["lengthened"] >= 1 and abs(fit.drift_after) <= STEADY_DRIFT
+    assert fit.metrics_after["cruise_speed"] == pytest.approx(0.243, rel=2e-3)
+    text = write_fit_outputs(fit, tmp_path / "fitted.yaml")[0].read_text()
+    assert (
+        f"search: {fit.search['runs']} model runs, their length doubled {fit.search['lengthened']} times"
+        in text
+    )
+
+
+def test_an_optimizer_evaluation_off_its_limit_cycle_is_refused_naming_max_duration():
+    """`ucika optimize` follows the same rule: its own efficiency check loosened, a 32 s run of
+    the default design (13 % speed drift across its window) is still refused."""
+    from ucika_ros.analysis.optimize import EvalSettings, evaluate_design
+
+    base = load_parameters().to_flat()
+    short = evaluate_design({}, base, EvalSettings(duration=16.0, max_duration=32.0, drift_tolerance=10.0))
+    assert short["margin_model"] < 0 and abs(short["cruise_drift"]) > STEADY_DRIFT
+    assert "not on its limit cycle after 32 s" in short["error"] and "--max-duration 64" in short["error"]
+    row = evaluate_design({}, base, EvalSettings(drift_tolerance=10.0, output_rate=50.0))
+    assert row["margin_model"] > 0 and abs(row["cruise_drift"]) <= STEADY_DRIFT and row["duration"] > 32.0
+
+
+def test_cli_sweep_refuses_runs_short_of_their_limit_cycle(tmp_path, capsys):
+    from ucika_ros.cli.main import main
+
+    out = tmp_path / "sw"
+    args = ["sweep", "--param", "frequency=1:1.5:2", "--duration", "8", "--workers", "1", "--no-progress"]
+    assert main(args + ["--out", str(out)]) == 2
+    err = capsys.readouterr().err
+    assert "2 of 2 runs are not on their limit cycle after 8 s" in err and "--duration 16" in err
+    assert len(err.strip().splitlines()) == 1 and not (out / "sweep.csv").exists()
+    # --transient tabulates them, and the figures say what they are.
+    assert main(args + ["--out", str(out), "--transient"]) == 0
+    assert (out / "sweep.csv").is_file()
+    assert main(["sweep", "--param", "frequency=1:1.5:2", "--transient", "--out", str(out)]) == 2
+    assert "--transient needs --duration" in capsys.readouterr().err

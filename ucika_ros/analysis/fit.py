@@ -23,6 +23,7 @@ bound); sampling at a low ``rate`` (default 10 Hz) limits the effect.
 
 from __future__ import annotations
 
+import dataclasses
 import math
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -61,6 +62,22 @@ FIT_METRICS = (
 _SERIES = ("x", "y", "yaw", "fin_angle")
 
 
+def _parameter_entries(fit) -> dict[str, dict[str, Any]]:
+    """name -> initial, value, stderr, bounds, at_bound of a FitResult or BatchFitResult."""
+    return {
+        n: {"initial": a, "value": b, "stderr": e, "bounds": list(bd), "at_bound": fit.at_bound.get(n)}
+        for n, a, b, e, bd in zip(fit.names, fit.initial, fit.values, fit.stderr, fit.bounds)
+    }
+
+
+def _error_cell(fit, name: str, stderr: float | None) -> str:
+    """The std. error column of a fit's table: "at lower bound" / "at upper bound" for a
+    parameter held at a bound (it has no two-sided interval there), else the error."""
+    if name in fit.at_bound:
+        return f"at {fit.at_bound[name]} bound"
+    return "-" if stderr is None else f"{stderr:.4g}"
+
+
 @dataclass
 class FitResult:
     names: list[str]
@@ -97,6 +114,7 @@ class FitResult:
     frequency: float | None = None  # the target's tail-beat frequency [Hz], when measured
     window: list[float] | None = None
     reading: dict[str, Any] = field(default_factory=dict)  # how the target was read (scale, smoothing, ...)
+    search: dict[str, Any] | None = None  # SearchRuns of a settling fit: runs, lengthened, unsettled
 
     def table(self) -> str:
         from ucika_ros.model.parameters import PARAMETER_SPECS
@@ -110,7 +128,7 @@ class FitResult:
         ]
         fmt = lambda v: "-" if v is None else f"{v:.4g}"  # noqa: E731
         for name, a, b, e, i, k in zip(self.names, self.initial, self.values, self.stderr, iid, boot):
-            err = f"at {self.at_bound[name]} bound" if name in self.at_bound else fmt(e)
+            err = _error_cell(self, name, e)
             lines.append(
                 f"{name:<24} {units.get(name, '') or '-':<10} {a:>11.6g} {b:>11.6g} {err:>11} "
                 f"{fmt(i):>10} {fmt(k):>11}"
@@ -119,16 +137,7 @@ class FitResult:
 
     def to_dict(self) -> dict[str, Any]:
         return {
-            "parameters": {
-                n: {
-                    "initial": a,
-                    "value": b,
-                    "stderr": e,
-                    "bounds": list(bd),
-                    "at_bound": self.at_bound.get(n),
-                }
-                for n, a, b, e, bd in zip(self.names, self.initial, self.values, self.stderr, self.bounds)
-            },
+            "parameters": _parameter_entries(self),
             "covariance": self.covariance,
             "correlation": self.correlation,
             "cost_before": self.cost_before,
@@ -152,6 +161,7 @@ class FitResult:
                 "limit_cycle": self.settled,
                 "settle_periods": self.settle_periods,
                 "speed_drift_after": self.drift_after,
+                "search_runs": self.search,
                 "frequency": self.frequency,
                 "torque": self.torque,
                 "duration": self.duration,
@@ -214,6 +224,56 @@ def _metric_values(
     m = compute_metrics(traj, periods=periods, frequency=frequency, window=window, min_periods=2)
     q = m.quantities()
     return {k: q.get(k) for k in FIT_METRICS}
+
+
+@dataclass
+class SearchRuns:
+    """What the settling rule did to the runs of one fit: how many ran, how many had to be
+    lengthened to reach the limit cycle, and those still drifting at 480 s (duration, drift)."""
+
+    runs: int = 0
+    lengthened: int = 0
+    unsettled: list[tuple[float, float | None]] = field(default_factory=list)
+
+    def summary(self) -> str:
+        text = (
+            f"{self.runs} model runs, their length doubled {self.lengthened} times to reach the limit cycle"
+        )
+        if self.unsettled:
+            text += (
+                f", {len(self.unsettled)} still not settled at "
+                f"{max(d for d, _ in self.unsettled):g} s (rejected as transients: their residuals "
+                "steered the search, the solution was checked on its own)"
+            )
+        return text
+
+
+def _settled_evaluation(problem, run):
+    """One run of a fit under the settling rule (:mod:`.steady`): ``run()`` simulates at
+    ``problem.duration``; while the run is not on its limit cycle, every later run of the fit is
+    made twice as long (up to 480 s) and this one again. A given ``--duration``
+    (``problem.fixed_duration``) is kept and a run not settled at it ends the fit with a message
+    naming ``--duration``. Returns (SimResult, drift)."""
+    from .steady import MAX_MODEL_DURATION, NotSettledError, is_settled, run_drift, unsettled_message
+
+    problem.search.runs += 1
+    while True:
+        result = run()
+        drift = run_drift(result, problem.settle_frequency, problem.settle_periods)
+        if is_settled(drift):
+            return result, drift
+        if problem.fixed_duration is not None:
+            raise NotSettledError(
+                unsettled_message(
+                    "a model run of the fit", problem.duration, drift, problem.settle_periods, True
+                )
+            )
+        if problem.duration >= MAX_MODEL_DURATION:
+            problem.search.unsettled.append((float(problem.duration), drift))
+            return result, drift
+        problem.duration = min(2.0 * problem.duration, MAX_MODEL_DURATION)
+        problem.search.lengthened += 1
+        problem.cache.clear()  # the cached runs are shorter: a solve sees one length at a time
 
 
 class _Problem:
@@ -311,6 +371,8 @@ class _Problem:
         self.settles = self.target_traj is None
         self.settle_frequency = None  # the motor's, from each run
         self.settle_periods = periods
+        self.fixed_duration = None if duration is None else float(duration)
+        self.search = SearchRuns()
         self.drifts: dict[tuple[float, ...], float | None] = {}
         self.cache: dict[tuple[float, ...], tuple[np.ndarray, Any]] = {}
         self.offset = None  # target time - sim time; fitted when fit_offset is set
@@ -353,7 +415,10 @@ class _Problem:
         else:
             offset = self.initial_offset(x) if self.target_traj is not None else 0.0
             self.offset = offset
-        result = self.run(x, torque)
+        if self.settles:
+            result, self.drifts[key] = _settled_evaluation(self, lambda: self.run(x, torque))
+        else:
+            result = self.run(x, torque)
         traj = from_sim_result(result)
         parts: list[np.ndarray] = []
         rmse: dict[str, float] = {}
@@ -392,10 +457,6 @@ class _Problem:
             blocks.append(np.array([-1]))  # a metric is not resampled by period
             self.blocks[f"metric:{k}"] = 1
         self.block_ids = np.concatenate(blocks)
-        if self.settles:
-            from .steady import run_drift
-
-            self.drifts[key] = run_drift(result, None, self.periods)
         out = (np.concatenate(parts), metrics, rmse)
         self.cache[key] = out
         return out
@@ -462,6 +523,8 @@ class _SteadyProblem:
         )
         self.settle_frequency = self.frequency
         self.settle_periods = self.count
+        self.fixed_duration = None if duration is None else float(duration)
+        self.search = SearchRuns()
         self.drifts: dict[tuple[float, ...], float | None] = {}
         self.cache: dict[tuple[float, ...], tuple[np.ndarray, Any, Any]] = {}
         bins = self.target_cycles["phase"].size
@@ -490,10 +553,7 @@ class _SteadyProblem:
         key = tuple(float(v) for v in x)
         if key in self.cache:
             return self.cache[key]
-        from .steady import run_drift
-
-        result = self.run(x)
-        self.drifts[key] = run_drift(result, self.frequency, self.count)
+        result, self.drifts[key] = _settled_evaluation(self, lambda: self.run(x))
         traj = from_sim_result(result)
         end = float(traj.t[-1])
         window = (end - self.count / self.frequency, end)
@@ -830,8 +890,11 @@ def fit_parameters(
             fitted_names.append("time_offset")
             start = np.append(start, problem.offset)
             bnds = bnds + [(problem.offset - 1.0, problem.offset + 1.0)]
-    r0, m_before, rmse_before = problem.evaluate(start)
-    n_res = r0.size
+    if not problem.series_names and len(problem.metric_names) < len(fitted_names):
+        n_res = len(problem.metric_names)  # known before any run: one residual per metric
+    else:
+        r0, m_before, rmse_before = problem.evaluate(start)
+        n_res = r0.size
     if n_res < len(fitted_names):
         raise AnalysisError(
             f"{n_res} residual(s) cannot determine {len(names)} parameters; "
@@ -850,7 +913,10 @@ def fit_parameters(
             scale[i] = 0.01 * start[i]
     x_from = start
     nfev = 0
+    from .steady import NotSettledError, is_settled, unsettled_message
+
     for _round in range(SETTLE_ROUNDS):
+        length = problem.duration
         sol, used = _solve(
             problem, x_from, lower, upper, scale, diff_step, max_nfev, verbose, reweight, sigma
         )
@@ -858,39 +924,33 @@ def fit_parameters(
         problem.evaluate(sol.x)
         if not problem.settles:
             break
-        drift = problem.drifts.get(tuple(float(v) for v in sol.x))
-        from .steady import is_settled
-
-        if is_settled(drift):
-            break
-        # The solution runs longer to its limit cycle than the start: settle it, fit again
-        # from there with the longer runs (the start's "before" column too).
-        _settle(problem, sol.x, duration, "the model at the fitted values")
+        if not is_settled(problem.drifts.get(tuple(float(v) for v in sol.x))):
+            # The solution runs longer to its limit cycle than the start: settle it, fit again
+            # from there with the longer runs (the start's "before" column too).
+            _settle(problem, sol.x, duration, "the model at the fitted values")
+        elif problem.duration == length:
+            break  # every run of this solve settled at one length
+        # Runs were lengthened during the solve: solve again from there, all at the new length.
         x_from = sol.x
     else:
-        from .steady import NotSettledError, unsettled_message
-
-        raise NotSettledError(
-            unsettled_message(
-                "the model at the fitted values",
-                problem.duration,
-                problem.drifts.get(tuple(float(v) for v in sol.x)),
-                problem.settle_periods,
-                duration is not None,
+        problem.evaluate(sol.x)
+        if not is_settled(problem.drifts.get(tuple(float(v) for v in sol.x))):
+            raise NotSettledError(
+                unsettled_message(
+                    "the model at the fitted values",
+                    problem.duration,
+                    problem.drifts.get(tuple(float(v) for v in sol.x)),
+                    problem.settle_periods,
+                    duration is not None,
+                )
             )
-        )
     r0, m_before, rmse_before = problem.evaluate(start)
     if problem.settles:
-        searched = [d for d in problem.drifts.values()]
-        from .steady import is_settled
-
-        loose = sum(1 for d in searched if not is_settled(d))
         problem.notes.append(
-            f"settling rule: every run lasts {problem.duration:g} s, on the limit cycle at the start "
+            f"settling rule: the runs last {problem.duration:g} s, on the limit cycle at the start "
             f"and at the solution (speed drift {_pct(problem.drifts.get(tuple(float(v) for v in start)))} "
             f"and {_pct(problem.drifts.get(tuple(float(v) for v in sol.x)))} over the last "
-            f"{problem.settle_periods:g} periods, limit 0.2 %)"
-            + (f"; {loose} of {len(searched)} runs of the search were not settled" if loose else "")
+            f"{problem.settle_periods:g} periods, limit 0.2 %); search: {problem.search.summary()}"
         )
     r1, m_after, rmse_after = problem.evaluate(sol.x)
     jac_all = np.asarray(sol.jac, float)
@@ -999,6 +1059,7 @@ def fit_parameters(
         frequency=target_frequency,
         window=list(getattr(problem, "window", window) or []) or None,
         reading=_reading_settings(target) if isinstance(target, Trajectory) else {"format": "summary"},
+        search=dataclasses.asdict(problem.search) if problem.settles else None,
     )
 
 
@@ -1029,6 +1090,10 @@ def write_fit_outputs(fit: FitResult, out: str | Path, source: str = "") -> list
             f"fitted at the limit cycle: the last {fit.settle_periods:g} periods of a {fit.duration:g} s run "
             f"(speed drift {_pct(fit.drift_after)} there; settled: within 0.2 %)"
         )
+        if fit.search:
+            search = SearchRuns(**{k: fit.search[k] for k in ("runs", "lengthened")})
+            search.unsettled = [tuple(u) for u in fit.search.get("unsettled", ())]
+            header.append(f"search: {search.summary()}")
     else:
         header.append("fitted to a run from rest over the target's span (a transient, not a limit cycle)")
     dump_parameters(fit.params, out, header="\n".join(header))
@@ -1124,7 +1189,7 @@ class BatchFitResult:
         fmt = lambda v: "-" if v is None else f"{v:.4g}"  # noqa: E731
         lines = [f"{'parameter':<24} {'initial':>11} {'fitted':>11} {'std. error':>11}"]
         for n, a, b, e in zip(self.names, self.initial, self.values, self.stderr):
-            err = f"at {self.at_bound[n]} bound" if n in self.at_bound else fmt(e)
+            err = _error_cell(self, n, e)
             lines.append(f"{n:<24} {a:>11.6g} {b:>11.6g} {err:>11}")
         lines += ["", f"{'trial':<28} {'f [Hz]':>7} {'U trial':>9} {'U model':>9} {'cost':>9} {'run [s]':>8}"]
         for t in self.trials:
@@ -1136,16 +1201,7 @@ class BatchFitResult:
 
     def to_dict(self) -> dict[str, Any]:
         return {
-            "parameters": {
-                n: {
-                    "initial": a,
-                    "value": b,
-                    "stderr": e,
-                    "bounds": list(bd),
-                    "at_bound": self.at_bound.get(n),
-                }
-                for n, a, b, e, bd in zip(self.names, self.initial, self.values, self.stderr, self.bounds)
-            },
+            "parameters": _parameter_entries(self),
             "stderr_iid": self.stderr_iid,
             "stderr_block_bootstrap": self.stderr_bootstrap,
             "covariance": self.covariance,
@@ -1351,6 +1407,7 @@ def fit_batch(
                 "torque": float(p.torque),
                 "duration": float(p.duration),
                 "speed_drift": p.drifts.get(key),
+                "search": dataclasses.asdict(p.search),
                 "cycles": int(p.count),
                 "cost": 0.5 * float(r @ r),
                 "cost_before": 0.5 * float(before[0] @ before[0]),
@@ -1363,7 +1420,9 @@ def fit_batch(
     notes.append(
         f"joint steady-state fit of {len(problems)} trials at "
         + ", ".join(f"{p.frequency:.3g}" for p in problems)
-        + " Hz, each model run to its limit cycle"
+        + " Hz, each model run to its limit cycle ("
+        + "; ".join(f"{lab}: {p.search.summary()}" for p, lab in zip(problems, labels_out))
+        + ")"
     )
     fitted = base.replace({n: float(v) for n, v in zip(names, sol.x)})
     return BatchFitResult(

@@ -71,15 +71,18 @@ def is_settled(drift: float | None) -> bool:
     return drift is not None and math.isfinite(drift) and abs(drift) <= STEADY_DRIFT
 
 
-def unsettled_message(what: str, duration: float, drift: float | None, periods: float, given: bool) -> str:
+def unsettled_message(
+    what: str, duration: float, drift: float | None, periods: float, given: bool, option: str = "--duration"
+) -> str:
+    """One line: ``what`` is not settled after ``duration`` s; the ``option`` that runs it longer."""
     change = "cannot be measured" if drift is None else f"changes by {100 * drift:+.2f} %"
     head = (
         f"{what} is not on its limit cycle after {duration:g} s: its period-averaged speed "
         f"{change} over the last {periods:g} periods (settled: within {100 * STEADY_DRIFT:g} %)"
     )
     if given:
-        return head + f"; give a longer --duration (e.g. --duration {2 * duration:g})"
-    return head + f"; give --duration S above {duration:g} s to run it longer"
+        return head + f"; give a longer {option} (e.g. {option} {2 * duration:g})"
+    return head + f"; give {option} S above {duration:g} s to run it longer"
 
 
 def settled_run(

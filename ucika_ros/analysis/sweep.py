@@ -280,6 +280,13 @@ class SweepResult:
     def columns(self) -> list[str]:
         return [a.name for a in self.axes] + list(RESULT_COLUMNS)
 
+    @property
+    def unsettled(self) -> list[dict[str, Any]]:
+        """Rows (runs that did not fail) not on their limit cycle (the settling rule, analysis.steady)."""
+        from .steady import is_settled
+
+        return [r for r in self.rows if not r.get("error") and not is_settled(r.get("cruise_drift"))]
+
     def column(self, name: str) -> np.ndarray:
         return np.array([np.nan if r.get(name) is None else float(r[name]) for r in self.rows])
 
@@ -361,9 +368,7 @@ def sweep(
         wall_time=time.perf_counter() - started,
     )
     if duration is not None:
-        from .steady import is_settled
-
-        loose = [r for r in result.rows if not r.get("error") and not is_settled(r.get("cruise_drift"))]
+        loose = result.unsettled
         if loose:
             result.notes.append(
                 f"{len(loose)} of {len(result.rows)} runs are not on their limit cycle after {duration:g} s "
@@ -466,6 +471,8 @@ def write_sweep_plots(
         if others or measured is not None:
             ax.legend(fontsize=7)
         runs = "runs to the limit cycle" if result.duration is None else f"{result.duration:g} s runs"
+        if result.unsettled:
+            runs += f", {len(result.unsettled)} not settled: transient"
         ax.set_title(f"{label} ({runs}, last {result.periods:g} periods)", fontsize=9)
         fig.tight_layout()
         path = outdir / f"{key}.png"

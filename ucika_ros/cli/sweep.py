@@ -64,7 +64,14 @@ def add_parser(subparsers) -> argparse.ArgumentParser:
         type=float,
         metavar="S",
         help="length of each run (default: from scenario.duration, doubled up to 480 s until "
-        "each run is on its limit cycle; a given length that is not is noted)",
+        "each run is on its limit cycle; a given length at which a run is not settled is refused, "
+        "see --transient)",
+    )
+    parser.add_argument(
+        "--transient",
+        action="store_true",
+        help="with --duration: tabulate and draw runs that are not on their limit cycle (a study of "
+        "the start-up; their cruise_drift column and the figures' titles say so)",
     )
     parser.add_argument(
         "--periods",
@@ -99,6 +106,8 @@ def run(args) -> int:
         raise UserError(f"--workers {args.workers}: give at least 1")
     if args.duration is not None and not args.duration > 0:
         raise UserError(f"--duration {args.duration}: give a positive number of seconds")
+    if args.transient and args.duration is None:
+        raise UserError("--transient needs --duration S (without it every run is settled)")
     check_grid(args.param, args.max_runs)
     base = model_parameters(args)
     try:
@@ -117,6 +126,19 @@ def run(args) -> int:
         raise UserError(str(err)) from None
     except OSError as err:
         raise UserError(f"cannot reach the Dask scheduler '{args.scheduler}': {err}") from None
+    loose = result.unsettled
+    if loose and not args.transient:
+        # The settling rule (analysis.steady): cruising figures of a transient are not tabulated.
+        worst = max(
+            (abs(r["cruise_drift"]) for r in loose if r.get("cruise_drift") is not None), default=None
+        )
+        drift = "" if worst is None else f", up to {100 * worst:.2g} %"
+        raise UserError(
+            f"{len(loose)} of {len(result.rows)} runs are not on their limit cycle after {args.duration:g} s "
+            f"(speed drift over 0.2 % across the last {args.periods:g} periods{drift}): give a longer "
+            f"--duration (e.g. --duration {2 * args.duration:g}), or none to run each until settled "
+            "(--transient tabulates them anyway)"
+        )
     measured = None
     if args.tank:
         from ucika_ros.analysis.batch import measure_trials, measured_points, tank_files

@@ -171,6 +171,7 @@ def evaluate_design(
     from ucika_ros.model.motor import MotorCurve
 
     from ..metrics import compute_metrics
+    from ..steady import NotSettledError, is_settled, unsettled_message
     from ..trajectory import from_sim_result
 
     started = time.perf_counter()
@@ -203,7 +204,10 @@ def evaluate_design(
             traj = from_sim_result(result)
             m = compute_metrics(traj, periods=settings.periods, frequency=freq)
             drift = _unsteadiness(result, traj, m, freq, settings.periods)
-            if drift <= settings.drift_tolerance or duration >= settings.max_duration:
+            # The settling rule of analysis.steady (speed steady across the window), and the
+            # efficiency steady over the run's second half.
+            settled = is_settled(m.cruise_drift) and drift <= settings.drift_tolerance
+            if settled or duration >= settings.max_duration:
                 break
             duration = min(2.0 * duration, settings.max_duration)
         row["duration"] = duration
@@ -258,10 +262,17 @@ def evaluate_design(
             margins["motor_torque"] = min(
                 margins["motor_torque"], 1.0 - max(row["load_torque"], 0.0) / torque
             )
+        if not is_settled(m.cruise_drift):
+            raise NotSettledError(
+                unsettled_message(
+                    "the run", duration, m.cruise_drift, settings.periods, True, "--max-duration"
+                )
+            )
         if drift > settings.drift_tolerance:
-            raise AnalysisError(
-                f"not at the limit cycle after {duration:g} s (speed or efficiency changes by "
-                f"{100 * drift:.2f} % over its second half)"
+            raise NotSettledError(
+                f"the run is not at the limit cycle after {duration:g} s (speed or efficiency changes by "
+                f"{100 * drift:.2f} % over its second half); give a longer --max-duration "
+                f"(e.g. --max-duration {2 * duration:g}) or a larger --drift-tolerance"
             )
         undefined = [o.name for o in OBJECTIVES.values() if not finite(row[o.column])]
         if undefined:
