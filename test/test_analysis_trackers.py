@@ -152,10 +152,10 @@ def test_names_tracks_and_mistakes_are_told(track):
         load_tank(path, head="snout", tail="peduncle", tip="snout", **COMMON)
     with pytest.raises(TankDataError, match="--fps"):
         load_tank(path, head="snout", tail="peduncle", scale_from="0:1=0.12")
-    # Two SLEAP tracks: the first is read, with a note; track= picks another.
+    # Two SLEAP tracks: one must be named (the error names them); track= picks it.
     two = _sleap_h5(folder / "two.analysis.h5", block, scores, extra_track=True)
-    traj = load_tank(two, head="snout", tail="peduncle", **COMMON)
-    assert any("2 tracks" in w for w in traj.meta["warnings"])
+    with pytest.raises(TankDataError, match=r"2 tracks \(track_0, track_1\): say which with --track NAME"):
+        load_tank(two, head="snout", tail="peduncle", **COMMON)
     with pytest.raises(TankDataError, match="no track 'nope'.*track_0, track_1"):
         load_tank(two, head="snout", tail="peduncle", track="nope", **COMMON)
     # The formats' errors before this reader: named, not a traceback.
@@ -204,3 +204,86 @@ def test_cli_compare_reads_a_deeplabcut_h5(track, tmp_path, capsys):
     assert code == 0, capsys.readouterr().err
     assert (tmp_path / "r" / "report.md").is_file()
     assert Path(tmp_path / "r" / "metrics.json").read_text().count('"dlc"') >= 1
+
+
+def _dlc_multi_frame(block, scores, individuals=("fish1", "fish2")):
+    """A multi-animal DeepLabCut frame: (scorer, individuals, bodyparts, coords) columns; the
+    second animal swims 80 px beside the first."""
+    cols = pd.MultiIndex.from_product(
+        [[SCORER], list(individuals), PARTS, ["x", "y", "likelihood"]],
+        names=["scorer", "individuals", "bodyparts", "coords"],
+    )
+    data = []
+    for a in range(len(individuals)):
+        for k in range(len(PARTS)):
+            data += [block[:, 2 * k] + 80.0 * a, block[:, 2 * k + 1], scores[:, k]]
+    return pd.DataFrame(np.column_stack(data), columns=cols)
+
+
+def _sleap_two_tracks_csv(path, block, scores):
+    """A SLEAP analysis CSV of two tracks: one row per instance, the tracks interleaved."""
+    cols = ["track", "frame_idx", "instance.score"] + [f"{p}.{c}" for p in PARTS for c in ("x", "y", "score")]
+    rows = []
+    for i in range(block.shape[0]):
+        for name, shift in (("track_0", 0.0), ("track_1", 80.0)):
+            row = [name, i, 0.95]
+            for k in range(len(PARTS)):
+                row += [block[i, 2 * k] + shift, block[i, 2 * k + 1], scores[i, k]]
+            rows.append(row)
+    pd.DataFrame(rows, columns=cols).to_csv(path, index=False)
+    return path
+
+
+def test_one_animal_of_a_multi_animal_file_is_chosen_by_name(track):
+    """DeepLabCut's 'individuals' header row and SLEAP's tracks: the animal named is read (the
+    same numbers as the markers file); none named, or a wrong name, is an error naming them."""
+    folder, raw, block, scores = track
+    reference = _metrics(load_tank(raw, format="markers", head=0, tail=2, tip=3, y_down=True, **COMMON))
+    frame = _dlc_multi_frame(block, scores)
+    frame.to_csv(folder / "ma.csv")
+    frame.to_hdf(folder / "ma.h5", key="df_with_missing", format="table", mode="w")
+    sleap_csv = _sleap_two_tracks_csv(folder / "two.analysis.csv", block, scores)
+    sleap_h5 = _sleap_h5(folder / "two_tracks.analysis.h5", block, scores, extra_track=True)
+    named = dict(head="snout", tail="peduncle", tip="fin_tip", **COMMON)
+    for path, option, first in (
+        (folder / "ma.csv", "individual", "fish1"),
+        (folder / "ma.h5", "individual", "fish1"),
+        (sleap_csv, "track", "track_0"),
+        (sleap_h5, "track", "track_0"),
+    ):
+        got = _metrics(load_tank(path, **named, **{option: first}))
+        for key, value in reference.items():
+            if isinstance(value, float):
+                assert got[key] == pytest.approx(value, rel=1e-9, abs=1e-12), (path.name, key)
+        choices = "fish1, fish2" if option == "individual" else "track_0, track_1"
+        with pytest.raises(TankDataError, match=f"2 {option[:5]}.*{choices}.*--{option} NAME"):
+            load_tank(path, **named)
+        with pytest.raises(TankDataError, match=f"no {option} 'nemo'.*{choices}"):
+            load_tank(path, **named, **{option: "nemo"})
+    # The other animal is another track: 80 px to the side, the same speed.
+    second = _metrics(load_tank(folder / "ma.csv", individual="fish2", **named))
+    assert second["cruise_speed"] == pytest.approx(reference["cruise_speed"], rel=1e-9)
+    # An option of the other tool is named as not applying.
+    with pytest.raises(TankDataError, match="--track do not apply"):
+        load_tank(folder / "ma.csv", track="track_0", **named)
+    with pytest.raises(TankDataError, match="a single-animal DeepLabCut file has no individuals"):
+        _dlc_frame(block, scores).to_csv(folder / "single.csv")
+        load_tank(folder / "single.csv", individual="fish1", **named)
+
+
+@pytest.mark.parametrize("option,value", [("--individual", "fish2"), ("--track", "track_1")])
+def test_cli_reads_one_animal_of_a_multi_animal_file(track, tmp_path, capsys, option, value):
+    folder, raw, block, scores = track
+    if option == "--individual":
+        path = tmp_path / "ma.csv"
+        _dlc_multi_frame(block, scores).to_csv(path)
+    else:
+        path = _sleap_two_tracks_csv(tmp_path / "two.analysis.csv", block, scores)
+    args = ["compare", "--model", "calibrated", "--tank", str(path), "--report", str(tmp_path / "r")]
+    args += ["--fps", "50", "--head", "snout", "--tail", "peduncle", "--tip", "fin_tip"]
+    args += ["--scale-from", "snout:eye=0.12", "--point", str(POINT)]
+    assert main(args) == 2
+    err = capsys.readouterr().err
+    assert f"say which with {option} NAME" in err and len(err.strip().splitlines()) == 1, err
+    assert main(args + [option, value]) == 0, capsys.readouterr().err
+    assert (tmp_path / "r" / "report.md").is_file()

@@ -1534,8 +1534,8 @@ _CLI = {
     "window_s": "window_s=",
     "cutoff_hz": "cutoff_hz=",
     "likelihood": "--likelihood",
-    "individual": "individual=",
-    "track": "track=",
+    "individual": "--individual",
+    "track": "--track",
 }
 
 

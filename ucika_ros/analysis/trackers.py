@@ -24,8 +24,8 @@ SLEAP analysis CSV
     columns ``track, frame_idx, instance.score`` then ``NODE.x, NODE.y, NODE.score`` per
     node, one row per instance; frames without an instance have no row.
 
-One animal is read: ``individual=`` (DeepLabCut) or ``track=`` (SLEAP) by name, else the
-first (a note says so when there are more).
+One animal is read: ``individual=`` (DeepLabCut, ``--individual``) or ``track=`` (SLEAP,
+``--track``) by name; a file of several animals without one named is refused, naming them.
 """
 
 from __future__ import annotations
@@ -50,7 +50,7 @@ from .tank import (
 )
 from .trajectory import Trajectory
 
-__all__ = ["read_deeplabcut", "read_sleap", "is_deeplabcut", "is_sleap", "DEFAULT_LIKELIHOOD"]
+__all__ = ["read_deeplabcut", "read_sleap", "read_tracker", "is_deeplabcut", "is_sleap", "DEFAULT_LIKELIHOOD"]
 
 #: Points scored below this are lost frames (DeepLabCut's own plotting default is 0.6).
 DEFAULT_LIKELIHOOD = 0.6
@@ -255,50 +255,31 @@ def _dlc_h5(path: Path):
     return named, data, frames, lines, []
 
 
-def read_deeplabcut(
-    path: str | Path,
-    fps: float | None = None,
-    head: int | str | None = None,
-    tail: int | str | None = None,
-    tip: int | str | None = None,
-    likelihood: float = DEFAULT_LIKELIHOOD,
-    individual: str | None = None,
-    scale: float | None = None,
-    scale_from: Any = None,
-    y_down: bool = True,
-    point: float | str | None = None,
-    rate: float | None = None,
-    smooth: str | None = "savgol",
-    window_s: float | None = None,
-    cutoff_hz: float = 5.0,
-    drop_missing: bool = True,
-    rigid_tolerance: float = 0.05,
-) -> Trajectory:
-    """A DeepLabCut track (CSV or .h5) as a course-frame Trajectory; see the module docstring.
-
-    ``head``/``tail``/``tip`` name body parts (or index them in the file's order);
-    ``likelihood``: points scored below it are lost frames. Other options as for
-    :func:`ucika_ros.analysis.tank.read_markers` (the coordinates are image pixels, y down).
-    """
-    path = Path(path)
+def _dlc_points(path: Path, individual: str | None):
+    """A DeepLabCut file's body parts of one individual: names, frames, lines, x, y, scores, notes."""
     h5 = path.suffix.lower() in (".h5", ".hdf5")
     named, data, frames, lines, warnings = _dlc_h5(path) if h5 else _dlc_csv(path)
     coords = [c.lower() for c in named.get("coords", ())]
     parts = [p.lower() for p in named.get("bodyparts", ())]
     people = list(named.get("individuals", ()))
-    notes = []
     if people:
+        choices = list(dict.fromkeys(people))
+        if individual is None and len(choices) > 1:
+            raise TankDataError(
+                f"{path}: {len(choices)} individuals ({', '.join(choices)}): say which with --individual NAME"
+            )
         which = individual if individual is not None else people[0]
         if which not in people:
             raise TankDataError(
-                f"{path}: no individual '{show(which)}'; the file's: {', '.join(dict.fromkeys(people))}"
+                f"{path}: no individual '{show(which)}'; the file's: {', '.join(choices)} (--individual NAME)"
             )
         keep = [k for k, p in enumerate(people) if p == which]
-        if individual is None and len(set(people)) > 1:
-            notes.append(
-                f"{len(set(people))} individuals: the first, '{which}', is read (individual= chooses)"
-            )
     else:
+        if individual is not None:
+            raise TankDataError(
+                f"{path}: --individual {show(individual)}: a single-animal DeepLabCut file has no "
+                "individuals (leave --individual out)"
+            )
         keep = list(range(len(coords)))
     points: dict[str, dict[str, int]] = {}
     for k in keep:
@@ -312,7 +293,52 @@ def read_deeplabcut(
     ps = np.column_stack(
         [data[:, points[p]["likelihood"]] if "likelihood" in points[p] else np.ones(len(data)) for p in names]
     )
-    return _tracker_trajectory(path, "dlc", names, frames, lines, xs, ys, ps, warnings + notes, locals())
+    return names, frames, lines, xs, ys, ps, warnings
+
+
+def read_deeplabcut(path: str | Path, individual: str | None = None, **options: Any) -> Trajectory:
+    """A DeepLabCut track (CSV or .h5) as a course-frame Trajectory; see the module docstring.
+
+    ``individual``: the animal of a multi-animal file (required when it has several); the
+    other options are :func:`read_tracker`'s.
+    """
+    return read_tracker(path, "dlc", animal=individual, **options)
+
+
+def read_tracker(
+    path: str | Path,
+    fmt: str,
+    fps: float | None = None,
+    head: int | str | None = None,
+    tail: int | str | None = None,
+    tip: int | str | None = None,
+    likelihood: float = DEFAULT_LIKELIHOOD,
+    animal: str | None = None,
+    scale: float | None = None,
+    scale_from: Any = None,
+    y_down: bool = True,
+    point: float | str | None = None,
+    rate: float | None = None,
+    smooth: str | None = "savgol",
+    window_s: float | None = None,
+    cutoff_hz: float = 5.0,
+    drop_missing: bool = True,
+    rigid_tolerance: float = 0.05,
+) -> Trajectory:
+    """A DeepLabCut (``fmt="dlc"``) or SLEAP (``"sleap"``) export as a course-frame Trajectory.
+
+    ``head``/``tail``/``tip`` name body parts (or index them in the file's order);
+    ``likelihood``: points scored below it are lost frames; ``animal``: the DeepLabCut
+    individual or SLEAP track read (required when the file has several). Other options as for
+    :func:`ucika_ros.analysis.tank.read_markers` (the coordinates are image pixels, y down).
+    """
+    path = Path(path)
+    if fmt == "dlc":
+        points = _dlc_points(path, animal)
+    else:
+        h5 = path.suffix.lower() in (".h5", ".hdf5")
+        points = _sleap_h5(path, animal) if h5 else _sleap_csv(path, animal)
+    return _tracker_trajectory(path, fmt, *points, locals())
 
 
 # --------------------------------------------------------------------------- SLEAP
@@ -348,16 +374,15 @@ def _sleap_h5(path: Path, track: str | None):
 
 
 def _pick_track(path: Path, track: str | None, names: list[str], count: int) -> tuple[int, str]:
+    """The index of the track read: ``track`` by name (a file without track names: by its index)."""
+    labels = names if len(names) == count and all(names) else [str(i) for i in range(count)]
     if track is None:
-        note = (
-            f"{count} tracks: the first, '{names[0] if names else 0}', is read (track= chooses)"
-            if count > 1
-            else ""
-        )
-        return 0, note
-    if track in names:
-        return names.index(track), ""
-    raise TankDataError(f"{path}: no track '{show(track)}'; the file's: {', '.join(names) or 'unnamed'}")
+        if count > 1:
+            raise TankDataError(f"{path}: {count} tracks ({', '.join(labels)}): say which with --track NAME")
+        return 0, ""
+    if str(track) in labels:
+        return labels.index(str(track)), ""
+    raise TankDataError(f"{path}: no track '{show(track)}'; the file's: {', '.join(labels)} (--track NAME)")
 
 
 def _sleap_csv(path: Path, track: str | None):
@@ -421,30 +446,13 @@ def _sleap_csv(path: Path, track: str | None):
     return nodes, frame[order], lines[keep][order], xs, ys, ps, warnings + notes
 
 
-def read_sleap(
-    path: str | Path,
-    fps: float | None = None,
-    head: int | str | None = None,
-    tail: int | str | None = None,
-    tip: int | str | None = None,
-    likelihood: float = DEFAULT_LIKELIHOOD,
-    track: str | None = None,
-    scale: float | None = None,
-    scale_from: Any = None,
-    y_down: bool = True,
-    point: float | str | None = None,
-    rate: float | None = None,
-    smooth: str | None = "savgol",
-    window_s: float | None = None,
-    cutoff_hz: float = 5.0,
-    drop_missing: bool = True,
-    rigid_tolerance: float = 0.05,
-) -> Trajectory:
-    """A SLEAP analysis export (.h5 or CSV) as a course-frame Trajectory; see the module docstring."""
-    path = Path(path)
-    h5 = path.suffix.lower() in (".h5", ".hdf5")
-    names, frames, lines, xs, ys, ps, notes = _sleap_h5(path, track) if h5 else _sleap_csv(path, track)
-    return _tracker_trajectory(path, "sleap", names, frames, lines, xs, ys, ps, notes, locals())
+def read_sleap(path: str | Path, track: str | None = None, **options: Any) -> Trajectory:
+    """A SLEAP analysis export (.h5 or CSV) as a course-frame Trajectory; see the module docstring.
+
+    ``track``: the track read (required when the file has several); the other options are
+    :func:`read_tracker`'s.
+    """
+    return read_tracker(path, "sleap", animal=track, **options)
 
 
 # --------------------------------------------------------------------------- common

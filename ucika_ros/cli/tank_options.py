@@ -50,6 +50,18 @@ def add_tank_options(parser: argparse.ArgumentParser) -> None:
         help="DeepLabCut, SLEAP: points scored below P (0..1, default 0.6) are lost frames "
         "(dropped and interpolated over, as --drop-missing)",
     )
+    group.add_argument(
+        "--individual",
+        metavar="NAME",
+        help="multi-animal DeepLabCut: the individual read (its name in the 'individuals' header "
+        "row; required when the file has several)",
+    )
+    group.add_argument(
+        "--track",
+        metavar="NAME",
+        help="SLEAP: the track read (its name, e.g. track_0, or its index in a file without track "
+        "names; required when the file has several)",
+    )
     group.add_argument("--scale", type=float, metavar="M_PER_PX", help="metres per pixel (tracking, markers)")
     group.add_argument(
         "--scale-from",
@@ -92,7 +104,17 @@ def add_tank_options(parser: argparse.ArgumentParser) -> None:
 def tank_options(args) -> dict:
     """The reading options given on the command line, as keyword arguments of ``load_tank``."""
     options: dict = {}
-    for key in ("columns", "units", "fps", "scale", "scale_from", "point", "likelihood"):
+    for key in (
+        "columns",
+        "units",
+        "fps",
+        "scale",
+        "scale_from",
+        "point",
+        "likelihood",
+        "individual",
+        "track",
+    ):
         value = getattr(args, key, None)
         if value is not None:
             options[key] = value
