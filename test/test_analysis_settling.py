@@ -185,3 +185,14 @@ def test_cli_sweep_refuses_runs_short_of_their_limit_cycle(tmp_path, capsys):
     assert (out / "sweep.csv").is_file()
     assert main(["sweep", "--param", "frequency=1:1.5:2", "--transient", "--out", str(out)]) == 2
     assert "--transient needs --duration" in capsys.readouterr().err
+
+
+def test_a_fit_to_one_cruise_speed_claims_no_interval(tmp_path):
+    """The runs beat at the summary's frequency by construction: its frequency is no residual,
+    so one cruise speed fitting one parameter leaves no degrees of freedom (no error bar), not
+    an error of 1e-7 from a residual that is zero whatever the parameters."""
+    trial = _summary(tmp_path, 0.243, 0.75)
+    fit = fit_parameters(trial, ["drag.cx"], base_params=CALIBRATED, max_nfev=20, bounds="drag.cx=0.02:1")
+    assert fit.n_residuals == 1 and fit.stderr == [None]
+    assert any("tail_beat_frequency is not a residual" in n for n in fit.notes)
+    assert any("no degrees of freedom" in n for n in fit.notes)

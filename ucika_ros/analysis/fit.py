@@ -870,6 +870,21 @@ def fit_parameters(
             window,
         )
     problem.notes.insert(0, freq_note)
+    if (
+        torque_given is None
+        and target_frequency
+        and not problem.series_names
+        and "tail_beat_frequency" in problem.metric_names
+        and not any(n.startswith("motor.") for n in names)
+    ):
+        # The runs beat at the target's frequency by construction (eq. 22 inverted): a residual
+        # of it is zero whatever the parameters, and would only shrink s^2 (a +-6e-8 error on
+        # drag.cx from one cruise speed).
+        problem.metric_names.remove("tail_beat_frequency")
+        problem.notes.append(
+            "tail_beat_frequency is not a residual: the model runs at it (the torque from eq. 22 "
+            "inverted), so it says nothing of the parameters"
+        )
     fitted_names = list(names)
     if problem.target_traj is not None and not problem.steady:
         problem.offset = problem.initial_offset(start)
