@@ -281,3 +281,34 @@ def test_amplitudes_count_every_whole_period_of_the_window():
     assert m.lateral_amplitude == pytest.approx(0.1 * truth, rel=1e-2)
     assert m.tail_amplitude == pytest.approx(2 * truth, rel=1e-2)
     assert m.fin_amplitude_spread == pytest.approx(np.std(0.2 + 0.05 * np.arange(5), ddof=1), rel=1e-2)
+
+
+def test_the_strouhal_number_has_a_per_period_spread():
+    """St of each period, f A_k / U_k (its own tail-tip excursion over its own speed): the
+    spread of those, and body lengths per second and stride from the per-period speeds."""
+    import math as _m
+
+    from ucika_ros.analysis.metrics import compute_metrics
+    from ucika_ros.analysis.trajectory import Trajectory
+
+    f, rate, end = 0.75, 200.0, 20.0
+    period = 1.0 / f
+    t = np.arange(0.0, end + 1e-9, 1.0 / rate)
+    k = np.clip(np.floor((end - t) / period + 1e-9).astype(int), 0, 4)  # counted back from the end
+    amps = 0.05 + 0.01 * k  # tail-tip half excursion per period [m]
+    speeds = 0.25 - 0.02 * k  # speed per period [m/s]
+    x = np.concatenate([[0.0], np.cumsum(speeds[1:]) / rate])
+    phase = 2 * _m.pi * f * (t - end)
+    traj = Trajectory(
+        t=t, x=x, y=np.zeros_like(t), yaw=0.01 * np.sin(phase), tail_x=x - 0.4, tail_y=amps * np.sin(phase)
+    )
+    m = compute_metrics(traj, periods=5, frequency=f, body_length=0.5)
+    a_k, u_k = 0.05 + 0.01 * np.arange(5), 0.25 - 0.02 * np.arange(5)
+    assert m.strouhal_spread == pytest.approx(np.std(f * 2 * a_k / u_k, ddof=1), rel=2e-2)
+    assert m.tail_amplitude_spread == pytest.approx(np.std(2 * a_k, ddof=1), rel=2e-2)
+    assert m.cruise_speed_spread == pytest.approx(np.std(u_k, ddof=1), rel=2e-2)
+    assert m.body_lengths_per_second_spread == pytest.approx(m.cruise_speed_spread / 0.5)
+    assert m.stride_length_spread == pytest.approx(m.cruise_speed_spread / (f * 0.5))
+    # Two periods: a spread; one period: none (never a zero that looks measured).
+    assert compute_metrics(traj, periods=2, frequency=f).strouhal_spread is not None
+    assert compute_metrics(traj, periods=1, frequency=f, min_periods=1).strouhal_spread is None

@@ -304,13 +304,12 @@ def write_batch_report(
             label=f"model ({batch.model}), limit cycle",
         )
         ok = [r for r in batch.rows if not r.get("error") and r.get("frequency")]
-        # Error bars: 1 s.d. of the per-period speed over each trial's window (the speed
-        # panels; the Strouhal number's spread is not measured per period).
+        # Error bars: 1 s.d. over each trial's periods of the per-period values (speed, body
+        # lengths per second and stride from the per-period speeds, St = f A_k / U_k).
         err = []
         for r in ok:
-            spread = (r.get("tank_spread") or {}).get("cruise_speed")
-            u, v = r["tank"].get("cruise_speed"), r["tank"].get(key)
-            err.append(math.nan if key == "strouhal" or not (spread and u and v) else spread * v / u)
+            spread = (r.get("tank_spread") or {}).get(key)
+            err.append(math.nan if spread is None else float(spread))
         ax.errorbar(
             pts["frequency"],
             pts[key],

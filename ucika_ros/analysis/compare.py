@@ -102,6 +102,17 @@ FREQUENCY_WARNING = 0.05
 MIN_PERIODS = 2
 #: Extra quantities shown beside the compared ones (derived from them, not tolerance-checked).
 DERIVED_QUANTITIES = ("body_lengths_per_second", "stride_length", "heading_drift")
+#: The per-period spreads of a report, in its order (``Metrics.*_spread``).
+_SPREAD_ORDER = (
+    "cruise_speed",
+    "yaw_amplitude",
+    "lateral_amplitude",
+    "fin_amplitude",
+    "tail_amplitude",
+    "strouhal",
+    "body_lengths_per_second",
+    "stride_length",
+)
 _CYCLE_SERIES = ("lateral", "yaw", "fin_angle", "forward_speed", "tail_lateral")
 
 
@@ -246,6 +257,10 @@ def _metrics_dict(m: Metrics) -> dict[str, float | None]:
                 "yaw_amplitude": m.yaw_amplitude_spread,
                 "lateral_amplitude": m.lateral_amplitude_spread,
                 "fin_amplitude": m.fin_amplitude_spread,
+                "tail_amplitude": m.tail_amplitude_spread,
+                "strouhal": m.strouhal_spread,
+                "body_lengths_per_second": m.body_lengths_per_second_spread,
+                "stride_length": m.stride_length_spread,
             },
         }
     )
@@ -1021,8 +1036,8 @@ def write_report(comp: Comparison, outdir: str | Path, fmt: str = "png", dpi: fl
             f"{_fmt(name, r['difference'])} | {pct} | {tol} | {check} |"
         )
     spread = [
-        (k, comp.run_metrics.get("spread", {}).get(k), (comp.tank_metrics.get("spread") or {}).get(k))
-        for k in ("cruise_speed", "yaw_amplitude", "lateral_amplitude", "fin_amplitude")
+        (k, (comp.run_metrics.get("spread") or {}).get(k), (comp.tank_metrics.get("spread") or {}).get(k))
+        for k in _SPREAD_ORDER
     ]
     if any(a is not None or b is not None for _, a, b in spread):
         lines += [

@@ -88,7 +88,8 @@ DEFINITIONS = {
     "starts_mid_swim": "the record's first period-averaged forward speed is already >= 50 % of the cruise speed: "
     "it starts swimming, so its transient is not measured (null)",
     "spread": "standard deviation over the window's tail-beat periods of the per-period values "
-    "(speed: distance along the course per period / T)",
+    "(speed: distance along the course per period / T; Strouhal number: f A_k / U_k of each "
+    "period k; body lengths per second and stride: the speed's over L and f L)",
 }
 
 UNITS = {
@@ -114,6 +115,10 @@ UNITS = {
     "yaw_amplitude_spread": "rad",
     "lateral_amplitude_spread": "m",
     "fin_amplitude_spread": "rad",
+    "tail_amplitude_spread": "m",
+    "strouhal_spread": "",
+    "body_lengths_per_second_spread": "1/s",
+    "stride_length_spread": "",
     "body_length": "m",
     "start_speed_fraction": "",
 }
@@ -153,6 +158,10 @@ class Metrics:
     yaw_amplitude_spread: float | None = None
     lateral_amplitude_spread: float | None = None
     fin_amplitude_spread: float | None = None
+    tail_amplitude_spread: float | None = None
+    strouhal_spread: float | None = None
+    body_lengths_per_second_spread: float | None = None
+    stride_length_spread: float | None = None
 
     def to_dict(self) -> dict[str, Any]:
         return asdict(self)
@@ -553,6 +562,7 @@ def compute_metrics(
             per_period_amplitudes(tw, traj.fin_angle[sel], frequency, detrend="mean", span=span)
         )
     tail_amp = strouhal = None
+    tail_periods = np.zeros(0)
     if traj.has_tail:
         if turn is None:
             tail_lat = (traj.tail_x[sel] - x0) * n[0] + (traj.tail_y[sel] - y0) * n[1]
@@ -565,6 +575,7 @@ def compute_metrics(
             )
         tail_amp = oscillation_amplitude(tw, tail_lat, frequency, peak_to_peak=True, span=span)
         strouhal = frequency * tail_amp / cruise_speed if cruise_speed > 0 else None
+        tail_periods = 2.0 * per_period_amplitudes(tw, tail_lat, frequency, span=span)
     else:
         notes["strouhal"] = "no tail-tip data in this record: Strouhal number not computed"
 
@@ -612,13 +623,22 @@ def compute_metrics(
     count = int(math.floor((t1 - t0) * frequency + 1e-6))
     ends = t1 - period * np.arange(count + 1)[::-1]
     s_w = np.interp(ends, t, s_all)
-    speed_spread = _spread(np.diff(s_w) / period) if count >= 2 else None
-    blps = stride = None
+    period_speeds = np.diff(s_w) / period
+    speed_spread = _spread(period_speeds) if count >= 2 else None
+    # The Strouhal number of each period: its tail-tip excursion over its own speed (the
+    # amplitudes and the speeds are of the same whole periods, counted back from the window's end).
+    strouhal_spread = None
+    if count >= 2 and tail_periods.size == period_speeds.size and np.all(np.abs(period_speeds) > 0):
+        strouhal_spread = _spread(frequency * tail_periods / np.abs(period_speeds))
+    blps = stride = blps_spread = stride_spread = None
     if body_length is not None:
         if not (body_length > 0 and math.isfinite(body_length)):
             raise MetricsError(f"body length must be positive, got {body_length!r}")
         blps = cruise_speed / body_length
         stride = cruise_speed / (frequency * body_length)
+        if speed_spread is not None:
+            blps_spread = speed_spread / body_length
+            stride_spread = speed_spread / (frequency * body_length)
 
     if mid_swim and auto_frequency and window is None and seconds is None and segments[0].sum() < t.size:
         # A clip cut mid-swim has no transient to skip: the whole clip measures the frequency
@@ -650,6 +670,10 @@ def compute_metrics(
         yaw_amplitude_spread=yaw_spread,
         lateral_amplitude_spread=lat_spread,
         fin_amplitude_spread=fin_spread,
+        tail_amplitude_spread=_spread(tail_periods) if tail_periods.size else None,
+        strouhal_spread=strouhal_spread,
+        body_lengths_per_second_spread=blps_spread,
+        stride_length_spread=stride_spread,
         tail_beat_frequency=float(frequency),
         cruise_speed=float(cruise_speed),
         cruise_window_start=float(t0),
