@@ -70,6 +70,24 @@ def _parameter_entries(fit) -> dict[str, dict[str, Any]]:
     }
 
 
+def _fit_dict(fit) -> dict[str, Any]:
+    """The part of ``to_dict`` a FitResult and a BatchFitResult share."""
+    return {
+        "parameters": _parameter_entries(fit),
+        "covariance": fit.covariance,
+        "correlation": fit.correlation,
+        "cost_before": fit.cost_before,
+        "cost_after": fit.cost_after,
+        "n_residuals": fit.n_residuals,
+        "success": fit.success,
+        "message": fit.message,
+        "nfev": fit.nfev,
+        "notes": fit.notes,
+        "stderr_iid": fit.stderr_iid,
+        "stderr_block_bootstrap": fit.stderr_bootstrap,
+    }
+
+
 def _error_cell(fit, name: str, stderr: float | None) -> str:
     """The std. error column of a fit's table: "at lower bound" / "at upper bound" for a
     parameter held at a bound (it has no two-sided interval there), else the error."""
@@ -136,13 +154,7 @@ class FitResult:
         return "\n".join(lines)
 
     def to_dict(self) -> dict[str, Any]:
-        return {
-            "parameters": _parameter_entries(self),
-            "covariance": self.covariance,
-            "correlation": self.correlation,
-            "cost_before": self.cost_before,
-            "cost_after": self.cost_after,
-            "n_residuals": self.n_residuals,
+        return _fit_dict(self) | {
             "residual_blocks": self.residual_blocks,
             "metrics": {
                 "target": self.metrics_target,
@@ -150,12 +162,6 @@ class FitResult:
                 "after": self.metrics_after,
             },
             "rmse": {"before": self.rmse_before, "after": self.rmse_after},
-            "success": self.success,
-            "message": self.message,
-            "nfev": self.nfev,
-            "notes": self.notes,
-            "stderr_iid": self.stderr_iid,
-            "stderr_block_bootstrap": self.stderr_bootstrap,
             "settings": {
                 "steady_state": self.steady,
                 "limit_cycle": self.settled,
@@ -734,6 +740,23 @@ def _settle(problem, x, duration: float | None, what: str) -> None:
         problem.drifts.clear()
 
 
+def _reweight(problem, x, sigma) -> bool:
+    """Weight each series of ``problem`` by its own residual RMS at ``x`` (the maximum-likelihood
+    weighting when each series has its own white noise), except those ``sigma`` gives; True
+    (and the cache cleared) when a weight changed."""
+    _, _, rmse = problem.evaluate(x)
+    changed = False
+    for k in problem.series_names:
+        if sigma and k in sigma:
+            continue
+        new = max(rmse.get(k, 0.0), 1e-6 * problem.scales[k])
+        changed = changed or not math.isclose(new, problem.scales[k])
+        problem.scales[k] = new
+    if changed:
+        problem.cache.clear()
+    return changed
+
+
 def _solve(problem, x0, lower, upper, scale, diff_step, max_nfev, verbose, reweight, sigma):
     """least_squares from ``x0``, then a second pass reweighted by each series' residual RMS."""
     from scipy.optimize import least_squares
@@ -752,16 +775,7 @@ def _solve(problem, x0, lower, upper, scale, diff_step, max_nfev, verbose, rewei
     if reweight and len(problem.series_names) + len(problem.metric_names) > 1:
         # Second pass: weight each block by its own residual level (unknown noise per series),
         # the maximum-likelihood weighting when each series has its own white noise.
-        _, _, rmse1 = problem.evaluate(sol.x)
-        changed = False
-        for k in problem.series_names:
-            if sigma and k in sigma:
-                continue
-            new = max(rmse1.get(k, 0.0), 1e-6 * problem.scales[k])
-            changed = changed or not math.isclose(new, problem.scales[k])
-            problem.scales[k] = new
-        if changed:
-            problem.cache.clear()
+        if _reweight(problem, sol.x, sigma):
             sol = least_squares(
                 lambda x: problem.evaluate(x)[0],
                 sol.x,
@@ -779,6 +793,83 @@ def _solve(problem, x0, lower, upper, scale, diff_step, max_nfev, verbose, rewei
             )
             problem.notes = [n for n in problem.notes if not n.startswith("series weighted")] + [note]
     return sol, nfev
+
+
+def _uncertainty(names, sol, lower, upper, r1, ids, bootstrap: int, blocks: str) -> dict[str, Any]:
+    """Standard errors of a least-squares solution ``sol`` with residuals ``r1``.
+
+    A parameter that ends at a bound has no two-sided interval there (the optimum may lie
+    beyond it): it is reported as at the bound, with no error, and the others' errors are
+    those with it held. The others: the iid inv(J^T J) s^2 and, with block ``ids`` (one per
+    residual, -1 for rows kept in every draw), a block bootstrap over ``blocks``; ``stderr`` is
+    the larger. Returns at_bound, stderr, iid, bootstrap, covariance, correlation, notes."""
+    n = len(names)
+    jac_all = np.asarray(sol.jac, float)
+    at_bound: dict[str, str] = {}
+    for name, v, lo, hi in zip(names, sol.x, lower, upper):
+        if np.isclose(v, lo, rtol=1e-6, atol=1e-12):
+            at_bound[name] = "lower"
+        elif np.isclose(v, hi, rtol=1e-6, atol=1e-12):
+            at_bound[name] = "upper"
+    free = np.array([i for i, name in enumerate(names) if name not in at_bound], dtype=int)
+    jac = jac_all[:, free]
+    dof = r1.size - free.size
+    notes: list[str] = []
+    stderr: list[float | None] = [None] * n
+    cov = corr = None
+    if free.size and dof > 0:
+        s2 = float(r1 @ r1) / dof
+        jtj = jac.T @ jac
+        try:
+            cond = np.linalg.cond(jtj)
+            inv = np.linalg.inv(jtj) if cond < 1e14 else np.linalg.pinv(jtj)
+            if cond >= 1e14:
+                notes.append("J^T J is (nearly) singular: a parameter is not identifiable from this data")
+        except np.linalg.LinAlgError:
+            inv = np.linalg.pinv(jtj)
+            notes.append("J^T J is singular: a parameter is not identifiable from this data")
+        c = inv * s2
+        d = np.sqrt(np.clip(np.diag(c), 0.0, None))
+        full = np.full((n, n), np.nan)
+        full[np.ix_(free, free)] = c
+        cfull = np.full_like(full, np.nan)
+        with np.errstate(invalid="ignore", divide="ignore"):
+            cfull[np.ix_(free, free)] = c / np.outer(d, d)
+        cov, corr = full.tolist(), cfull.tolist()
+        for k, i in enumerate(free):
+            stderr[i] = float(d[k])
+    elif free.size:
+        notes.append("as many residuals as parameters: no degrees of freedom, no standard errors")
+    iid = list(stderr)
+    boot_out: list[float | None] | None = None
+    if bootstrap and ids is not None and free.size and dof > 0:
+        boot = block_bootstrap(jac, r1, ids, draws=bootstrap)
+        if boot is not None:
+            boot_out = [None] * n
+            for k, i in enumerate(free):
+                boot_out[i] = float(boot[k])
+                stderr[i] = max(stderr[i] or 0.0, float(boot[k]))
+            notes.append(
+                f"standard errors: the larger of the iid estimate and a block bootstrap over "
+                f"{int(np.unique(ids[ids >= 0]).size)} {blocks} ({bootstrap} draws), which keeps the "
+                "correlation of the residuals inside each block"
+            )
+    for name, side in at_bound.items():
+        i = names.index(name)
+        bound = lower[i] if side == "lower" else upper[i]
+        notes.append(
+            f"{name} stops at its {side} bound {bound:.6g}: no interval (the data may want a value "
+            f"{'below' if side == 'lower' else 'above'} it; widen --bounds {name}=LO:HI if the model allows)"
+        )
+    return {
+        "at_bound": at_bound,
+        "stderr": stderr,
+        "iid": iid,
+        "bootstrap": boot_out,
+        "covariance": cov,
+        "correlation": corr,
+        "notes": notes,
+    }
 
 
 def fit_parameters(
@@ -968,70 +1059,20 @@ def fit_parameters(
             f"{problem.settle_periods:g} periods, limit 0.2 %); search: {problem.search.summary()}"
         )
     r1, m_after, rmse_after = problem.evaluate(sol.x)
-    jac_all = np.asarray(sol.jac, float)
-    # A parameter that ends at a bound has no two-sided interval there (the optimum may lie
-    # beyond it): it is reported as at the bound, and the others' errors are those with it held.
-    at_bound: dict[str, str] = {}
-    for n_, v, lo, hi in zip(fitted_names, sol.x, lower, upper):
-        if np.isclose(v, lo, rtol=1e-6, atol=1e-12):
-            at_bound[n_] = "lower"
-        elif np.isclose(v, hi, rtol=1e-6, atol=1e-12):
-            at_bound[n_] = "upper"
-    free = np.array([i for i, n_ in enumerate(fitted_names) if n_ not in at_bound], dtype=int)
-    jac = jac_all[:, free]
-    dof = n_res - free.size
-    notes = list(problem.notes)
-    stderr: list[float | None] = [None] * len(fitted_names)
-    cov = corr = None
-    if free.size and dof > 0:
-        s2 = float(r1 @ r1) / dof
-        jtj = jac.T @ jac
-        try:
-            cond = np.linalg.cond(jtj)
-            inv = np.linalg.inv(jtj) if cond < 1e14 else np.linalg.pinv(jtj)
-            if cond >= 1e14:
-                notes.append("J^T J is (nearly) singular: a parameter is not identifiable from this data")
-        except np.linalg.LinAlgError:
-            inv = np.linalg.pinv(jtj)
-            notes.append("J^T J is singular: a parameter is not identifiable from this data")
-        c = inv * s2
-        d = np.sqrt(np.clip(np.diag(c), 0.0, None))
-        full = np.full((len(fitted_names), len(fitted_names)), np.nan)
-        full[np.ix_(free, free)] = c
-        cov = full.tolist()
-        for k, i in enumerate(free):
-            stderr[i] = float(d[k])
-        with np.errstate(invalid="ignore", divide="ignore"):
-            cfull = np.full_like(full, np.nan)
-            cfull[np.ix_(free, free)] = c / np.outer(d, d)
-        corr = cfull.tolist()
-    elif free.size:
-        notes.append("as many residuals as parameters: no degrees of freedom, no standard errors")
-    stderr_iid = list(stderr)
-    stderr_boot = None
     ids = getattr(problem, "block_ids", None)
-    if bootstrap and ids is not None and ids.size == r1.size and free.size and dof > 0:
-        boot = block_bootstrap(jac, r1, ids, draws=bootstrap)
-        if boot is not None:
-            stderr_boot = [None] * len(fitted_names)
-            for k, i in enumerate(free):
-                stderr_boot[i] = float(boot[k])
-            stderr = [
-                None if b is None else (max(a, b) if a is not None else b)
-                for a, b in zip(stderr, stderr_boot)
-            ]
-            notes.append(
-                f"standard errors: the larger of the iid estimate and a block bootstrap over "
-                f"{int(np.unique(ids[ids >= 0]).size)} tail-beat periods ({bootstrap} draws), which "
-                "keeps the correlation of the residuals inside each period"
-            )
-    for n_, side in at_bound.items():
-        i = fitted_names.index(n_)
-        bound = lower[i] if side == "lower" else upper[i]
-        notes.append(
-            f"{n_} stops at its {side} bound {bound:.6g}: no interval (the data may want a value "
-            f"{'below' if side == 'lower' else 'above'} it; widen --bounds {n_}=LO:HI if the model allows)"
-        )
+    unc = _uncertainty(
+        fitted_names,
+        sol,
+        lower,
+        upper,
+        r1,
+        ids if ids is not None and ids.size == r1.size else None,
+        bootstrap,
+        "tail-beat periods",
+    )
+    at_bound, stderr, stderr_iid, stderr_boot = unc["at_bound"], unc["stderr"], unc["iid"], unc["bootstrap"]
+    cov, corr = unc["covariance"], unc["correlation"]
+    notes = list(problem.notes) + unc["notes"]
     if "tail_beat_frequency" in problem.nuisance:
         target_frequency = float(sol.x[len(names) + problem.nuisance.index("tail_beat_frequency")])
         problem.torque = problem.torque_at(target_frequency)
@@ -1215,21 +1256,7 @@ class BatchFitResult:
         return "\n".join(lines)
 
     def to_dict(self) -> dict[str, Any]:
-        return {
-            "parameters": _parameter_entries(self),
-            "stderr_iid": self.stderr_iid,
-            "stderr_block_bootstrap": self.stderr_bootstrap,
-            "covariance": self.covariance,
-            "correlation": self.correlation,
-            "trials": self.trials,
-            "cost_before": self.cost_before,
-            "cost_after": self.cost_after,
-            "n_residuals": self.n_residuals,
-            "success": self.success,
-            "message": self.message,
-            "nfev": self.nfev,
-            "notes": self.notes,
-        }
+        return _fit_dict(self) | {"trials": self.trials}
 
 
 class _JointProblem:
@@ -1284,7 +1311,7 @@ def fit_batch(
     from ucika_ros.model.parameters import Parameters, load_parameters
 
     from .compare import load_record
-    from .steady import is_settled
+    from .steady import NotSettledError, is_settled
 
     if len(targets) < 2:
         raise AnalysisError("a joint fit needs at least two trials (one trial: ucika fit FILE)")
@@ -1322,6 +1349,7 @@ def fit_batch(
     scale = np.maximum(np.abs(start), 1e-12)
     x_from, nfev = start, 0
     for _round in range(SETTLE_ROUNDS):
+        lengths = [p.duration for p in problems]
         sol = least_squares(
             joint.evaluate,
             x_from,
@@ -1334,18 +1362,8 @@ def fit_batch(
         nfev += int(sol.nfev)
         if reweight:
             # Second pass: each trial's series weighted by its own residual RMS.
-            changed = False
-            for p in problems:
-                _, _, rmse = p.evaluate(sol.x)
-                for key in p.series_names:
-                    if sigma and key in sigma:
-                        continue
-                    new = max(rmse.get(key, 0.0), 1e-6 * p.scales[key])
-                    changed = changed or not math.isclose(new, p.scales[key])
-                    p.scales[key] = new
-                if changed:
-                    p.cache.clear()
-            if changed:
+            changed = [_reweight(p, sol.x, sigma) for p in problems]
+            if any(changed):
                 sol = least_squares(
                     joint.evaluate,
                     sol.x,
@@ -1359,58 +1377,27 @@ def fit_batch(
         key = tuple(float(v) for v in sol.x)
         joint.evaluate(sol.x)
         loose = [(p, lab) for p, lab in zip(problems, labels_out) if not is_settled(p.drifts.get(key))]
-        if not loose:
-            break
+        if not loose and lengths == [p.duration for p in problems]:
+            break  # every run of this solve settled at one length per trial
         for p, lab in loose:
             _settle(p, sol.x, duration, f"the fitted model at {p.frequency:.4g} Hz ({lab})")
-        x_from = sol.x
+        x_from = sol.x  # runs were lengthened: solve again from here, at the new lengths
     else:
-        raise AnalysisError("the fitted model's runs do not settle on their limit cycles (give --duration)")
+        joint.evaluate(sol.x)
+        key = tuple(float(v) for v in sol.x)
+        loose = [lab for p, lab in zip(problems, labels_out) if not is_settled(p.drifts.get(key))]
+        if loose:
+            raise NotSettledError(
+                f"the fitted model's runs of {', '.join(loose)} are not on their limit cycles after "
+                f"{SETTLE_ROUNDS} rounds of settling; give --duration S above "
+                f"{max(p.duration for p in problems):g} s"
+            )
     r0 = joint.evaluate(start)
     trials_before = [p.evaluate(start) for p in problems]
     r1 = joint.evaluate(sol.x)
-    jac_all = np.asarray(sol.jac, float)
-    at_bound: dict[str, str] = {}
-    for n_, v, lo, hi in zip(names, sol.x, lower, upper):
-        if np.isclose(v, lo, rtol=1e-6, atol=1e-12):
-            at_bound[n_] = "lower"
-        elif np.isclose(v, hi, rtol=1e-6, atol=1e-12):
-            at_bound[n_] = "upper"
-    free = np.array([i for i, n_ in enumerate(names) if n_ not in at_bound], dtype=int)
-    jac = jac_all[:, free]
-    dof = r1.size - free.size
-    stderr: list[float | None] = [None] * len(names)
-    cov = corr = None
-    notes: list[str] = []
-    boot_out = None
-    if free.size and dof > 0:
-        s2 = float(r1 @ r1) / dof
-        jtj = jac.T @ jac
-        inv = np.linalg.pinv(jtj) if np.linalg.cond(jtj) >= 1e14 else np.linalg.inv(jtj)
-        c = inv * s2
-        d = np.sqrt(np.clip(np.diag(c), 0.0, None))
-        full = np.full((len(names), len(names)), np.nan)
-        full[np.ix_(free, free)] = c
-        cfull = np.full_like(full, np.nan)
-        with np.errstate(invalid="ignore", divide="ignore"):
-            cfull[np.ix_(free, free)] = c / np.outer(d, d)
-        cov, corr = full.tolist(), cfull.tolist()
-        for k, i in enumerate(free):
-            stderr[i] = float(d[k])
-    iid = list(stderr)
-    if bootstrap and free.size and dof > 0:
-        boot = block_bootstrap(jac, r1, joint.block_ids, draws=bootstrap)
-        if boot is not None:
-            boot_out = [None] * len(names)
-            for k, i in enumerate(free):
-                boot_out[i] = float(boot[k])
-                stderr[i] = max(stderr[i], float(boot[k]))
-            notes.append(
-                f"standard errors: the larger of the iid estimate and a block bootstrap over "
-                f"{int(np.unique(joint.block_ids[joint.block_ids >= 0]).size)} (trial, cycle) blocks"
-            )
-    for n_, side in at_bound.items():
-        notes.append(f"{n_} stops at its {side} bound: no interval (widen --bounds {n_}=LO:HI)")
+    unc = _uncertainty(names, sol, lower, upper, r1, joint.block_ids, bootstrap, "(trial, cycle) blocks")
+    at_bound, stderr, iid, boot_out = unc["at_bound"], unc["stderr"], unc["iid"], unc["bootstrap"]
+    cov, corr, notes = unc["covariance"], unc["correlation"], unc["notes"]
     trials = []
     key = tuple(float(v) for v in sol.x)
     for p, label, before in zip(problems, labels_out, trials_before):
