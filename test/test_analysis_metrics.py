@@ -312,3 +312,28 @@ def test_the_strouhal_number_has_a_per_period_spread():
     # Two periods: a spread; one period: none (never a zero that looks measured).
     assert compute_metrics(traj, periods=2, frequency=f).strouhal_spread is not None
     assert compute_metrics(traj, periods=1, frequency=f, min_periods=1).strouhal_spread is None
+
+
+def test_phase_averaged_cycles_take_every_whole_period_of_the_window():
+    """A 5-period window that starts between zero crossings gives 5 cycles (not 4), each the
+    period it comes from: the per-cycle fin amplitudes are the per-period ones, in time order."""
+    import math as _m
+
+    from ucika_ros.analysis.cycles import phase_cycles
+    from ucika_ros.analysis.trajectory import Trajectory
+
+    f, rate, end = 0.75, 200.0, 20.0
+    period = 1.0 / f
+    t = np.arange(0.0, end + 1e-9, 1.0 / rate)
+    k = np.clip(np.floor((end - t) / period + 1e-9).astype(int), 0, 5)
+    amps = 0.2 + 0.05 * k
+    phase = 2 * _m.pi * f * (t - end) + 0.9  # the window's ends are not zero crossings
+    traj = Trajectory(
+        t=t, x=0.2 * t, y=np.zeros_like(t), yaw=0.05 * np.sin(phase), fin_angle=amps * np.sin(phase)
+    )
+    window = (end - 5 * period, end)
+    cycles = phase_cycles(traj, f, window, reference="fin_angle", bins=256)
+    assert cycles["cycles"] == 5
+    per_cycle = 0.5 * np.ptp(cycles["series"]["fin_angle"]["cycles"], axis=1)
+    assert per_cycle == pytest.approx(0.2 + 0.05 * np.arange(5)[::-1], rel=2e-2)
+    assert 0.5 * np.ptp(cycles["series"]["fin_angle"]["mean"]) == pytest.approx(0.3, rel=2e-2)

@@ -107,25 +107,20 @@ def test_the_spectrum_is_padded_on_a_sensible_range_with_both_lines_visible(stea
 
 @pytest.mark.parametrize("end", [37.0, 32.6])
 def test_the_cycles_figure_says_mean_of_n_periods_with_a_spread_band(steady, drawn, tmp_path, end):
-    """A clip of several whole cycles: "mean of N periods" and a +-1 s.d. band; of one: "one
-    period (no spread)" and no band (never "mean of 1 periods")."""
+    """Every whole period of the compared windows is a cycle (5 of the 7 s clip's window, 2 of
+    the 2.6 s clip's): "mean of N periods" and a +-1 s.d. band over them."""
     full, _ = steady
     comp = compare(full, clip(full, 30.0, end))
     write_report(comp, tmp_path)
     n_run, n_tank = (int(comp.cycles[side]["cycles"]) for side in ("run", "tank"))
-    assert n_tank == (4 if end == 37.0 else 1) and n_run >= 2
+    assert n_tank == int(comp.tank_metrics["cruise_periods"] + 1e-6) == (5 if end == 37.0 else 2)
+    assert n_run == 5
     for ax in drawn["cycles"].axes:
         labels = [str(line.get_label()) for line in ax.lines]
         bands = [str(c.get_label()) for c in ax.collections if isinstance(c, PolyCollection)]
-        assert f"run: mean of {n_run} periods" in labels
-        assert f"run: ±1 s.d. over its {n_run} periods" in bands
-        if n_tank == 1:
-            assert "tank: one period (no spread)" in labels
-            assert not [b for b in bands if b.startswith("tank")]
-        else:
-            assert f"tank: mean of {n_tank} periods" in labels
-            assert f"tank: ±1 s.d. over its {n_tank} periods" in bands
-        assert not any("1 periods" in text for text in labels + bands)
+        for side, n in (("run", n_run), ("tank", n_tank)):
+            assert f"{side}: mean of {n} periods" in labels
+            assert f"{side}: ±1 s.d. over its {n} periods" in bands
 
 
 def test_batch_plots_have_error_bars_from_the_per_period_spread(drawn, tmp_path):

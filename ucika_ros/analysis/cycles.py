@@ -8,9 +8,10 @@ cycle of each, averaged over the periods of a window:
   records have one, else the yaw): a least-squares fit ``ref ~ A sin(w t + a)`` over the
   window (mean and trend removed) gives phase(t) = w t + a, so phase 0 is the upward zero
   crossing of the reference's fundamental;
-* each whole cycle in the window (phase from 2 pi k to 2 pi (k + 1)) is interpolated onto
-  ``bins`` phase points; the mean over cycles and the standard deviation per phase point
-  (the per-period spread) are returned for each series:
+* each whole tail-beat period of the window (counted back from its end, as the metrics
+  count them) is interpolated onto ``bins`` points of that phase (modulo 2 pi, the points
+  that fall inside the period); the mean over the periods and the standard deviation per
+  phase point (the per-period spread) are returned for each series:
 
   - ``lateral`` [m]: displacement perpendicular to the mean course (line removed),
   - ``yaw`` [rad]: heading about its trend, ``fin_angle`` [rad]: about its mean,
@@ -83,14 +84,17 @@ def phase_cycles(
     # ref ~ c2 sin(w t) + c3 cos(w t) = A sin(w t + a)
     alpha = math.atan2(c[3], c[2])
     phase = w * t + alpha
-    first = math.ceil(phase[0] / (2 * math.pi) - 1e-9)
-    last = math.floor(phase[-1] / (2 * math.pi) + 1e-9)
-    count = last - first
+    # Every whole period of the window, counted back from its end as the metrics count them
+    # (cycles from one zero crossing to the next left one period of every window out); each is
+    # sampled at the phases of the grid that fall inside it.
+    count = int(math.floor((t1 - t0) * frequency + 1e-6))
     if count < 1:
         raise MetricsError(
             f"the window [{t0:g}, {t1:g}] s holds no whole tail-beat cycle at {frequency:.4g} Hz"
         )
     grid = np.linspace(0.0, 2.0 * math.pi, bins, endpoint=False)
+    starts = w * (t1 - (count - np.arange(count)) / frequency) + alpha  # phase at each period's start
+    targets = [start + np.mod(grid - start, 2.0 * math.pi) for start in starts]
     out: dict[str, Any] = {
         "phase": grid,
         "reference": reference,
@@ -101,7 +105,7 @@ def phase_cycles(
         "series": {},
     }
     for name, values in series.items():
-        rows = [np.interp(2 * math.pi * k + grid, phase, values) for k in range(first, last)]
+        rows = [np.interp(target, phase, values) for target in targets]
         stack = np.vstack(rows)
         out["series"][name] = {
             "mean": stack.mean(axis=0),
