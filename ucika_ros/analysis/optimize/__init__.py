@@ -7,10 +7,12 @@ comes from the base parameter set (a profile or a params file). One objective is
 (or minimised: cost of transport), or two are traded off on a Pareto front.
 
 Evaluation. One design is one run from rest (``ucika_ros.model.simulate``) long enough to reach
-the limit cycle: it starts at ``EvalSettings.duration`` and is doubled until the cruise speed
-and the efficiency over the cruising window (the last ``periods`` tail-beat periods) differ by
-less than ``drift_tolerance`` from those over the same window ending at half the run, up to
-``max_duration``. Metrics over that window (``analysis.metrics``), powers from the model's
+the limit cycle: it starts at ``EvalSettings.duration`` and is doubled, up to ``max_duration``,
+until it meets the settling rule of ``analysis.steady`` (the period-averaged speed changes by
+at most 0.2 % across the cruising window, the last ``periods`` tail-beat periods) and the cruise
+speed and the efficiency over that window differ by less than ``drift_tolerance`` from those
+over the same window ending at half the run; a design that does not is infeasible (``model``),
+its error naming ``--max-duration``. Metrics over that window (``analysis.metrics``), powers from the model's
 power budget (``model.power``; see ``power_metrics``), sampled at whole samples per period.
 
 Constraints (margins: >= 0 feasible, < 0 violated; every one is computed and reported for

@@ -357,8 +357,9 @@ def write_report(
     if settings:
         lim = settings["limits"]
         lines.append(
-            f"* each evaluation: a run from rest of {settings['duration']:g} s, doubled until cruise speed "
-            f"and efficiency over the last {settings['periods']:g} periods differ by < "
+            f"* each evaluation: a run from rest of {settings['duration']:g} s, doubled until it is on its "
+            f"limit cycle (the period-averaged speed steady within 0.2 % across the last "
+            f"{settings['periods']:g} periods) and cruise speed and efficiency differ by < "
             f"{100 * settings['drift_tolerance']:g} % from those at half the run (at most "
             f"{settings['max_duration']:g} s)"
         )
