@@ -23,6 +23,7 @@ bound); sampling at a low ``rate`` (default 10 Hz) limits the effect.
 
 from __future__ import annotations
 
+import dataclasses
 import math
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -61,6 +62,40 @@ FIT_METRICS = (
 _SERIES = ("x", "y", "yaw", "fin_angle")
 
 
+def _parameter_entries(fit) -> dict[str, dict[str, Any]]:
+    """name -> initial, value, stderr, bounds, at_bound of a FitResult or BatchFitResult."""
+    return {
+        n: {"initial": a, "value": b, "stderr": e, "bounds": list(bd), "at_bound": fit.at_bound.get(n)}
+        for n, a, b, e, bd in zip(fit.names, fit.initial, fit.values, fit.stderr, fit.bounds)
+    }
+
+
+def _fit_dict(fit) -> dict[str, Any]:
+    """The part of ``to_dict`` a FitResult and a BatchFitResult share."""
+    return {
+        "parameters": _parameter_entries(fit),
+        "covariance": fit.covariance,
+        "correlation": fit.correlation,
+        "cost_before": fit.cost_before,
+        "cost_after": fit.cost_after,
+        "n_residuals": fit.n_residuals,
+        "success": fit.success,
+        "message": fit.message,
+        "nfev": fit.nfev,
+        "notes": fit.notes,
+        "stderr_iid": fit.stderr_iid,
+        "stderr_block_bootstrap": fit.stderr_bootstrap,
+    }
+
+
+def _error_cell(fit, name: str, stderr: float | None) -> str:
+    """The std. error column of a fit's table: "at lower bound" / "at upper bound" for a
+    parameter held at a bound (it has no two-sided interval there), else the error."""
+    if name in fit.at_bound:
+        return f"at {fit.at_bound[name]} bound"
+    return "-" if stderr is None else f"{stderr:.4g}"
+
+
 @dataclass
 class FitResult:
     names: list[str]
@@ -97,6 +132,7 @@ class FitResult:
     frequency: float | None = None  # the target's tail-beat frequency [Hz], when measured
     window: list[float] | None = None
     reading: dict[str, Any] = field(default_factory=dict)  # how the target was read (scale, smoothing, ...)
+    search: dict[str, Any] | None = None  # SearchRuns of a settling fit: runs, lengthened, unsettled
 
     def table(self) -> str:
         from ucika_ros.model.parameters import PARAMETER_SPECS
@@ -110,7 +146,7 @@ class FitResult:
         ]
         fmt = lambda v: "-" if v is None else f"{v:.4g}"  # noqa: E731
         for name, a, b, e, i, k in zip(self.names, self.initial, self.values, self.stderr, iid, boot):
-            err = f"at {self.at_bound[name]} bound" if name in self.at_bound else fmt(e)
+            err = _error_cell(self, name, e)
             lines.append(
                 f"{name:<24} {units.get(name, '') or '-':<10} {a:>11.6g} {b:>11.6g} {err:>11} "
                 f"{fmt(i):>10} {fmt(k):>11}"
@@ -118,22 +154,7 @@ class FitResult:
         return "\n".join(lines)
 
     def to_dict(self) -> dict[str, Any]:
-        return {
-            "parameters": {
-                n: {
-                    "initial": a,
-                    "value": b,
-                    "stderr": e,
-                    "bounds": list(bd),
-                    "at_bound": self.at_bound.get(n),
-                }
-                for n, a, b, e, bd in zip(self.names, self.initial, self.values, self.stderr, self.bounds)
-            },
-            "covariance": self.covariance,
-            "correlation": self.correlation,
-            "cost_before": self.cost_before,
-            "cost_after": self.cost_after,
-            "n_residuals": self.n_residuals,
+        return _fit_dict(self) | {
             "residual_blocks": self.residual_blocks,
             "metrics": {
                 "target": self.metrics_target,
@@ -141,17 +162,12 @@ class FitResult:
                 "after": self.metrics_after,
             },
             "rmse": {"before": self.rmse_before, "after": self.rmse_after},
-            "success": self.success,
-            "message": self.message,
-            "nfev": self.nfev,
-            "notes": self.notes,
-            "stderr_iid": self.stderr_iid,
-            "stderr_block_bootstrap": self.stderr_bootstrap,
             "settings": {
                 "steady_state": self.steady,
                 "limit_cycle": self.settled,
                 "settle_periods": self.settle_periods,
                 "speed_drift_after": self.drift_after,
+                "search_runs": self.search,
                 "frequency": self.frequency,
                 "torque": self.torque,
                 "duration": self.duration,
@@ -214,6 +230,56 @@ def _metric_values(
     m = compute_metrics(traj, periods=periods, frequency=frequency, window=window, min_periods=2)
     q = m.quantities()
     return {k: q.get(k) for k in FIT_METRICS}
+
+
+@dataclass
+class SearchRuns:
+    """What the settling rule did to the runs of one fit: how many ran, how many had to be
+    lengthened to reach the limit cycle, and those still drifting at 480 s (duration, drift)."""
+
+    runs: int = 0
+    lengthened: int = 0
+    unsettled: list[tuple[float, float | None]] = field(default_factory=list)
+
+    def summary(self) -> str:
+        text = (
+            f"{self.runs} model runs, their length doubled {self.lengthened} times to reach the limit cycle"
+        )
+        if self.unsettled:
+            text += (
+                f", {len(self.unsettled)} still not settled at "
+                f"{max(d for d, _ in self.unsettled):g} s (rejected as transients: their residuals "
+                "steered the search, the solution was checked on its own)"
+            )
+        return text
+
+
+def _settled_evaluation(problem, run):
+    """One run of a fit under the settling rule (:mod:`.steady`): ``run()`` simulates at
+    ``problem.duration``; while the run is not on its limit cycle, every later run of the fit is
+    made twice as long (up to 480 s) and this one again. A given ``--duration``
+    (``problem.fixed_duration``) is kept and a run not settled at it ends the fit with a message
+    naming ``--duration``. Returns (SimResult, drift)."""
+    from .steady import MAX_MODEL_DURATION, NotSettledError, is_settled, run_drift, unsettled_message
+
+    problem.search.runs += 1
+    while True:
+        result = run()
+        drift = run_drift(result, problem.settle_frequency, problem.settle_periods)
+        if is_settled(drift):
+            return result, drift
+        if problem.fixed_duration is not None:
+            raise NotSettledError(
+                unsettled_message(
+                    "a model run of the fit", problem.duration, drift, problem.settle_periods, True
+                )
+            )
+        if problem.duration >= MAX_MODEL_DURATION:
+            problem.search.unsettled.append((float(problem.duration), drift))
+            return result, drift
+        problem.duration = min(2.0 * problem.duration, MAX_MODEL_DURATION)
+        problem.search.lengthened += 1
+        problem.cache.clear()  # the cached runs are shorter: a solve sees one length at a time
 
 
 class _Problem:
@@ -311,6 +377,8 @@ class _Problem:
         self.settles = self.target_traj is None
         self.settle_frequency = None  # the motor's, from each run
         self.settle_periods = periods
+        self.fixed_duration = None if duration is None else float(duration)
+        self.search = SearchRuns()
         self.drifts: dict[tuple[float, ...], float | None] = {}
         self.cache: dict[tuple[float, ...], tuple[np.ndarray, Any]] = {}
         self.offset = None  # target time - sim time; fitted when fit_offset is set
@@ -353,7 +421,10 @@ class _Problem:
         else:
             offset = self.initial_offset(x) if self.target_traj is not None else 0.0
             self.offset = offset
-        result = self.run(x, torque)
+        if self.settles:
+            result, self.drifts[key] = _settled_evaluation(self, lambda: self.run(x, torque))
+        else:
+            result = self.run(x, torque)
         traj = from_sim_result(result)
         parts: list[np.ndarray] = []
         rmse: dict[str, float] = {}
@@ -392,10 +463,6 @@ class _Problem:
             blocks.append(np.array([-1]))  # a metric is not resampled by period
             self.blocks[f"metric:{k}"] = 1
         self.block_ids = np.concatenate(blocks)
-        if self.settles:
-            from .steady import run_drift
-
-            self.drifts[key] = run_drift(result, None, self.periods)
         out = (np.concatenate(parts), metrics, rmse)
         self.cache[key] = out
         return out
@@ -462,6 +529,8 @@ class _SteadyProblem:
         )
         self.settle_frequency = self.frequency
         self.settle_periods = self.count
+        self.fixed_duration = None if duration is None else float(duration)
+        self.search = SearchRuns()
         self.drifts: dict[tuple[float, ...], float | None] = {}
         self.cache: dict[tuple[float, ...], tuple[np.ndarray, Any, Any]] = {}
         bins = self.target_cycles["phase"].size
@@ -490,10 +559,7 @@ class _SteadyProblem:
         key = tuple(float(v) for v in x)
         if key in self.cache:
             return self.cache[key]
-        from .steady import run_drift
-
-        result = self.run(x)
-        self.drifts[key] = run_drift(result, self.frequency, self.count)
+        result, self.drifts[key] = _settled_evaluation(self, lambda: self.run(x))
         traj = from_sim_result(result)
         end = float(traj.t[-1])
         window = (end - self.count / self.frequency, end)
@@ -674,6 +740,23 @@ def _settle(problem, x, duration: float | None, what: str) -> None:
         problem.drifts.clear()
 
 
+def _reweight(problem, x, sigma) -> bool:
+    """Weight each series of ``problem`` by its own residual RMS at ``x`` (the maximum-likelihood
+    weighting when each series has its own white noise), except those ``sigma`` gives; True
+    (and the cache cleared) when a weight changed."""
+    _, _, rmse = problem.evaluate(x)
+    changed = False
+    for k in problem.series_names:
+        if sigma and k in sigma:
+            continue
+        new = max(rmse.get(k, 0.0), 1e-6 * problem.scales[k])
+        changed = changed or not math.isclose(new, problem.scales[k])
+        problem.scales[k] = new
+    if changed:
+        problem.cache.clear()
+    return changed
+
+
 def _solve(problem, x0, lower, upper, scale, diff_step, max_nfev, verbose, reweight, sigma):
     """least_squares from ``x0``, then a second pass reweighted by each series' residual RMS."""
     from scipy.optimize import least_squares
@@ -692,16 +775,7 @@ def _solve(problem, x0, lower, upper, scale, diff_step, max_nfev, verbose, rewei
     if reweight and len(problem.series_names) + len(problem.metric_names) > 1:
         # Second pass: weight each block by its own residual level (unknown noise per series),
         # the maximum-likelihood weighting when each series has its own white noise.
-        _, _, rmse1 = problem.evaluate(sol.x)
-        changed = False
-        for k in problem.series_names:
-            if sigma and k in sigma:
-                continue
-            new = max(rmse1.get(k, 0.0), 1e-6 * problem.scales[k])
-            changed = changed or not math.isclose(new, problem.scales[k])
-            problem.scales[k] = new
-        if changed:
-            problem.cache.clear()
+        if _reweight(problem, sol.x, sigma):
             sol = least_squares(
                 lambda x: problem.evaluate(x)[0],
                 sol.x,
@@ -719,6 +793,83 @@ def _solve(problem, x0, lower, upper, scale, diff_step, max_nfev, verbose, rewei
             )
             problem.notes = [n for n in problem.notes if not n.startswith("series weighted")] + [note]
     return sol, nfev
+
+
+def _uncertainty(names, sol, lower, upper, r1, ids, bootstrap: int, blocks: str) -> dict[str, Any]:
+    """Standard errors of a least-squares solution ``sol`` with residuals ``r1``.
+
+    A parameter that ends at a bound has no two-sided interval there (the optimum may lie
+    beyond it): it is reported as at the bound, with no error, and the others' errors are
+    those with it held. The others: the iid inv(J^T J) s^2 and, with block ``ids`` (one per
+    residual, -1 for rows kept in every draw), a block bootstrap over ``blocks``; ``stderr`` is
+    the larger. Returns at_bound, stderr, iid, bootstrap, covariance, correlation, notes."""
+    n = len(names)
+    jac_all = np.asarray(sol.jac, float)
+    at_bound: dict[str, str] = {}
+    for name, v, lo, hi in zip(names, sol.x, lower, upper):
+        if np.isclose(v, lo, rtol=1e-6, atol=1e-12):
+            at_bound[name] = "lower"
+        elif np.isclose(v, hi, rtol=1e-6, atol=1e-12):
+            at_bound[name] = "upper"
+    free = np.array([i for i, name in enumerate(names) if name not in at_bound], dtype=int)
+    jac = jac_all[:, free]
+    dof = r1.size - free.size
+    notes: list[str] = []
+    stderr: list[float | None] = [None] * n
+    cov = corr = None
+    if free.size and dof > 0:
+        s2 = float(r1 @ r1) / dof
+        jtj = jac.T @ jac
+        try:
+            cond = np.linalg.cond(jtj)
+            inv = np.linalg.inv(jtj) if cond < 1e14 else np.linalg.pinv(jtj)
+            if cond >= 1e14:
+                notes.append("J^T J is (nearly) singular: a parameter is not identifiable from this data")
+        except np.linalg.LinAlgError:
+            inv = np.linalg.pinv(jtj)
+            notes.append("J^T J is singular: a parameter is not identifiable from this data")
+        c = inv * s2
+        d = np.sqrt(np.clip(np.diag(c), 0.0, None))
+        full = np.full((n, n), np.nan)
+        full[np.ix_(free, free)] = c
+        cfull = np.full_like(full, np.nan)
+        with np.errstate(invalid="ignore", divide="ignore"):
+            cfull[np.ix_(free, free)] = c / np.outer(d, d)
+        cov, corr = full.tolist(), cfull.tolist()
+        for k, i in enumerate(free):
+            stderr[i] = float(d[k])
+    elif free.size:
+        notes.append("as many residuals as parameters: no degrees of freedom, no standard errors")
+    iid = list(stderr)
+    boot_out: list[float | None] | None = None
+    if bootstrap and ids is not None and free.size and dof > 0:
+        boot = block_bootstrap(jac, r1, ids, draws=bootstrap)
+        if boot is not None:
+            boot_out = [None] * n
+            for k, i in enumerate(free):
+                boot_out[i] = float(boot[k])
+                stderr[i] = max(stderr[i] or 0.0, float(boot[k]))
+            notes.append(
+                f"standard errors: the larger of the iid estimate and a block bootstrap over "
+                f"{int(np.unique(ids[ids >= 0]).size)} {blocks} ({bootstrap} draws), which keeps the "
+                "correlation of the residuals inside each block"
+            )
+    for name, side in at_bound.items():
+        i = names.index(name)
+        bound = lower[i] if side == "lower" else upper[i]
+        notes.append(
+            f"{name} stops at its {side} bound {bound:.6g}: no interval (the data may want a value "
+            f"{'below' if side == 'lower' else 'above'} it; widen --bounds {name}=LO:HI if the model allows)"
+        )
+    return {
+        "at_bound": at_bound,
+        "stderr": stderr,
+        "iid": iid,
+        "bootstrap": boot_out,
+        "covariance": cov,
+        "correlation": corr,
+        "notes": notes,
+    }
 
 
 def fit_parameters(
@@ -810,6 +961,21 @@ def fit_parameters(
             window,
         )
     problem.notes.insert(0, freq_note)
+    if (
+        torque_given is None
+        and target_frequency
+        and not problem.series_names
+        and "tail_beat_frequency" in problem.metric_names
+        and not any(n.startswith("motor.") for n in names)
+    ):
+        # The runs beat at the target's frequency by construction (eq. 22 inverted): a residual
+        # of it is zero whatever the parameters, and would only shrink s^2 (a +-6e-8 error on
+        # drag.cx from one cruise speed).
+        problem.metric_names.remove("tail_beat_frequency")
+        problem.notes.append(
+            "tail_beat_frequency is not a residual: the model runs at it (the torque from eq. 22 "
+            "inverted), so it says nothing of the parameters"
+        )
     fitted_names = list(names)
     if problem.target_traj is not None and not problem.steady:
         problem.offset = problem.initial_offset(start)
@@ -830,8 +996,11 @@ def fit_parameters(
             fitted_names.append("time_offset")
             start = np.append(start, problem.offset)
             bnds = bnds + [(problem.offset - 1.0, problem.offset + 1.0)]
-    r0, m_before, rmse_before = problem.evaluate(start)
-    n_res = r0.size
+    if not problem.series_names and len(problem.metric_names) < len(fitted_names):
+        n_res = len(problem.metric_names)  # known before any run: one residual per metric
+    else:
+        r0, m_before, rmse_before = problem.evaluate(start)
+        n_res = r0.size
     if n_res < len(fitted_names):
         raise AnalysisError(
             f"{n_res} residual(s) cannot determine {len(names)} parameters; "
@@ -850,7 +1019,10 @@ def fit_parameters(
             scale[i] = 0.01 * start[i]
     x_from = start
     nfev = 0
+    from .steady import NotSettledError, is_settled, unsettled_message
+
     for _round in range(SETTLE_ROUNDS):
+        length = problem.duration
         sol, used = _solve(
             problem, x_from, lower, upper, scale, diff_step, max_nfev, verbose, reweight, sigma
         )
@@ -858,105 +1030,49 @@ def fit_parameters(
         problem.evaluate(sol.x)
         if not problem.settles:
             break
-        drift = problem.drifts.get(tuple(float(v) for v in sol.x))
-        from .steady import is_settled
-
-        if is_settled(drift):
-            break
-        # The solution runs longer to its limit cycle than the start: settle it, fit again
-        # from there with the longer runs (the start's "before" column too).
-        _settle(problem, sol.x, duration, "the model at the fitted values")
+        if not is_settled(problem.drifts.get(tuple(float(v) for v in sol.x))):
+            # The solution runs longer to its limit cycle than the start: settle it, fit again
+            # from there with the longer runs (the start's "before" column too).
+            _settle(problem, sol.x, duration, "the model at the fitted values")
+        elif problem.duration == length:
+            break  # every run of this solve settled at one length
+        # Runs were lengthened during the solve: solve again from there, all at the new length.
         x_from = sol.x
     else:
-        from .steady import NotSettledError, unsettled_message
-
-        raise NotSettledError(
-            unsettled_message(
-                "the model at the fitted values",
-                problem.duration,
-                problem.drifts.get(tuple(float(v) for v in sol.x)),
-                problem.settle_periods,
-                duration is not None,
+        problem.evaluate(sol.x)
+        if not is_settled(problem.drifts.get(tuple(float(v) for v in sol.x))):
+            raise NotSettledError(
+                unsettled_message(
+                    "the model at the fitted values",
+                    problem.duration,
+                    problem.drifts.get(tuple(float(v) for v in sol.x)),
+                    problem.settle_periods,
+                    duration is not None,
+                )
             )
-        )
     r0, m_before, rmse_before = problem.evaluate(start)
     if problem.settles:
-        searched = [d for d in problem.drifts.values()]
-        from .steady import is_settled
-
-        loose = sum(1 for d in searched if not is_settled(d))
         problem.notes.append(
-            f"settling rule: every run lasts {problem.duration:g} s, on the limit cycle at the start "
+            f"settling rule: the runs last {problem.duration:g} s, on the limit cycle at the start "
             f"and at the solution (speed drift {_pct(problem.drifts.get(tuple(float(v) for v in start)))} "
             f"and {_pct(problem.drifts.get(tuple(float(v) for v in sol.x)))} over the last "
-            f"{problem.settle_periods:g} periods, limit 0.2 %)"
-            + (f"; {loose} of {len(searched)} runs of the search were not settled" if loose else "")
+            f"{problem.settle_periods:g} periods, limit 0.2 %); search: {problem.search.summary()}"
         )
     r1, m_after, rmse_after = problem.evaluate(sol.x)
-    jac_all = np.asarray(sol.jac, float)
-    # A parameter that ends at a bound has no two-sided interval there (the optimum may lie
-    # beyond it): it is reported as at the bound, and the others' errors are those with it held.
-    at_bound: dict[str, str] = {}
-    for n_, v, lo, hi in zip(fitted_names, sol.x, lower, upper):
-        if np.isclose(v, lo, rtol=1e-6, atol=1e-12):
-            at_bound[n_] = "lower"
-        elif np.isclose(v, hi, rtol=1e-6, atol=1e-12):
-            at_bound[n_] = "upper"
-    free = np.array([i for i, n_ in enumerate(fitted_names) if n_ not in at_bound], dtype=int)
-    jac = jac_all[:, free]
-    dof = n_res - free.size
-    notes = list(problem.notes)
-    stderr: list[float | None] = [None] * len(fitted_names)
-    cov = corr = None
-    if free.size and dof > 0:
-        s2 = float(r1 @ r1) / dof
-        jtj = jac.T @ jac
-        try:
-            cond = np.linalg.cond(jtj)
-            inv = np.linalg.inv(jtj) if cond < 1e14 else np.linalg.pinv(jtj)
-            if cond >= 1e14:
-                notes.append("J^T J is (nearly) singular: a parameter is not identifiable from this data")
-        except np.linalg.LinAlgError:
-            inv = np.linalg.pinv(jtj)
-            notes.append("J^T J is singular: a parameter is not identifiable from this data")
-        c = inv * s2
-        d = np.sqrt(np.clip(np.diag(c), 0.0, None))
-        full = np.full((len(fitted_names), len(fitted_names)), np.nan)
-        full[np.ix_(free, free)] = c
-        cov = full.tolist()
-        for k, i in enumerate(free):
-            stderr[i] = float(d[k])
-        with np.errstate(invalid="ignore", divide="ignore"):
-            cfull = np.full_like(full, np.nan)
-            cfull[np.ix_(free, free)] = c / np.outer(d, d)
-        corr = cfull.tolist()
-    elif free.size:
-        notes.append("as many residuals as parameters: no degrees of freedom, no standard errors")
-    stderr_iid = list(stderr)
-    stderr_boot = None
     ids = getattr(problem, "block_ids", None)
-    if bootstrap and ids is not None and ids.size == r1.size and free.size and dof > 0:
-        boot = block_bootstrap(jac, r1, ids, draws=bootstrap)
-        if boot is not None:
-            stderr_boot = [None] * len(fitted_names)
-            for k, i in enumerate(free):
-                stderr_boot[i] = float(boot[k])
-            stderr = [
-                None if b is None else (max(a, b) if a is not None else b)
-                for a, b in zip(stderr, stderr_boot)
-            ]
-            notes.append(
-                f"standard errors: the larger of the iid estimate and a block bootstrap over "
-                f"{int(np.unique(ids[ids >= 0]).size)} tail-beat periods ({bootstrap} draws), which "
-                "keeps the correlation of the residuals inside each period"
-            )
-    for n_, side in at_bound.items():
-        i = fitted_names.index(n_)
-        bound = lower[i] if side == "lower" else upper[i]
-        notes.append(
-            f"{n_} stops at its {side} bound {bound:.6g}: no interval (the data may want a value "
-            f"{'below' if side == 'lower' else 'above'} it; widen --bounds {n_}=LO:HI if the model allows)"
-        )
+    unc = _uncertainty(
+        fitted_names,
+        sol,
+        lower,
+        upper,
+        r1,
+        ids if ids is not None and ids.size == r1.size else None,
+        bootstrap,
+        "tail-beat periods",
+    )
+    at_bound, stderr, stderr_iid, stderr_boot = unc["at_bound"], unc["stderr"], unc["iid"], unc["bootstrap"]
+    cov, corr = unc["covariance"], unc["correlation"]
+    notes = list(problem.notes) + unc["notes"]
     if "tail_beat_frequency" in problem.nuisance:
         target_frequency = float(sol.x[len(names) + problem.nuisance.index("tail_beat_frequency")])
         problem.torque = problem.torque_at(target_frequency)
@@ -999,6 +1115,7 @@ def fit_parameters(
         frequency=target_frequency,
         window=list(getattr(problem, "window", window) or []) or None,
         reading=_reading_settings(target) if isinstance(target, Trajectory) else {"format": "summary"},
+        search=dataclasses.asdict(problem.search) if problem.settles else None,
     )
 
 
@@ -1029,6 +1146,10 @@ def write_fit_outputs(fit: FitResult, out: str | Path, source: str = "") -> list
             f"fitted at the limit cycle: the last {fit.settle_periods:g} periods of a {fit.duration:g} s run "
             f"(speed drift {_pct(fit.drift_after)} there; settled: within 0.2 %)"
         )
+        if fit.search:
+            search = SearchRuns(**{k: fit.search[k] for k in ("runs", "lengthened")})
+            search.unsettled = [tuple(u) for u in fit.search.get("unsettled", ())]
+            header.append(f"search: {search.summary()}")
     else:
         header.append("fitted to a run from rest over the target's span (a transient, not a limit cycle)")
     dump_parameters(fit.params, out, header="\n".join(header))
@@ -1124,7 +1245,7 @@ class BatchFitResult:
         fmt = lambda v: "-" if v is None else f"{v:.4g}"  # noqa: E731
         lines = [f"{'parameter':<24} {'initial':>11} {'fitted':>11} {'std. error':>11}"]
         for n, a, b, e in zip(self.names, self.initial, self.values, self.stderr):
-            err = f"at {self.at_bound[n]} bound" if n in self.at_bound else fmt(e)
+            err = _error_cell(self, n, e)
             lines.append(f"{n:<24} {a:>11.6g} {b:>11.6g} {err:>11}")
         lines += ["", f"{'trial':<28} {'f [Hz]':>7} {'U trial':>9} {'U model':>9} {'cost':>9} {'run [s]':>8}"]
         for t in self.trials:
@@ -1135,30 +1256,7 @@ class BatchFitResult:
         return "\n".join(lines)
 
     def to_dict(self) -> dict[str, Any]:
-        return {
-            "parameters": {
-                n: {
-                    "initial": a,
-                    "value": b,
-                    "stderr": e,
-                    "bounds": list(bd),
-                    "at_bound": self.at_bound.get(n),
-                }
-                for n, a, b, e, bd in zip(self.names, self.initial, self.values, self.stderr, self.bounds)
-            },
-            "stderr_iid": self.stderr_iid,
-            "stderr_block_bootstrap": self.stderr_bootstrap,
-            "covariance": self.covariance,
-            "correlation": self.correlation,
-            "trials": self.trials,
-            "cost_before": self.cost_before,
-            "cost_after": self.cost_after,
-            "n_residuals": self.n_residuals,
-            "success": self.success,
-            "message": self.message,
-            "nfev": self.nfev,
-            "notes": self.notes,
-        }
+        return _fit_dict(self) | {"trials": self.trials}
 
 
 class _JointProblem:
@@ -1213,7 +1311,7 @@ def fit_batch(
     from ucika_ros.model.parameters import Parameters, load_parameters
 
     from .compare import load_record
-    from .steady import is_settled
+    from .steady import NotSettledError, is_settled
 
     if len(targets) < 2:
         raise AnalysisError("a joint fit needs at least two trials (one trial: ucika fit FILE)")
@@ -1251,6 +1349,7 @@ def fit_batch(
     scale = np.maximum(np.abs(start), 1e-12)
     x_from, nfev = start, 0
     for _round in range(SETTLE_ROUNDS):
+        lengths = [p.duration for p in problems]
         sol = least_squares(
             joint.evaluate,
             x_from,
@@ -1263,18 +1362,8 @@ def fit_batch(
         nfev += int(sol.nfev)
         if reweight:
             # Second pass: each trial's series weighted by its own residual RMS.
-            changed = False
-            for p in problems:
-                _, _, rmse = p.evaluate(sol.x)
-                for key in p.series_names:
-                    if sigma and key in sigma:
-                        continue
-                    new = max(rmse.get(key, 0.0), 1e-6 * p.scales[key])
-                    changed = changed or not math.isclose(new, p.scales[key])
-                    p.scales[key] = new
-                if changed:
-                    p.cache.clear()
-            if changed:
+            changed = [_reweight(p, sol.x, sigma) for p in problems]
+            if any(changed):
                 sol = least_squares(
                     joint.evaluate,
                     sol.x,
@@ -1288,58 +1377,27 @@ def fit_batch(
         key = tuple(float(v) for v in sol.x)
         joint.evaluate(sol.x)
         loose = [(p, lab) for p, lab in zip(problems, labels_out) if not is_settled(p.drifts.get(key))]
-        if not loose:
-            break
+        if not loose and lengths == [p.duration for p in problems]:
+            break  # every run of this solve settled at one length per trial
         for p, lab in loose:
             _settle(p, sol.x, duration, f"the fitted model at {p.frequency:.4g} Hz ({lab})")
-        x_from = sol.x
+        x_from = sol.x  # runs were lengthened: solve again from here, at the new lengths
     else:
-        raise AnalysisError("the fitted model's runs do not settle on their limit cycles (give --duration)")
+        joint.evaluate(sol.x)
+        key = tuple(float(v) for v in sol.x)
+        loose = [lab for p, lab in zip(problems, labels_out) if not is_settled(p.drifts.get(key))]
+        if loose:
+            raise NotSettledError(
+                f"the fitted model's runs of {', '.join(loose)} are not on their limit cycles after "
+                f"{SETTLE_ROUNDS} rounds of settling; give --duration S above "
+                f"{max(p.duration for p in problems):g} s"
+            )
     r0 = joint.evaluate(start)
     trials_before = [p.evaluate(start) for p in problems]
     r1 = joint.evaluate(sol.x)
-    jac_all = np.asarray(sol.jac, float)
-    at_bound: dict[str, str] = {}
-    for n_, v, lo, hi in zip(names, sol.x, lower, upper):
-        if np.isclose(v, lo, rtol=1e-6, atol=1e-12):
-            at_bound[n_] = "lower"
-        elif np.isclose(v, hi, rtol=1e-6, atol=1e-12):
-            at_bound[n_] = "upper"
-    free = np.array([i for i, n_ in enumerate(names) if n_ not in at_bound], dtype=int)
-    jac = jac_all[:, free]
-    dof = r1.size - free.size
-    stderr: list[float | None] = [None] * len(names)
-    cov = corr = None
-    notes: list[str] = []
-    boot_out = None
-    if free.size and dof > 0:
-        s2 = float(r1 @ r1) / dof
-        jtj = jac.T @ jac
-        inv = np.linalg.pinv(jtj) if np.linalg.cond(jtj) >= 1e14 else np.linalg.inv(jtj)
-        c = inv * s2
-        d = np.sqrt(np.clip(np.diag(c), 0.0, None))
-        full = np.full((len(names), len(names)), np.nan)
-        full[np.ix_(free, free)] = c
-        cfull = np.full_like(full, np.nan)
-        with np.errstate(invalid="ignore", divide="ignore"):
-            cfull[np.ix_(free, free)] = c / np.outer(d, d)
-        cov, corr = full.tolist(), cfull.tolist()
-        for k, i in enumerate(free):
-            stderr[i] = float(d[k])
-    iid = list(stderr)
-    if bootstrap and free.size and dof > 0:
-        boot = block_bootstrap(jac, r1, joint.block_ids, draws=bootstrap)
-        if boot is not None:
-            boot_out = [None] * len(names)
-            for k, i in enumerate(free):
-                boot_out[i] = float(boot[k])
-                stderr[i] = max(stderr[i], float(boot[k]))
-            notes.append(
-                f"standard errors: the larger of the iid estimate and a block bootstrap over "
-                f"{int(np.unique(joint.block_ids[joint.block_ids >= 0]).size)} (trial, cycle) blocks"
-            )
-    for n_, side in at_bound.items():
-        notes.append(f"{n_} stops at its {side} bound: no interval (widen --bounds {n_}=LO:HI)")
+    unc = _uncertainty(names, sol, lower, upper, r1, joint.block_ids, bootstrap, "(trial, cycle) blocks")
+    at_bound, stderr, iid, boot_out = unc["at_bound"], unc["stderr"], unc["iid"], unc["bootstrap"]
+    cov, corr, notes = unc["covariance"], unc["correlation"], unc["notes"]
     trials = []
     key = tuple(float(v) for v in sol.x)
     for p, label, before in zip(problems, labels_out, trials_before):
@@ -1351,6 +1409,7 @@ def fit_batch(
                 "torque": float(p.torque),
                 "duration": float(p.duration),
                 "speed_drift": p.drifts.get(key),
+                "search": dataclasses.asdict(p.search),
                 "cycles": int(p.count),
                 "cost": 0.5 * float(r @ r),
                 "cost_before": 0.5 * float(before[0] @ before[0]),
@@ -1363,7 +1422,9 @@ def fit_batch(
     notes.append(
         f"joint steady-state fit of {len(problems)} trials at "
         + ", ".join(f"{p.frequency:.3g}" for p in problems)
-        + " Hz, each model run to its limit cycle"
+        + " Hz, each model run to its limit cycle ("
+        + "; ".join(f"{lab}: {p.search.summary()}" for p, lab in zip(problems, labels_out))
+        + ")"
     )
     fitted = base.replace({n: float(v) for n, v in zip(names, sol.x)})
     return BatchFitResult(
