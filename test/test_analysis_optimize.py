@@ -27,6 +27,7 @@ from ucika_ros.analysis.optimize import (
     parse_variable,
     write_outputs,
 )
+from ucika_ros.analysis.optimize.problem import finite
 from ucika_ros.cli.main import main
 from ucika_ros.model import load_parameters
 from ucika_ros.model.parameters import ParameterError
@@ -682,10 +683,13 @@ def test_validity_constraints_are_on_by_default_and_each_can_be_left_out():
     assert {"strouhal", "reduced_frequency", "joint_damping"}.isdisjoint(off.constraints)
     with pytest.raises(AnalysisError, match="--without model"):
         model_problem(["frequency=1:2"], base=base, without=["model"])
-    # The robustness table's coefficients: those the parameter set has, the others named absent.
+    # The robustness table's coefficients: each a parameter of the model, none left blank.
     table = dict(on.uncertain)
     assert table["joint damping"] == "fin.damping" and table["body drag C_Dx"] == "drag.cx"
-    assert table["fin profile drag C_D0"] is None or table["fin profile drag C_D0"].startswith("fin.")
+    assert table["fin profile drag C_D0"] == "fin.profile_drag"
+    assert table["lift slope"] == "fin.lift_slope_factor"
+    assert table["fin added mass"] == "fin.added_mass_factor"
+    assert table["fin inertia I_c"] == "fin.inertia"  # this base takes I_c from fin.inertia
 
 
 def robust_toy(values, weight):
@@ -715,3 +719,50 @@ def test_the_robustness_table_moves_each_uncertain_coefficient_by_half(tmp_path)
 
     report = write_report(result, tmp_path / "report.md").read_text()
     assert "## Robustness at the optimum" in report and "| body drag | drag.cx | 0.4 |" in report
+
+
+class _SerialEvaluator:
+    """What the robustness table asks of the optimiser's evaluator: rows of value sets."""
+
+    def __init__(self, problem):
+        self.problem = problem
+
+    def evaluate(self, items):
+        return [self.problem.evaluate(item, *self.problem.context) for item in items]
+
+
+@pytest.mark.parametrize("profile", ["physical", "calibrated"])
+def test_every_robustness_row_of_a_profile_is_a_finite_efficiency(profile):
+    from ucika_ros.analysis.optimize.search import _robustness
+
+    base = load_parameters(profile=profile)
+    # Short runs (their efficiency is a transient's, which is enough to see each coefficient act).
+    settings = EvalSettings(duration=8.0, max_duration=8.0, drift_tolerance=10.0, periods=2.0)
+    problem = model_problem(["frequency=0.9:1.1"], base=base, settings=settings)
+    labels = dict(problem.uncertain)
+    for needed in ("fin profile drag C_D0", "joint damping", "lift slope", "fin added mass"):
+        assert labels[needed] is not None, needed
+    # physical and calibrated take I_c from the fin's mass and chord: that is what is moved
+    assert labels["fin inertia I_c"] == "fin.mass"
+    values = {"frequency": 1.0}
+    best = {"values": values, **evaluate_design(values, *problem.context)}
+    assert finite(best["froude_efficiency"]) and best["min_joint_damping"] > 0
+    table = _robustness(problem, _SerialEvaluator(problem), best)
+    assert [e["coefficient"] for e in table] == [label for label, _ in problem.uncertain]
+    for entry in table:
+        etas = [entry["rows"][side].get("froude_efficiency") for side in ("low", "high")]
+        assert all(finite(e) for e in etas), (entry["coefficient"], entry["rows"])
+        # each coefficient changes the efficiency (none is a knob the model ignores)
+        assert etas[0] != etas[1], entry["coefficient"]
+    damping = next(e for e in table if e["parameter"] == "fin.damping")
+    assert damping["value"] == 0.0 and "min_joint_damping" in damping["note"]
+    assert damping["rows"]["high"]["value"] == pytest.approx(1.5 * best["min_joint_damping"])
+
+
+def test_a_robustness_coefficient_the_set_lacks_is_an_error():
+    from ucika_ros.analysis.optimize.design import uncertain_coefficients
+
+    flat = dict(load_parameters(profile="physical").values)
+    del flat["fin.lift_slope_factor"]
+    with pytest.raises(AnalysisError, match="fin.lift_slope_factor"):
+        uncertain_coefficients(flat)

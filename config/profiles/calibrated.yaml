@@ -53,6 +53,9 @@
       stall_angle: 0.6108652381980153  # rad, 35 deg: no static stall of the oscillating fin (header)
       profile_drag: 0.02            # C_D0 of the fin section (physics.fin_plate_model; chosen: 0.01-0.03 at Re 1e4-1e5)
       normal_force_coefficient: 1.2 # C_N90 past stall (Hoerner 1965: plates of aspect ratio 1-5)
+      lift_slope_factor: 1.0         # x the circulatory lift slope (an uncertainty knob; 1 as modelled)
+      added_mass_factor: 1.0         # x the fin's added mass (an uncertainty knob; 1 as modelled)
+      max_reduced_frequency: 0.2     # k = pi f c / U where the fin model holds (docs/model.md)
     motor:              # Table 2, eq. 22: f [Hz] = slope * T [N m] + intercept
       amplitude: 0.1308996938995747   # rad, A = pi/24
       curve_slope: -0.366             # Hz/(N m)

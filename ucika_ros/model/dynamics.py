@@ -161,7 +161,12 @@ class FishModel:
         elif p["physics.fin_aspect_ratio"]:
             self.lift_gain *= helmbold_lift_factor(span / (2.0 * half_chord))
             self.added_mass *= elliptic_plate_added_mass_ratio(span, 2.0 * half_chord)
+        # Uncertainty knobs on the fin's lift slope and added mass (1 in every profile)
+        lift_factor, added_factor = p["fin.lift_slope_factor"], p["fin.added_mass_factor"]
+        self.lift_gain *= lift_factor
+        self.added_mass *= added_factor
         if plate:
+            plate_kappa *= lift_factor
             if not self.readings.fin_moment_about_joint:
                 raise ParameterError(
                     "parameter 'physics.fin_plate_model' = True: the plate's forces act about the fin "

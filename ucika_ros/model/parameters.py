@@ -342,6 +342,37 @@ PARAMETER_SPECS: tuple[ParameterSpec, ...] = (
         maximum=4.0,
     ),
     _spec(
+        "fin.lift_slope_factor",
+        1.0,
+        "",
+        "factor on the fin's circulatory lift slope (eq. 17's 2 pi, or the plate's Helmbold slope with "
+        "physics.fin_plate_model): 1 as modelled; an uncertainty knob (the optimiser's robustness table)",
+        "this project (1: the slope of eq. 17 or Helmbold 1942)",
+        minimum=0.0,
+        maximum=10.0,
+    ),
+    _spec(
+        "fin.added_mass_factor",
+        1.0,
+        "",
+        "factor on the fin's added mass and added inertia (eq. 18's strip, or the elliptic plate's with "
+        "physics.fin_aspect_ratio): 1 as modelled; an uncertainty knob (the optimiser's robustness table)",
+        "this project (1: eq. 18 or Newman 1977)",
+        minimum=0.0,
+        maximum=10.0,
+    ),
+    _spec(
+        "fin.max_reduced_frequency",
+        0.2,
+        "",
+        "largest reduced frequency k = pi f c / U at cruise where the fin model holds (the optimiser's "
+        "constraint; a run past it warns): the plate's |C(k)| gain, without the lift's phase, keeps the thrust "
+        "within 10 % of Garrick's theory up to about k = 0.2 (docs/fin_bench.md)",
+        "this project (docs/fin_bench.md, docs/model.md)",
+        **_POSITIVE,
+        maximum=100.0,
+    ),
+    _spec(
         "fin.damping",
         0.0,
         "N m s/rad",

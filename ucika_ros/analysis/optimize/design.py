@@ -358,40 +358,37 @@ def model_problem(
     )
 
 
-#: The uncertain coefficients of the robustness table: what each is, and the parameter names
-#: that carry it (the first the parameter set has is used; a set without one lists it as
-#: absent). Parameters of other force models are found by these words in their names.
+#: The uncertain coefficients of the robustness table: (what, parameter); each is moved by
+#: +-50 % at the optimum. Every name is a parameter of the model (a test checks it): a name the
+#: parameter set does not have is an error, never a blank row.
 UNCERTAIN_COEFFICIENTS = (
-    (
-        "fin profile drag C_D0",
-        ("fin.profile_drag", "fin.drag_coefficient", "fin.cd0"),
-        ("profile_drag", "cd0"),
-    ),
-    ("joint damping", ("fin.damping",), ()),
-    (
-        "lift slope / lift gain",
-        ("fin.lift_slope", "fin.lift_gain"),
-        ("lift_slope", "lift_gain", "lift_factor"),
-    ),
-    ("fin added mass", ("fin.added_mass", "fin.added_mass_coefficient"), ("added_mass",)),
-    ("body drag C_Dx", ("drag.cx",), ()),
-    ("fin inertia I_c", ("fin.inertia",), ()),
+    ("fin profile drag C_D0", "fin.profile_drag"),
+    ("joint damping", "fin.damping"),
+    ("lift slope", "fin.lift_slope_factor"),
+    ("fin added mass", "fin.added_mass_factor"),
+    ("separated normal force C_N90", "fin.normal_force_coefficient"),
+    ("body drag C_Dx", "drag.cx"),
+    ("fin inertia I_c", "fin.inertia"),
 )
 
 
-def uncertain_coefficients(base) -> tuple[tuple[str, str | None], ...]:
-    """(what, parameter name or None) of every entry of ``UNCERTAIN_COEFFICIENTS`` for ``base``."""
-    from ucika_ros.model.parameters import PARAMETER_SPECS
-
-    numeric = [s.name for s in PARAMETER_SPECS if s.kind is float]
+def uncertain_coefficients(base) -> tuple[tuple[str, str], ...]:
+    """(what, parameter) of every entry of ``UNCERTAIN_COEFFICIENTS`` for ``base``. With the
+    plate model's inertia from geometry (physics.fin_inertia_from_geometry) I_c follows
+    fin.mass, so that is the parameter moved. AnalysisError if ``base`` lacks one."""
     values = parameter_values(base)
     out = []
-    for label, names, words in UNCERTAIN_COEFFICIENTS:
-        found = next((n for n in names if n in numeric and n in values), None)
-        if found is None:
-            found = next(
-                (n for n in numeric if n.startswith("fin.") and n in values and any(w in n for w in words)),
-                None,
+    for label, name in UNCERTAIN_COEFFICIENTS:
+        if (
+            name == "fin.inertia"
+            and values.get("physics.fin_plate_model")
+            and values.get("physics.fin_inertia_from_geometry")
+        ):
+            name = "fin.mass"
+        if name not in values:
+            raise AnalysisError(
+                f"robustness table: '{label}' needs the parameter '{name}', which this parameter set "
+                "does not have; give the list with --uncertain PARAM or --no-robustness"
             )
-        out.append((label, found))
+        out.append((label, name))
     return tuple(out)

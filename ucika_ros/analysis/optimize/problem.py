@@ -206,6 +206,11 @@ DEFAULT_MIN_JOINT_LOSS_FACTOR = 0.05
 #: Softest joint [N m/rad] the design admits: a tenth of Table 2's 9.62 N m/rad (an assumption
 #: about what a rubber joint of this size can be; --min-joint-stiffness sets another).
 DEFAULT_MIN_JOINT_STIFFNESS = 1.0
+#: A coefficient that is 0 in the design (robustness table) is moved +-50 % about this row column instead (the
+#: rubber joint's least physical damping, eta K / omega): a relative change of 0 moves nothing.
+ZERO_REFERENCES = {"fin.damping": "min_joint_damping"}
+
+
 #: Bounds on what one evaluation may ask for (the error names the option).
 MAX_OUTPUT_RATE = 5000.0  # Hz: 25 x the default; the window means converge by 200 Hz
 MAX_RUN_SAMPLES = 500_000  # samples of one run (about 350 B each: ~175 MB per worker)

@@ -15,7 +15,7 @@ import numpy as np
 from ..errors import AnalysisError
 from ..parallel import Backend, run_progress
 from .checkpoint import Checkpoint
-from .problem import CONSTRAINTS, Objective, Problem, margin, parameter_values
+from .problem import CONSTRAINTS, ZERO_REFERENCES, Objective, Problem, finite, margin, parameter_values
 
 
 class Evaluator:
@@ -412,11 +412,16 @@ def _robustness(problem: Problem, ev: Evaluator, best: dict, step: float = ROBUS
             continue
         value = float(design.get(name, values.get(name, math.nan)))
         entry["value"] = value
-        if not math.isfinite(value) or value == 0.0:
+        centre = value
+        reference = ZERO_REFERENCES.get(name)
+        if value == 0.0 and reference is not None and finite(best.get(reference)) and best[reference] > 0:
+            centre = float(best[reference])
+            entry["note"] = f"0 at the optimum: moved about {reference} = {centre:.3g}"
+        elif not math.isfinite(value) or value == 0.0:
             entry["note"] = f"{value:g} at the optimum: a relative change leaves it there"
             continue
         for sign in (-1, +1):
-            moved = value * (1.0 + sign * step)
+            moved = centre * (1.0 + sign * step)
             try:
                 specs[name].validate(moved)
             except ParameterError as err:
