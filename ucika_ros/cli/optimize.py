@@ -7,11 +7,23 @@ import shlex
 import sys
 
 from ucika_ros.cli.errors import UserError
+from ucika_ros.cli.parallel_options import add_parallel_arguments, check_workers
 
 #: Points of a sensitivity slice (each one a run): more would only take time.
 MAX_SLICE_POINTS = 1000
 #: The line ``ucika --help`` shows for this command (read without building its parser).
 HELP = "optimise design variables for efficiency, speed or cost of transport (DE + polish)"
+#: The options that are fields of EvalSettings and of Limits, by their dest (the field's name).
+SETTING_OPTIONS = ("duration", "max_duration", "periods", "drift_tolerance", "output_rate")
+LIMIT_OPTIONS = (
+    "stall_angle",
+    "stall_fraction",
+    "max_fin_joint",
+    "max_theta3",
+    "max_reduced_frequency",
+    "min_joint_loss_factor",
+    "min_joint_stiffness",
+)
 
 
 def add_parser(subparsers) -> argparse.ArgumentParser:
@@ -49,115 +61,114 @@ def add_parser(subparsers) -> argparse.ArgumentParser:
     )
     parser.add_argument("--out", required=True, metavar="DIR", help="output directory (created)")
     add_model_arguments(parser, what="params file of the fixed values")
-    parser.add_argument(
-        "--budget",
-        type=int,
-        default=400,
-        metavar="N",
-        help="model evaluations for the search (default 400); the report's sensitivity and "
-        "constraint costs add a few dozen",
-    )
-    parser.add_argument(
-        "--popsize", type=int, default=8, metavar="N", help="population per design variable (default 8)"
-    )
-    parser.add_argument(
-        "--front-points",
-        type=int,
-        default=5,
-        metavar="K",
-        help="points of a two-objective front (default 5; the budget is shared among them)",
-    )
-    parser.add_argument(
-        "--seed", type=int, default=1, metavar="N", help="random seed of the search (default 1)"
-    )
+    for option, default, metavar, text in (
+        (
+            "--budget",
+            400,
+            "N",
+            "model evaluations for the search (default 400); the report's sensitivity and "
+            "constraint costs add a few dozen",
+        ),
+        ("--popsize", 8, "N", "population per design variable (default 8)"),
+        (
+            "--front-points",
+            5,
+            "K",
+            "points of a two-objective front (default 5; the budget is shared among them)",
+        ),
+        ("--seed", 1, "N", "random seed of the search (default 1)"),
+    ):
+        parser.add_argument(option, type=int, default=default, metavar=metavar, help=text)
     parser.add_argument(
         "--checkpoint",
         metavar="FILE",
         help="append every evaluation to FILE; run again with the same FILE to resume",
     )
-    parser.add_argument(
-        "--workers",
-        type=int,
-        metavar="N",
-        help="local worker processes (default: all cores; 1 = in this process)",
-    )
-    parser.add_argument(
-        "--scheduler", metavar="ADDRESS", help="evaluate on this Dask scheduler (e.g. tcp://127.0.0.1:8786)"
-    )
-    parser.add_argument(
-        "--scheduler-timeout",
-        type=float,
-        default=10.0,
-        metavar="S",
-        help="seconds to wait for the Dask scheduler (default 10)",
-    )
-    parser.add_argument(
-        "--duration",
-        type=float,
-        default=ev.duration,
-        metavar="S",
-        help=f"first length of each run from rest (default {ev.duration:g} s); doubled until the "
-        "cruise speed is steady",
-    )
-    parser.add_argument(
-        "--max-duration",
-        type=float,
-        default=ev.max_duration,
-        metavar="S",
-        help=f"longest run (default {ev.max_duration:g} s); a design not steady by then is infeasible",
-    )
-    parser.add_argument(
-        "--drift-tolerance",
-        type=float,
-        default=ev.drift_tolerance,
-        metavar="F",
-        help="at the limit cycle when cruise speed and efficiency over the last window differ by "
-        f"less than this fraction from those at half the run (default {ev.drift_tolerance:g})",
-    )
-    parser.add_argument(
-        "--output-rate",
-        type=float,
-        default=ev.output_rate,
-        metavar="HZ",
-        help=f"samples per second of each run (default {ev.output_rate:g}; the power means "
-        "over the window need it)",
-    )
-    parser.add_argument(
-        "--periods",
-        type=float,
-        default=ev.periods,
-        metavar="N",
-        help=f"cruising window: the last N tail-beat periods (default {ev.periods:g})",
-    )
-    parser.add_argument(
-        "--stall-angle",
-        type=float,
-        default=lim.stall_angle,
-        metavar="DEG",
-        help="stall angle of the fin (default: the parameter fin.stall_angle, else 15 deg)",
-    )
-    parser.add_argument(
-        "--stall-fraction",
-        type=float,
-        default=lim.stall_fraction,
-        metavar="F",
-        help="least fraction of the cycle with |angle of attack| below the stall angle "
-        f"(default {lim.stall_fraction:g})",
-    )
-    parser.add_argument(
-        "--max-fin-joint",
-        type=float,
-        default=lim.max_fin_joint,
-        metavar="DEG",
-        help=f"largest twist of the fin's joint (default {lim.max_fin_joint:g} deg)",
-    )
-    parser.add_argument(
-        "--max-theta3",
-        type=float,
-        default=lim.max_theta3,
-        metavar="DEG",
-        help=f"largest |theta3| of link 3 (default {lim.max_theta3:g} deg)",
-    )
+    add_parallel_arguments(parser)
+    # The numeric settings of one evaluation and the constraints' limits: (option, default,
+    # metavar, help); each a float, its dest the option's name (EvalSettings, Limits).
+    for option, default, metavar, text in (
+        (
+            "--duration",
+            ev.duration,
+            "S",
+            f"first length of each run from rest (default {ev.duration:g} s); doubled until the "
+            "cruise speed is steady",
+        ),
+        (
+            "--max-duration",
+            ev.max_duration,
+            "S",
+            f"longest run (default {ev.max_duration:g} s); a design not steady by then is infeasible",
+        ),
+        (
+            "--drift-tolerance",
+            ev.drift_tolerance,
+            "F",
+            "at the limit cycle when cruise speed and efficiency over the last window differ by "
+            f"less than this fraction from those at half the run (default {ev.drift_tolerance:g})",
+        ),
+        (
+            "--output-rate",
+            ev.output_rate,
+            "HZ",
+            f"samples per second of each run (default {ev.output_rate:g}; the power means "
+            "over the window need it)",
+        ),
+        (
+            "--periods",
+            ev.periods,
+            "N",
+            f"cruising window: the last N tail-beat periods (default {ev.periods:g})",
+        ),
+        (
+            "--stall-angle",
+            lim.stall_angle,
+            "DEG",
+            "stall angle of the fin (default: the parameter fin.stall_angle, else 15 deg)",
+        ),
+        (
+            "--stall-fraction",
+            lim.stall_fraction,
+            "F",
+            "least fraction of the cycle with |angle of attack| below the stall angle "
+            f"(default {lim.stall_fraction:g})",
+        ),
+        (
+            "--max-fin-joint",
+            lim.max_fin_joint,
+            "DEG",
+            f"largest twist of the fin's joint (default {lim.max_fin_joint:g} deg)",
+        ),
+        (
+            "--max-theta3",
+            lim.max_theta3,
+            "DEG",
+            f"largest |theta3| of link 3 (default {lim.max_theta3:g} deg)",
+        ),
+        (
+            "--max-reduced-frequency",
+            lim.max_reduced_frequency,
+            "K",
+            "largest reduced frequency pi f c / U of the fin (default: the parameter "
+            f"{REDUCED_FREQUENCY_PARAMETER} if the parameter set has it, else "
+            f"{DEFAULT_MAX_REDUCED_FREQUENCY:g})",
+        ),
+        (
+            "--min-joint-loss-factor",
+            lim.min_joint_loss_factor,
+            "ETA",
+            "least loss factor of the rubber joint: fin.damping >= ETA k / (2 pi f) "
+            f"(default {lim.min_joint_loss_factor:g})",
+        ),
+        (
+            "--min-joint-stiffness",
+            lim.min_joint_stiffness,
+            "K",
+            f"softest joint, fin.spring_stiffness >= K N m/rad (default {lim.min_joint_stiffness:g})",
+        ),
+    ):
+        parser.add_argument(option, type=float, default=default, metavar=metavar, help=text)
     parser.add_argument(
         "--strouhal",
         default=f"{lim.strouhal_min:g}:{lim.strouhal_max:g}",
@@ -166,36 +177,12 @@ def add_parser(subparsers) -> argparse.ArgumentParser:
         f"(default {lim.strouhal_min:g}:{lim.strouhal_max:g})",
     )
     parser.add_argument(
-        "--max-reduced-frequency",
-        type=float,
-        default=lim.max_reduced_frequency,
-        metavar="K",
-        help="largest reduced frequency pi f c / U of the fin (default: the parameter "
-        f"{REDUCED_FREQUENCY_PARAMETER} if the parameter set has it, else "
-        f"{DEFAULT_MAX_REDUCED_FREQUENCY:g}, the quasi-steady lift's range)",
-    )
-    parser.add_argument(
-        "--min-joint-loss-factor",
-        type=float,
-        default=lim.min_joint_loss_factor,
-        metavar="ETA",
-        help="least loss factor of the rubber joint: fin.damping >= ETA k / (2 pi f) "
-        f"(default {lim.min_joint_loss_factor:g})",
-    )
-    parser.add_argument(
-        "--min-joint-stiffness",
-        type=float,
-        default=lim.min_joint_stiffness,
-        metavar="K",
-        help=f"softest joint, fin.spring_stiffness >= K N m/rad (default {lim.min_joint_stiffness:g})",
-    )
-    parser.add_argument(
         "--uncertain",
         action="append",
         metavar="PARAM",
-        help="a parameter of the robustness table (repeat; replaces the default list: fin profile "
-        "drag, joint damping, lift slope and added mass where the parameter set has them, body drag "
-        "C_Dx, fin inertia)",
+        help="a parameter of the robustness table (repeat; replaces the default list: fin.profile_drag, "
+        "fin.damping, fin.lift_slope_factor, fin.added_mass_factor, fin.normal_force_coefficient, "
+        "drag.cx, and fin.inertia or, when it comes from geometry, fin.mass)",
     )
     parser.add_argument(
         "--no-robustness",
@@ -224,12 +211,6 @@ def add_parser(subparsers) -> argparse.ArgumentParser:
         action="store_true",
         help="skip the local re-optimisations that price each constraint",
     )
-    parser.add_argument(
-        "--progress",
-        action=argparse.BooleanOptionalAction,
-        default=None,
-        help="progress bar on stderr (default: when stderr is a terminal)",
-    )
     parser.set_defaults(func=run)
     return parser
 
@@ -245,8 +226,7 @@ def run(args) -> int:
     )
     from ucika_ros.cli.model_options import model_parameters
 
-    if args.workers is not None and args.workers < 1:
-        raise UserError(f"--workers {args.workers}: give at least 1")
+    check_workers(args)
     if not 0 <= args.slice_points <= MAX_SLICE_POINTS:
         raise UserError(f"--slice-points {args.slice_points}: give 0 to {MAX_SLICE_POINTS}")
     if args.seed < 0:
@@ -262,21 +242,11 @@ def run(args) -> int:
     source = f"profile '{base.profile}'" + (f", file {args.params}" if args.params else "")
     try:
         settings = EvalSettings(
-            duration=args.duration,
-            max_duration=args.max_duration,
-            periods=args.periods,
-            drift_tolerance=args.drift_tolerance,
-            output_rate=args.output_rate,
+            **{name: getattr(args, name) for name in SETTING_OPTIONS},
             limits=Limits(
-                stall_angle=args.stall_angle,
-                stall_fraction=args.stall_fraction,
-                max_fin_joint=args.max_fin_joint,
-                max_theta3=args.max_theta3,
                 strouhal_min=strouhal[0],
                 strouhal_max=strouhal[1],
-                max_reduced_frequency=args.max_reduced_frequency,
-                min_joint_loss_factor=args.min_joint_loss_factor,
-                min_joint_stiffness=args.min_joint_stiffness,
+                **{name: getattr(args, name) for name in LIMIT_OPTIONS},
             ),
         )
         problem = model_problem(

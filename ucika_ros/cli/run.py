@@ -13,6 +13,7 @@ from ucika_ros.cli.model_options import (
     initial_pose,
     model_parameters,
 )
+from ucika_ros.cli.parallel_options import add_progress_argument
 
 #: The line ``ucika --help`` shows for this command (read without building its parser).
 HELP = "run fish_sim and motor_driver as ROS 2 nodes in one process"
@@ -47,12 +48,7 @@ def add_parser(subparsers) -> argparse.ArgumentParser:
         metavar="F",
         help="pace the simulation (default 0: as fast as possible)",
     )
-    parser.add_argument(
-        "--progress",
-        action=argparse.BooleanOptionalAction,
-        default=None,
-        help="progress bar on stderr (default: when stderr is a terminal)",
-    )
+    add_progress_argument(parser)
     parser.set_defaults(func=run)
     return parser
 

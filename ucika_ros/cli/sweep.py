@@ -8,6 +8,7 @@ import sys
 from ucika_ros.cli.errors import UserError
 from ucika_ros.cli.limits import MAX_AXIS_POINTS, MAX_RUNS, check_grid, positive_int
 from ucika_ros.cli.model_options import add_model_arguments, model_parameters
+from ucika_ros.cli.parallel_options import add_parallel_arguments, check_workers
 from ucika_ros.cli.tank_options import add_tank_options, tank_options
 
 #: The line ``ucika --help`` shows for this command (read without building its parser).
@@ -40,24 +41,7 @@ def add_parser(subparsers) -> argparse.ArgumentParser:
         help=f"most grid points accepted (default {MAX_RUNS}; an axis has at most {MAX_AXIS_POINTS})",
     )
     parser.add_argument("--out", required=True, metavar="DIR", help="output directory (created)")
-    parser.add_argument(
-        "--scheduler",
-        metavar="ADDRESS",
-        help="run on this Dask scheduler (e.g. tcp://127.0.0.1:8786) instead of local processes",
-    )
-    parser.add_argument(
-        "--scheduler-timeout",
-        type=float,
-        default=10.0,
-        metavar="S",
-        help="seconds to wait for the Dask scheduler (default 10)",
-    )
-    parser.add_argument(
-        "--workers",
-        type=int,
-        metavar="N",
-        help="local worker processes (default: all cores; 1 = in this process)",
-    )
+    add_parallel_arguments(parser)
     add_model_arguments(parser, file_options=("--params", "--base"), what="params file of the fixed values")
     parser.add_argument(
         "--duration",
@@ -72,12 +56,6 @@ def add_parser(subparsers) -> argparse.ArgumentParser:
         default=5,
         metavar="N",
         help="cruising window: the last N tail-beat periods (default 5)",
-    )
-    parser.add_argument(
-        "--progress",
-        action=argparse.BooleanOptionalAction,
-        default=None,
-        help="progress bar on stderr (default: when stderr is a terminal)",
     )
     parser.add_argument(
         "--tank",
@@ -95,8 +73,7 @@ def run(args) -> int:
     from ucika_ros.analysis.errors import AnalysisError
     from ucika_ros.analysis.sweep import parse_axis, sweep, write_sweep_csv, write_sweep_plots
 
-    if args.workers is not None and args.workers < 1:
-        raise UserError(f"--workers {args.workers}: give at least 1")
+    check_workers(args)
     if args.duration is not None and not args.duration > 0:
         raise UserError(f"--duration {args.duration}: give a positive number of seconds")
     check_grid(args.param, args.max_runs)
