@@ -307,3 +307,51 @@ def test_harmonic_gain_against_garrick():
     for k in (0.0, 0.3, 2.0):
         assert foil.circulation_gain(k, 1.0) == pytest.approx(abs(foil.theodorsen_jones(k)), rel=1e-12)
     assert foil.circulation_gain(1.0, 0.0) == 0.5
+
+
+def test_small_amplitude_scaling_is_st_squared_times_a_function_of_f_star():
+    """Linear theory: C_T and C_P are quadratic in the amplitude, so at a fixed reduced
+    frequency f* they go as St^2 (Floryan et al. 2017's variables); for pure heave Garrick's
+    closed forms give C_T / St^2 = pi^3 (F^2 + G^2) and C_P / St^2 = pi^3 F (St = 2 f h0 / U,
+    k h0 / b = pi St), F + iG Theodorsen's exact C(k)."""
+    rows = fb.scaling_study(frequencies=(0.1, 0.5, 1.0, 2.0), amplitudes=(0.005, 0.02))
+    for r in rows:
+        assert r["n_T"] == pytest.approx(2.0, abs=0.01), r
+        assert r["n_P"] == pytest.approx(2.0, abs=0.01), r
+    heave = [r for r in rows if r["case"] == "heave"]
+    assert len(heave) == 4
+    for r in heave:
+        c = foil.theodorsen(r["k"])
+        assert r["C_T/St^2 bench"] == pytest.approx(math.pi**3 * abs(c) ** 2, rel=0.1)
+        assert r["C_P/St^2 bench"] == pytest.approx(math.pi**3 * c.real, rel=0.1)
+    # the heave's thrust per St^2 falls with f* (|C(k)| falls), the leading-edge pitch's rises
+    # from drag to thrust (Garrick: a pitching plate needs a critical frequency)
+    pitch = [r["C_T/St^2 bench"] for r in rows if r["case"] == "pitch about the leading edge"]
+    assert [r["C_T/St^2 bench"] for r in heave] == sorted((r["C_T/St^2 bench"] for r in heave), reverse=True)
+    assert pitch == sorted(pitch) and pitch[0] < 0.0 < pitch[-1]
+    line = fb.linear_in_reduced_frequency(rows, "heave")
+    assert line["b"] < 0.0 and 0.0 <= line["R^2"] <= 1.0
+
+
+def test_a_run_past_the_fin_models_reduced_frequency_is_warned(tmp_path, capsys):
+    from ucika_ros.cli.main import main
+    from ucika_ros.model import load_parameters, simulate
+    from ucika_ros.model.simulate import fin_reduced_frequency, fin_validity_warning
+
+    params = load_parameters(profile="calibrated").replace({"scenario.duration": 20.0})
+    result = simulate(params, output_rate=50.0)
+    k, k_max = fin_reduced_frequency(result)
+    summary = result.power_summary()
+    # the definition: pi f c / U over the last 10 s, f from eq. 22 at the run's torque (1 Hz)
+    assert k == pytest.approx(math.pi * 1.0 * 2.0 * params["fin.half_chord"] / summary.mean_speed, rel=1e-6)
+    assert k_max == params["fin.max_reduced_frequency"]
+    assert k > k_max  # the tank's 1 Hz cruise lies past the gain model's 10 % bound
+    assert "fin.max_reduced_frequency" in fin_validity_warning(result)
+    relaxed = simulate(params.replace({"fin.max_reduced_frequency": 2.0 * k}), output_rate=50.0)
+    assert fin_validity_warning(relaxed) is None
+    status = main(["simulate", "--profile", "calibrated", "--duration", "20", "--bag", str(tmp_path / "bag")])
+    err = capsys.readouterr().err
+    assert status == 0
+    assert [line for line in err.splitlines() if "warning" in line] == [
+        "ucika simulate: warning: " + fin_validity_warning(result)
+    ]

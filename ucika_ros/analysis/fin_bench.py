@@ -35,6 +35,9 @@ __all__ = [
     "pitch_for_angle_of_attack",
     "garrick_validation",
     "experiment_comparison",
+    "scaling_study",
+    "linear_in_reduced_frequency",
+    "plot_scaling",
     "write_csv",
     "markdown_table",
     "plot_bench",
@@ -275,6 +278,118 @@ def garrick_validation(
                 }
             )
     return rows
+
+
+#: The motions of the scaling study: (name, h0 / c per unit amplitude, theta0 [rad] per unit
+#: amplitude, psi [rad], pivot). The amplitude factor multiplies both (a motion of one shape).
+SCALING_CASES = (
+    ("heave", 1.0, 0.0, 0.0, 0.0),
+    ("pitch about the leading edge", 0.0, 1.0, 0.0, 0.0),
+    ("heave + pitch, pivot c/3, psi 90 deg", 1.0, 0.5, 0.5 * math.pi, 1.0 / 3.0),
+)
+#: Amplitude factors (h0 / c, and theta0 in rad) of the scaling study: small (linear theory).
+SCALING_AMPLITUDES = (0.005, 0.01, 0.02)
+SCALING_FREQUENCIES = (0.1, 0.2, 0.3, 0.5, 0.75, 1.0, 1.5, 2.0)
+
+
+def scaling_study(
+    frequencies: Sequence[float] = SCALING_FREQUENCIES,
+    amplitudes: Sequence[float] = SCALING_AMPLITUDES,
+    cases=SCALING_CASES,
+    setup: FinSetup | None = None,
+) -> list[dict]:
+    """The bench in the variables of Floryan, Van Buren, Rowley and Smits (2017, J. Fluid Mech.
+    822): the trailing-edge Strouhal number St = f A / U (A the trailing edge's peak-to-peak
+    excursion) and the reduced frequency f* = f c / U = k / pi. Per case and k: C_T / St^2
+    and C_P / St^2 of the bench and of Garrick's theory at the smallest amplitude, and the
+    exponents n_T, n_P of C_T ~ St^n, C_P ~ St^n at fixed f* (the least-squares slope of
+    log C against log St over ``amplitudes``; linear theory: 2)."""
+    setup = setup or FinSetup()
+    rows = []
+    for name, h_unit, th_unit, psi, pivot in cases:
+        bench = FinSetup(**{**asdict(setup), "pivot_fraction": pivot})
+        for k in frequencies:
+            pts = [run_point(bench, k, a * h_unit, a * th_unit, psi) for a in amplitudes]
+            st = np.array([p.strouhal_trailing_edge for p in pts])
+            ct = np.array([p.thrust_coefficient for p in pts])
+            cp = np.array([p.power_coefficient for p in pts])
+            p0 = pts[0]
+            g = p0.garrick
+            s2 = p0.strouhal_trailing_edge**2
+
+            def slope(values):
+                if np.any(values == 0.0) or np.any(np.sign(values) != np.sign(values[0])):
+                    return None
+                return float(np.polyfit(np.log(st), np.log(np.abs(values)), 1)[0])
+
+            rows.append(
+                {
+                    "case": name,
+                    "k": k,
+                    "f*": k / math.pi,
+                    "St": p0.strouhal_trailing_edge,
+                    "C_T/St^2 bench": p0.thrust_coefficient / s2,
+                    "C_T/St^2 Garrick": g.thrust_coefficient / s2,
+                    "C_P/St^2 bench": p0.power_coefficient / s2,
+                    "C_P/St^2 Garrick": g.power_coefficient / s2,
+                    "n_T": slope(ct),
+                    "n_P": slope(cp),
+                }
+            )
+    return rows
+
+
+def linear_in_reduced_frequency(rows: Sequence[dict], case: str, column: str = "C_T/St^2 bench") -> dict:
+    """The least-squares line column = a + b f* of one case of :func:`scaling_study` and how
+    far the points lie from it: Floryan et al.'s (2017) observation that with small drag the
+    thrust at a given St depends nearly linearly on the reduced frequency, tested on the bench.
+    Returns a, b, the largest deviation from the line relative to the column's range, and R^2."""
+    pts = [r for r in rows if r["case"] == case and r.get(column) is not None]
+    x = np.array([r["f*"] for r in pts])
+    y = np.array([r[column] for r in pts])
+    b, a = np.polyfit(x, y, 1)
+    fit = a + b * x
+    spread = float(np.ptp(y)) or 1.0
+    ss_res = float(np.sum((y - fit) ** 2))
+    ss_tot = float(np.sum((y - y.mean()) ** 2)) or 1.0
+    return {
+        "case": case,
+        "column": column,
+        "a": float(a),
+        "b": float(b),
+        "largest deviation / range": float(np.max(np.abs(y - fit)) / spread),
+        "R^2": 1.0 - ss_res / ss_tot,
+    }
+
+
+def plot_scaling(rows: Sequence[dict], path: Path, formats=("png", "pdf")) -> list[Path]:
+    """C_T / St^2 and C_P / St^2 against f* = f c / U for each case of :func:`scaling_study`:
+    bench (markers) and Garrick (lines); PNG and PDF (TrueType fonts)."""
+    import matplotlib
+
+    from .plotting import new_figure
+
+    fig, axes = new_figure(1, 2, size=(9.0, 3.6))
+    for ax, what in zip(axes[0], ("C_T", "C_P")):
+        for i, case in enumerate(dict.fromkeys(r["case"] for r in rows)):
+            pts = [r for r in rows if r["case"] == case]
+            x = [r["f*"] for r in pts]
+            colour = f"C{i}"
+            ax.plot(
+                x, [r[f"{what}/St^2 bench"] for r in pts], "o", color=colour, ms=4, label=f"{case}, bench"
+            )
+            ax.plot(x, [r[f"{what}/St^2 Garrick"] for r in pts], "-", color=colour, lw=1, label="Garrick")
+        ax.set_xlabel("reduced frequency f* = f c / U")
+        ax.set_ylabel(f"{what} / St^2 (St = f A_TE / U)")
+        ax.grid(True, alpha=0.3)
+    axes[0][0].legend(fontsize=6, frameon=False)
+    out = []
+    with matplotlib.rc_context({"pdf.fonttype": 42, "ps.fonttype": 42}):
+        for fmt in formats:
+            target = Path(path).with_suffix("." + fmt)
+            fig.savefig(target, dpi=150, format=fmt)
+            out.append(target)
+    return out
 
 
 @dataclass(frozen=True)

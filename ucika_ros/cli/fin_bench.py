@@ -182,12 +182,26 @@ def _validate(fb, out) -> int:
     experiments, sweeps = fb.experiment_comparison()
     print("\nPublished foil experiments (largest value over the Strouhal range):")
     print(fb.markdown_table(experiments))
+    scaling = fb.scaling_study()
+    print(
+        "\nScaling with St = f A_TE / U and f* = f c / U (Floryan et al. 2017's variables), small amplitude:"
+    )
+    print(fb.markdown_table(scaling))
+    lines = [
+        fb.linear_in_reduced_frequency(scaling, case, column)
+        for case, *_ in fb.SCALING_CASES
+        for column in ("C_T/St^2 bench", "C_P/St^2 bench")
+    ]
+    print("\nThe line a + b f* through each (nearly linear in f*?):")
+    print(fb.markdown_table(lines))
     if out is not None:
         try:
             fb.write_csv(rows, out / "garrick_validation.csv")
             fb.write_csv(gain, out / "garrick_validation_gain.csv")
             fb.write_csv(experiments, out / "experiments.csv")
+            fb.write_csv(scaling, out / "scaling.csv")
             figures = fb.plot_experiments(sweeps, out / "fin_bench_experiments")
+            figures += fb.plot_scaling(scaling, out / "fin_bench_scaling")
         except OSError as err:
             raise UserError(f"cannot write into '{out}': {err.strerror}") from None
         print("wrote " + ", ".join(str(f) for f in figures))

@@ -121,7 +121,21 @@ def run(args) -> int:
         file=sys.stdout,
     )
     print(run_summary(result))
+    warning = _fin_validity(result)
+    if warning:
+        print(f"ucika simulate: warning: {warning}", file=sys.stderr)
     return 0
+
+
+def _fin_validity(result) -> str | None:
+    """The fin-validity warning of the run (None when within, or too short for a window)."""
+    from ucika_ros.model.parameters import ParameterError
+    from ucika_ros.model.simulate import fin_validity_warning
+
+    try:
+        return fin_validity_warning(result)
+    except (ParameterError, ValueError):
+        return None
 
 
 def _bias_option(text: str | None):
@@ -175,6 +189,10 @@ def run_summary(result) -> str:
             value(p.energy_residual, "W", ".3g") + f" (max {p.energy_residual_max:.3g} W)",
         ),
     ]
+    from ucika_ros.model.simulate import fin_reduced_frequency
+
+    k, k_max = fin_reduced_frequency(result)
+    rows.append(("fin reduced frequency pi f c / U", f"{k:.3g} (model valid to {k_max:g})"))
     if p.electrical_power is not None:
         rows.append(
             (f"electrical power (estimate, motor.efficiency {efficiency:g})", value(p.electrical_power, "W"))

@@ -23,7 +23,15 @@ from .motor import DEFAULT_BIAS_RATE, BiasSchedule, PhaseActuation, TorqueSchedu
 from .parameters import ParameterError, Parameters
 from .power import PowerSeries, PowerSummary, power_series, summarize_power
 
-__all__ = ["SimResult", "simulate", "simulate_batch", "warm_up"]
+__all__ = [
+    "SimResult",
+    "simulate",
+    "simulate_batch",
+    "warm_up",
+    "FinValidityWarning",
+    "fin_reduced_frequency",
+    "fin_validity_warning",
+]
 
 
 def _power_field(name: str, doc: str) -> property:
@@ -94,6 +102,42 @@ class SimResult:
 
     def actuation(self, i: int) -> tuple[float, float, float]:
         return float(self.theta1[i]), float(self.theta1_rate[i]), float(self.theta1_accel[i])
+
+
+class FinValidityWarning(UserWarning):
+    """A run whose fin works past the reduced frequency its force model holds to."""
+
+
+def fin_reduced_frequency(
+    result: "SimResult", window: tuple[float, float] | None = None
+) -> tuple[float, float]:
+    """(k, k_max): the fin's reduced frequency at cruise, k = pi f c / U = omega b / U
+    (Theodorsen's, on the half chord b = fin.half_chord; c = 2 b), f the tail-beat frequency
+    (eq. 22, the median over the window), U the window's mean speed (``summarize_power``,
+    default window: the last 10 s); and the bound of the fin model, fin.max_reduced_frequency
+    (docs/model.md, "Validity"). k is infinite when U is 0."""
+    p = result.power_summary(window)
+    t0, t1 = p.window
+    sel = (result.t >= t0 - 1e-9) & (result.t <= t1 + 1e-9)
+    f = float(np.median(result.frequency[sel]))
+    chord = 2.0 * float(result.params["fin.half_chord"])
+    u = float(p.mean_speed)
+    k = math.pi * f * chord / u if u > 0.0 else math.inf
+    return k, float(result.params["fin.max_reduced_frequency"])
+
+
+def fin_validity_warning(result: "SimResult", window: tuple[float, float] | None = None) -> str | None:
+    """One line when the fin's cruise reduced frequency (``fin_reduced_frequency``) exceeds
+    fin.max_reduced_frequency, else None. Past it the fin's thrust is off by more than 10 %
+    against Garrick's theory (the plate's |C(k)| gain has no phase lag; docs/fin_bench.md)."""
+    k, k_max = fin_reduced_frequency(result, window)
+    if k <= k_max:
+        return None
+    return (
+        f"the fin's reduced frequency at cruise, k = pi f c / U = {k:.3g}, exceeds "
+        f"fin.max_reduced_frequency = {k_max:g}: past it the fin model's thrust is not within 10 % of "
+        "Garrick's theory (docs/model.md, 'Validity')"
+    )
 
 
 def simulate(
