@@ -114,14 +114,20 @@ def fin_operating_point(result, window: tuple[float, float] | None = None) -> Fi
     )
 
 
-def validity_warnings(point: FinOperatingPoint, max_angle_of_attack: float | None = None) -> list[str]:
-    """Where a run leaves the fin model's validated range: k above
-    VALIDATED_REDUCED_FREQUENCY, St_TE outside EFFICIENT_STROUHAL, the largest angle of
-    attack [rad] (e.g. PowerSummary.max_angle_of_attack) above ATTACHED_ANGLE. One line each."""
+def validity_warnings(
+    point: FinOperatingPoint,
+    max_angle_of_attack: float | None = None,
+    max_reduced_frequency: float = VALIDATED_REDUCED_FREQUENCY,
+) -> list[str]:
+    """Where a run leaves the fin model's validated range: k above ``max_reduced_frequency``
+    (default VALIDATED_REDUCED_FREQUENCY, the plate with Wagner's states; the robot's fin,
+    the |C(k)| gain without phase, holds to its parameter fin.max_reduced_frequency, which is
+    what to pass for a run), St_TE outside EFFICIENT_STROUHAL, the largest angle of attack
+    [rad] (e.g. PowerSummary.max_angle_of_attack) above ATTACHED_ANGLE. One line each."""
     notes = []
-    if point.reduced_frequency > VALIDATED_REDUCED_FREQUENCY:
+    if point.reduced_frequency > max_reduced_frequency:
         notes.append(
-            f"reduced frequency k = {point.reduced_frequency:.2f} > {VALIDATED_REDUCED_FREQUENCY:g}: "
+            f"reduced frequency k = {point.reduced_frequency:.2f} > {max_reduced_frequency:g}: "
             "beyond the range the fin model is validated in"
         )
     low, high = EFFICIENT_STROUHAL
