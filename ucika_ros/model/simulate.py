@@ -115,7 +115,7 @@ def fin_reduced_frequency(
     (Theodorsen's, on the half chord b = fin.half_chord; c = 2 b), f the tail-beat frequency
     (eq. 22, the median over the window), U the window's mean speed (``summarize_power``,
     default window: the last 10 s); and the bound of the fin model, fin.max_reduced_frequency
-    (docs/model.md, "Validity"). k is infinite when U is 0."""
+    (docs/model.md, "Limits of the model class"). k is infinite when U is 0."""
     p = result.power_summary(window)
     t0, t1 = p.window
     sel = (result.t >= t0 - 1e-9) & (result.t <= t1 + 1e-9)
@@ -136,7 +136,7 @@ def fin_validity_warning(result: "SimResult", window: tuple[float, float] | None
     return (
         f"the fin's reduced frequency at cruise, k = pi f c / U = {k:.3g}, exceeds "
         f"fin.max_reduced_frequency = {k_max:g}: past it the fin model's thrust is not within 10 % of "
-        "Garrick's theory (docs/model.md, 'Validity')"
+        "Garrick's theory (docs/model.md, 'Limits of the model class')"
     )
 
 
