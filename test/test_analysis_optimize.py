@@ -658,7 +658,9 @@ def test_the_validity_constraints_follow_their_definitions_on_the_model():
         0.8,
         "fin.max_reduced_frequency",
     )
-    assert Limits().reduced_frequency_bound(base) == (0.2, "quasi-steady default")
+    # every profile states it (fin.max_reduced_frequency, 0.2); a set without one gets the default
+    assert Limits().reduced_frequency_bound(base) == (0.2, "fin.max_reduced_frequency")
+    assert Limits().reduced_frequency_bound({}) == (0.2, "quasi-steady default")
     assert (
         Limits(max_reduced_frequency=0.5).reduced_frequency_bound({"fin.max_reduced_frequency": 0.8})[0]
         == 0.5
