@@ -179,8 +179,8 @@ CONSTRAINTS: dict[str, str] = {
     "P_m / (2 pi f) within the torque eq. 22 gives at f",
     "strouhal": "Strouhal number of the fin's trailing edge, St = f A_TE / U, within the band of efficient "
     "cruising swimmers (default 0.2-0.4)",
-    "reduced_frequency": "reduced frequency k = pi f c / U within the fin model's validity (quasi-steady "
-    "lift: k <= 0.2 unless the parameter set states its own bound)",
+    "reduced_frequency": "reduced frequency k = pi f c / U within the fin model's validity (the parameter "
+    "fin.max_reduced_frequency, else 0.2)",
     "joint_damping": "the rubber joint's damping at least what its loss factor gives, c >= eta K / (2 pi f)",
     "joint_spring": "the rubber joint's stiffness at least the softest buildable joint",
     "model": "the run succeeded, reached the limit cycle, and every objective is defined",
