@@ -362,10 +362,23 @@ def linear_in_reduced_frequency(rows: Sequence[dict], case: str, column: str = "
     }
 
 
+def _save(fig, path: Path, formats: Sequence[str]) -> list[Path]:
+    """Write ``fig`` as ``path`` with each suffix of ``formats`` (PDF and PS with TrueType
+    fonts, Type 42, so that the text stays text)."""
+    import matplotlib
+
+    out = []
+    with matplotlib.rc_context({"pdf.fonttype": 42, "ps.fonttype": 42}):
+        for fmt in formats:
+            target = Path(path).with_suffix("." + fmt)
+            fig.savefig(target, dpi=150, format=fmt)
+            out.append(target)
+    return out
+
+
 def plot_scaling(rows: Sequence[dict], path: Path, formats=("png", "pdf")) -> list[Path]:
     """C_T / St^2 and C_P / St^2 against f* = f c / U for each case of :func:`scaling_study`:
     bench (markers) and Garrick (lines); PNG and PDF (TrueType fonts)."""
-    import matplotlib
 
     from .plotting import new_figure
 
@@ -383,13 +396,7 @@ def plot_scaling(rows: Sequence[dict], path: Path, formats=("png", "pdf")) -> li
         ax.set_ylabel(f"{what} / St^2 (St = f A_TE / U)")
         ax.grid(True, alpha=0.3)
     axes[0][0].legend(fontsize=6, frameon=False)
-    out = []
-    with matplotlib.rc_context({"pdf.fonttype": 42, "ps.fonttype": 42}):
-        for fmt in formats:
-            target = Path(path).with_suffix("." + fmt)
-            fig.savefig(target, dpi=150, format=fmt)
-            out.append(target)
-    return out
+    return _save(fig, path, formats)
 
 
 @dataclass(frozen=True)
@@ -533,7 +540,6 @@ def plot_bench(
 ) -> list[Path]:
     """Thrust coefficient, power coefficient and efficiency against k (bench and Garrick),
     with the Strouhal number on a second axis; PNG and PDF (TrueType fonts, Type 42)."""
-    import matplotlib
 
     from .plotting import new_figure
 
@@ -562,19 +568,12 @@ def plot_bench(
             top.set_xlabel("Strouhal number 2 f h0 / U", fontsize=8)
     if title:
         fig.suptitle(title, fontsize=9)
-    out = []
-    with matplotlib.rc_context({"pdf.fonttype": 42, "ps.fonttype": 42}):
-        for fmt in formats:
-            target = Path(path).with_suffix("." + fmt)
-            fig.savefig(target, dpi=150, format=fmt)
-            out.append(target)
-    return out
+    return _save(fig, path, formats)
 
 
 def plot_experiments(sweeps: dict, path: Path, experiments=EXPERIMENTS, formats=("png", "pdf")) -> list[Path]:
     """Efficiency (or thrust coefficient) against St of each experiment's bench sweeps,
     inviscid and viscous, with the published figure as a horizontal line; PNG and PDF."""
-    import matplotlib
 
     from .plotting import new_figure
 
@@ -591,10 +590,4 @@ def plot_experiments(sweeps: dict, path: Path, experiments=EXPERIMENTS, formats=
         ax.set_ylabel(e.quantity.replace("_", " "))
         ax.grid(True, alpha=0.3)
         ax.legend(fontsize=7, frameon=False)
-    out = []
-    with matplotlib.rc_context({"pdf.fonttype": 42, "ps.fonttype": 42}):
-        for fmt in formats:
-            target = Path(path).with_suffix("." + fmt)
-            fig.savefig(target, dpi=150, format=fmt)
-            out.append(target)
-    return out
+    return _save(fig, path, formats)
