@@ -74,7 +74,7 @@ def test_a_fit_with_a_duration_short_of_the_limit_cycle_is_refused(tmp_path):
 
 def test_a_parameter_at_its_bound_has_no_interval(tmp_path):
     trial = _summary(tmp_path, 0.243, 0.75)
-    # The speed wants drag.cx of about 0.13: held at 0.15 or above, it stops at 0.15.
+    # The speed wants drag.cx of about 0.10 (docs/analysis.md): held at 0.15 or above, it stops at 0.15.
     fit = fit_parameters(trial, ["drag.cx"], base_params=CALIBRATED, max_nfev=10, bounds="drag.cx=0.15:1")
     assert fit.at_bound == {"drag.cx": "lower"}
     assert fit.stderr == [None] and fit.values[0] == pytest.approx(0.15)
