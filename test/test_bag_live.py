@@ -82,6 +82,13 @@ def test_record_then_replay_round_trip(live_bag, ros_context, ros_executor, spin
         assert want and got == want, topic
 
 
+def _importable(type_name: str) -> bool:
+    """Whether rclpy can publish the type (tf2_msgs is not on PyPI: the player skips /tf)."""
+    import importlib.util
+
+    return importlib.util.find_spec(type_name.split("/")[0]) is not None
+
+
 def test_player_streams_the_bag(live_bag, ros_context, monkeypatch):
     """The player reads the bag as it plays: building it takes one message, not the bag
     (a 10 min bag: 0.12 s and +25 MB to start, against 1.95 s and +115 MB when loaded whole)."""
@@ -103,6 +110,8 @@ def test_player_streams_the_bag(live_bag, ros_context, monkeypatch):
     player = Player(context=ros_context, parameter_overrides=[Parameter("bag", value=str(path))])
     try:
         assert pulled["n"] == 1
-        assert player.total == open_bag(path).message_count > 1000
+        bag = open_bag(path)
+        playable = sum(t.message_count for t in bag.topics.values() if _importable(t.type))
+        assert player.total == playable > 1000
     finally:
         player.destroy_node()

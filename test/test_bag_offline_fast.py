@@ -55,6 +55,28 @@ def reference_bag(result, bag_dir, markers=True, publish_clock=True):
         custom_data={"ucika_ros.source": "ucika simulate (offline, no DDS)", "ucika_ros.samples": str(n)},
     )
     types = {}
+    # the robot model at the start, /tf at every tick (bridge/tf.py's dicts, encoded by
+    # mcap_ros2: tf2_msgs need not be installed)
+    from ucika_ros.bag.codec import encode
+    from ucika_ros.bag.writer import QosProfile
+    from ucika_ros.bridge.tf import (
+        TF_QOS,
+        TF_STATIC_QOS,
+        odom_transform,
+        static_transforms,
+        transforms,
+        urdf_joints,
+    )
+    from ucika_ros.bridge.urdf import ROBOT_DESCRIPTION_QOS, robot_description, robot_description_record
+
+    tf_type = "tf2_msgs/msg/TFMessage"
+    joints = urdf_joints(robot_description(params))
+    topic, type_name, data = robot_description_record(params)
+    writer.add_topic(topic, type_name, QosProfile(**ROBOT_DESCRIPTION_QOS))
+    writer.write(topic, type_name, data, 0, 0)
+    writer.add_topic("/tf_static", tf_type, QosProfile(**TF_STATIC_QOS))
+    writer.write("/tf_static", tf_type, encode(tf_type, {"transforms": static_transforms(joints, 0)}), 0, 0)
+    writer.add_topic("/tf", tf_type, QosProfile(**TF_QOS))
 
     def put(topic, msg, t_ns):
         name = topic if topic.startswith("/") else "/" + topic
@@ -85,6 +107,11 @@ def reference_bag(result, bag_dir, markers=True, publish_clock=True):
             if topic == "markers" and not markers:
                 continue
             put(topic, msg, t_ns)
+            if topic == "joint_states":  # robot_state_publisher's input
+                positions = dict(zip(msg.name, msg.position))
+        tf = [odom_transform(t_ns, float(state[0]), float(state[1]), float(state[2]))]
+        tf += transforms(joints, positions, t_ns)
+        writer.write("/tf", tf_type, encode(tf_type, {"transforms": tf}), t_ns, t_ns)
         if t + 1e-12 >= next_diag:
             values = {
                 "sim_time": f"{t:.3f}",
@@ -135,7 +162,7 @@ def test_same_bytes_as_the_message_objects(run, tmp_path, markers, clock):
     # (names of one length: the files then differ only where they name themselves)
     reference = reference_bag(run, tmp_path / "old", markers=markers, publish_clock=clock)
     fast = write_sim_result(run, tmp_path / "new", markers=markers, publish_clock=clock)
-    assert fast.message_count == reference.message_count > 7 * len(run.t) - (0 if markers else 2 * len(run.t))
+    assert fast.message_count == reference.message_count > 8 * len(run.t) - (0 if markers else 2 * len(run.t))
     old = (tmp_path / "old" / "old_0.mcap").read_bytes()
     new = (tmp_path / "new" / "new_0.mcap").read_bytes()
     assert len(new) == len(old)
@@ -206,7 +233,8 @@ def test_no_rclpy_needed(tmp_path):
     )
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=300)
     assert out.returncode == 0, out.stderr
-    assert int(out.stdout.split()[-1]) == 21 * 7 + 1 + 2  # 7 topics per tick, torque, 2 diagnostics
+    # 8 topics per tick (with /tf), torque, 2 diagnostics, /robot_description, /tf_static
+    assert int(out.stdout.split()[-1]) == 21 * 8 + 1 + 2 + 2
     assert open_bag(tmp_path / "b").message_count == int(out.stdout.split()[-1])
 
 

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import importlib
+import importlib.util
 import math
 
 import numpy as np
@@ -23,6 +24,9 @@ EXPECTED_TYPES = {
     "/diagnostics": "diagnostic_msgs/msg/DiagnosticArray",
     "/clock": "rosgraph_msgs/msg/Clock",
     "/motor_torque": "std_msgs/msg/Float64",
+    "/tf": "tf2_msgs/msg/TFMessage",
+    "/tf_static": "tf2_msgs/msg/TFMessage",
+    "/robot_description": "std_msgs/msg/String",
 }
 
 
@@ -42,8 +46,9 @@ def test_topics_and_types_follow_the_contract(sim_bag):
     bag = open_bag(sim_bag)
     assert {t.name: t.type for t in bag.topics.values()} == EXPECTED_TYPES
     counts = {t.name: t.message_count for t in bag.topics.values()}
-    for topic in ("/odom", "/pose", "/twist", "/joint_states", "/fin_angle", "/markers", "/clock"):
+    for topic in ("/odom", "/pose", "/twist", "/joint_states", "/fin_angle", "/markers", "/clock", "/tf"):
         assert counts[topic] == 61  # 0 .. 3 s at 20 Hz
+    assert counts["/tf_static"] == counts["/robot_description"] == 1
     assert counts["/diagnostics"] == 4 and counts["/motor_torque"] == 1
     assert bag.parameters["scenario.torque"] == pytest.approx(4.554644808743169)
 
@@ -81,6 +86,8 @@ def test_bytes_are_exact_cdr_that_rclpy_reads_back(sim_bag):
         if raw.topic in seen:
             continue
         seen.add(raw.topic)
+        if raw.type == "tf2_msgs/msg/TFMessage" and importlib.util.find_spec("tf2_msgs") is None:
+            continue  # (not on PyPI: test_bag_tf_readers.py reads it with rosbags and mcap_ros2)
         msg = deserialize_message(raw.data, rclpy_class(raw.type))
         again = deserialize_message(serialize_message(msg), rclpy_class(raw.type))
         assert msg == again

@@ -6,6 +6,12 @@ record`` of the nodes. Stamps and log times are sim time (ns from the start of t
 as when recording with ``--use-sim-time``. They are written from the run's arrays: every
 state topic is a fixed layout (``bag/cdr.py``) packed for a block of ticks at once, so no
 message object is built and rclpy is not needed (docs/performance.md, "Offline bags").
+
+Besides fish_sim's topics, every bag holds the robot model as a ROS user's tools read it:
+/robot_description (the URDF of the run's parameters, latched) and /tf_static (world ->
+odom, bridge/tf.py) at the start, and /tf at every tick (odom -> base_link and every
+joint of the URDF at the joint_states angles, as robot_state_publisher computes them),
+with tf2_msgs' definitions whether or not tf2_msgs is installed (bag/typedefs.py).
 """
 
 from __future__ import annotations
@@ -256,6 +262,54 @@ class _Columns:
         raise KeyError(topic)
 
 
+class _TfColumns:
+    """/tf of every tick as one fixed layout: odom -> base_link, then each moving joint of
+    the URDF (bridge/tf.py), as tf2_msgs/TFMessage CDR bytes."""
+
+    TYPE = "tf2_msgs/msg/TFMessage"
+
+    def __init__(self, params, columns: _Columns):
+        from ucika_ros.bag.cdr import FixedCdr
+        from ucika_ros.bridge.tf import joint_columns, urdf_joints
+        from ucika_ros.bridge.urdf import robot_description
+
+        self.joints = urdf_joints(robot_description(params))
+        positions = {_JOINTS[0]: columns.theta1, _JOINTS[1]: columns.theta3, _JOINTS[2]: columns.fin}
+        self.moving = joint_columns(self.joints, positions)
+        template = [self._transform(_WORLD, _BODY, (0.0, 0.0, 0.0))] + [
+            self._transform(parent, child, xyz) for parent, child, xyz, _ in self.moving
+        ]
+        stamp = ("header.stamp.sec", "int32"), ("header.stamp.nanosec", "uint32")
+        fields = [(f"transforms[0].{p}", k) for p, k in stamp] + [
+            (f"transforms[0].transform.{p}", "float64")
+            for p in ("translation.x", "translation.y", "rotation.z", "rotation.w")
+        ]
+        for k in range(1, len(template)):
+            fields += [(f"transforms[{k}].{p}", kind) for p, kind in stamp]
+            fields += [(f"transforms[{k}].transform.rotation.{a}", "float64") for a in "xyzw"]
+        self.layout = FixedCdr(self.TYPE, {"transforms": template}, fields)
+        self.columns = columns
+
+    @staticmethod
+    def _transform(parent: str, child: str, xyz) -> dict:
+        return {
+            "header": {"frame_id": parent},
+            "child_frame_id": child,
+            "transform": {
+                "translation": dict(zip("xyz", (float(v) for v in xyz))),
+                "rotation": {"w": 1.0},
+            },
+        }
+
+    def block(self, lo: int, hi: int) -> list[np.ndarray]:
+        c, sl = self.columns, slice(lo, hi)
+        t = [c.sec[sl], c.nanosec[sl]]
+        out = t + [c.x[sl], c.y[sl], c.qz[sl], c.qw[sl]]
+        for _, _, _, q in self.moving:
+            out += t + [np.ascontiguousarray(v[sl]) for v in q]
+        return out
+
+
 #: Ticks packed at once: bounds the bytes held while writing (~3 MB per 1000 ticks).
 _BLOCK_TICKS = 2048
 
@@ -297,6 +351,8 @@ def write_sim_result(
             t for t in _STATE_TOPICS if (markers or t != "markers") and (publish_clock or t != "/clock")
         ]
         handles = {}
+        tf = _TfColumns(params, columns)
+        _write_robot_model(writer, params, tf.joints, namespace, int(columns.t_ns[0]) if n else 0)
 
         def handle(topic: str, type_name: str) -> int:
             key = _resolve(topic, namespace)
@@ -328,6 +384,7 @@ def write_sim_result(
                 blobs.append(
                     (topic, type_name, layout.pack(columns.block(topic, lo, hi)).tobytes(), layout.size)
                 )
+            blobs.append(("/tf", tf.TYPE, tf.layout.pack(tf.block(lo, hi)).tobytes(), tf.layout.size))
             torque_rows = np.flatnonzero(changed[lo:hi]) + lo
             torque_bytes = torque_layout.pack([torque[torque_rows]]).tobytes()
             tsize = torque_layout.size
@@ -383,6 +440,23 @@ def write_sim_result(
         raise
     writer.close()
     return writer
+
+
+def _write_robot_model(writer: BagWriter, params, joints, namespace: str, stamp_ns: int) -> None:
+    """/robot_description and /tf_static, latched, at the run's start (as fish_sim and a
+    static transform broadcaster offer them)."""
+    from ucika_ros.bag import codec
+    from ucika_ros.bag.writer import QosProfile
+    from ucika_ros.bridge.tf import TF_QOS, TF_STATIC_QOS, static_transforms
+    from ucika_ros.bridge.urdf import ROBOT_DESCRIPTION_QOS, robot_description_record
+
+    topic, type_name, data = robot_description_record(params, namespace)
+    writer.add_topic(topic, type_name, QosProfile(**ROBOT_DESCRIPTION_QOS))
+    writer.write(topic, type_name, data, stamp_ns)
+    static = {"transforms": static_transforms(joints, stamp_ns)}
+    writer.add_topic("/tf_static", _TfColumns.TYPE, QosProfile(**TF_STATIC_QOS))
+    writer.write("/tf_static", _TfColumns.TYPE, codec.encode(_TfColumns.TYPE, static), stamp_ns)
+    writer.add_topic("/tf", _TfColumns.TYPE, QosProfile(**TF_QOS))
 
 
 #: fish_sim's state topics at one publish tick, in sim_messages' order.

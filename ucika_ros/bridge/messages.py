@@ -173,6 +173,19 @@ def odometry(stamp_ns: int, state: Sequence[float]) -> Odometry:
     return msg
 
 
+def transform_stamped(transform: Mapping) -> TransformStamped:
+    """geometry_msgs/TransformStamped of one of bridge.tf's transforms (a dict of its fields)."""
+    h, t = transform["header"], transform["transform"]
+    msg = TransformStamped()
+    msg.header.stamp = Time(sec=int(h["stamp"]["sec"]), nanosec=int(h["stamp"]["nanosec"]))
+    msg.header.frame_id = h["frame_id"]
+    msg.child_frame_id = transform["child_frame_id"]
+    tr, q = msg.transform.translation, msg.transform.rotation
+    tr.x, tr.y, tr.z = (float(t["translation"][a]) for a in "xyz")
+    q.x, q.y, q.z, q.w = (float(t["rotation"][a]) for a in "xyzw")
+    return msg
+
+
 def odom_transform(stamp_ns: int, state: Sequence[float]) -> TransformStamped:
     """The transform odom -> base_link (REP-105) of the state, for /tf."""
     x, y, yaw = _state(state)[:3]
@@ -545,6 +558,7 @@ class SimMessageCache:
         body_length: float = 0.426,
         body_width: float = 0.12,
         body_height: float = 0.15,
+        frame_prefix: str = "",
     ):
         # The templates: frame ids, joint names, marker shapes; fill_values sets the numbers.
         zero = [0.0] * 8
@@ -560,6 +574,13 @@ class SimMessageCache:
         ] + ([("/clock", clock(0))] if publish_clock else [])
         self.publish_clock = publish_clock
         d = dict(self.out)
+        if frame_prefix:  # a fish among others: fishN/odom, fishN/base_link (REP-105)
+            d["odom"].header.frame_id = frame_prefix + WORLD_FRAME
+            d["odom"].child_frame_id = frame_prefix + BODY_FRAME
+            d["pose"].header.frame_id = frame_prefix + WORLD_FRAME
+            d["twist"].header.frame_id = frame_prefix + BODY_FRAME
+            for m in d["markers"].markers:
+                m.header.frame_id = frame_prefix + WORLD_FRAME
         self._odom, self._pose, self._twist = d["odom"], d["pose"], d["twist"]
         self._joints, self._fin, self._markers = d["joint_states"], d["fin_angle"], d["markers"]
         self._clock = d.get("/clock")
@@ -783,10 +804,11 @@ class TickMessages:
         body_length: float = 0.426,
         body_width: float = 0.12,
         body_height: float = 0.15,
+        frame_prefix: str = "",
     ):
         from .serialized import LayoutError
 
-        cache = SimMessageCache(publish_clock, body_length, body_width, body_height)
+        cache = SimMessageCache(publish_clock, body_length, body_width, body_height, frame_prefix)
         self.fallback: str | None = None
         try:
             self._fill = SerializedSimMessages(cache).fill_values

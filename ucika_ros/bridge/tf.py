@@ -9,6 +9,12 @@ Each transform is a dict with the fields of geometry_msgs/TransformStamped, so
 ``bag.codec.encode("tf2_msgs/msg/TFMessage", {"transforms": [...]})`` writes it into a bag
 where tf2_msgs cannot be imported (bag/typedefs.py defines TFMessage).
 
+``static_transforms`` is /tf_static: ``world`` -> odom (identity: every fish's odom frame is
+the world frame, each fish's pose in it its own; REP-105) and the URDF's fixed joints.
+``joint_columns`` gives the joint transforms of a whole run at once (numpy arrays), for
+bag writers that pack many ticks together. ``frame_prefix(namespace)`` is the prefix of a
+fish's frames (``fish1`` -> ``fish1/``: ``fish1/odom``, ``fish1/base_link``).
+
 ``place_links(urdf, lookup)`` is the reading side, as Foxglove's 3D panel does it: every
 link's pose in the tree's root frame from the transforms alone (``lookup(child)`` ->
 (parent, translation, quaternion), the latest of each child).
@@ -23,7 +29,32 @@ import xml.etree.ElementTree as ET
 from dataclasses import dataclass
 from typing import Callable, Mapping
 
-__all__ = ["UrdfJoint", "urdf_joints", "transforms", "odom_transform", "place_links", "quaternion_rotate"]
+__all__ = [
+    "UrdfJoint",
+    "urdf_joints",
+    "transforms",
+    "odom_transform",
+    "static_transforms",
+    "joint_columns",
+    "frame_prefix",
+    "place_links",
+    "quaternion_rotate",
+    "WORLD_FRAME",
+    "TF_QOS",
+    "TF_STATIC_QOS",
+]
+
+#: The frame every fish's odom hangs from (/tf_static world -> <prefix>odom, identity).
+WORLD_FRAME = "world"
+#: /tf as tf2's TransformBroadcaster offers it (rclcpp/rclpy: keep_last 100, reliable, volatile).
+TF_QOS = {"history": "keep_last", "depth": 100, "reliability": "reliable", "durability": "volatile"}
+#: /tf_static as tf2's StaticTransformBroadcaster offers it: latched (transient_local, depth 1).
+TF_STATIC_QOS = {
+    "history": "keep_last",
+    "depth": 1,
+    "reliability": "reliable",
+    "durability": "transient_local",
+}
 
 Vector = tuple[float, float, float]
 Quaternion = tuple[float, float, float, float]
@@ -160,6 +191,47 @@ def odom_transform(stamp_ns: int, x: float, y: float, yaw: float, prefix: str = 
         (x, y, 0.0),
         (0.0, 0.0, math.sin(yaw / 2), math.cos(yaw / 2)),
     )
+
+
+def static_transforms(
+    joints: list[UrdfJoint], stamp_ns: int, prefix: str = "", world: str = WORLD_FRAME
+) -> list[dict]:
+    """/tf_static: ``world`` -> ``prefix`` odom (identity: the initial poses are in odom, so
+    fish of one world share its coordinates) and every fixed joint of the URDF."""
+    ident = _stamped(stamp_ns, world, prefix + "odom", (0.0, 0.0, 0.0), (0.0, 0.0, 0.0, 1.0))
+    return [ident] + transforms(joints, {}, stamp_ns, prefix, fixed=True)
+
+
+def frame_prefix(namespace: str) -> str:
+    """The frame prefix of a fish in ``namespace``: ``/fish1`` -> ``fish1/``, root -> ``""``."""
+    ns = namespace.strip("/")
+    return f"{ns}/" if ns else ""
+
+
+def joint_columns(joints: list[UrdfJoint], positions: Mapping[str, "object"]) -> list[tuple]:
+    """Every moving joint over a run at once: (parent, child, xyz, (qx, qy, qz, qw)) with the
+    quaternion's components numpy arrays over the ticks of ``positions`` (joint name ->
+    array of angles [rad]); what ``transforms`` gives tick by tick."""
+    import numpy as np
+
+    out = []
+    for j in joints:
+        if j.kind == "fixed":
+            continue
+        if j.kind not in ("revolute", "continuous"):
+            raise ValueError(f"joint '{j.name}': type {j.kind!r} is not supported")
+        if j.mimic is not None:
+            leader, multiplier, offset = j.mimic
+            angle = multiplier * np.asarray(positions[leader], dtype=float).ravel() + offset
+        else:
+            angle = np.asarray(positions[j.name], dtype=float).ravel()
+        n = math.sqrt(sum(a * a for a in j.axis))
+        half = (0.5 * angle).tolist()  # math's sin and cos: the bits ``transforms`` gives
+        s = np.fromiter(map(math.sin, half), float, len(half)) / n
+        c = np.fromiter(map(math.cos, half), float, len(half))
+        q = quaternion_multiply(j.rotation, (j.axis[0] * s, j.axis[1] * s, j.axis[2] * s, c))
+        out.append((j.parent, j.child, j.xyz, tuple(np.broadcast_to(v, angle.shape) for v in q)))
+    return out
 
 
 def place_links(

@@ -101,6 +101,16 @@ _OWN = (
 NODE_PARAMETERS = tuple(
     (name, default, node_descriptor(text, *(limits or (None, None)), read_only=read_only))
     for name, default, text, limits, read_only in _OWN
+) + (
+    (
+        "frame_prefix",
+        "",
+        node_descriptor(
+            "prefix of every frame id (as robot_state_publisher's frame_prefix): 'fish1/' gives "
+            "fish1/odom and fish1/base_link, for several fish under one world frame",
+            read_only=True,
+        ),
+    ),
 )
 _MODEL_NAMES = frozenset(s.name for s in PARAMETER_SPECS)
 
@@ -129,6 +139,7 @@ class FishSim(Node):
         self._declaring = False
         self.power = PowerWindow(float(self._value("power_window")), self.params["body.mass"])
         self.publish_clock = self._value("publish_clock")
+        self.frame_prefix = str(self._value("frame_prefix"))
         self._cache = self._message_cache()
         self.engine = SimEngine(
             model,
@@ -159,17 +170,20 @@ class FishSim(Node):
         self.description_pub = self.create_publisher(
             String, "robot_description", LATCHED_QOS, event_callbacks=events
         )
-        self.publish_description()
-        self.tf_pub, self._tf_message = None, None
+        self.tf_pub = self.tf_static_pub = self._tf_message = None
         try:
             from tf2_msgs.msg import TFMessage
         except ImportError:
-            pass  # said once, in the startup line
+            pass  # said once, in the startup line; the recorder writes /tf into bags then
         else:
             self._tf_message = TFMessage
             self.tf_pub = self.create_publisher(
                 TFMessage, "/tf", QoSProfile(depth=100), event_callbacks=events
             )
+            self.tf_static_pub = self.create_publisher(
+                TFMessage, "/tf_static", LATCHED_QOS, event_callbacks=events
+            )
+        self.publish_description()
         # raw: the size and the point count are checked on the CDR bytes before decoding
         self.create_subscription(
             JointTrajectory, "tail_actuation", self.on_actuation_data, QoSProfile(depth=1000), raw=True
@@ -193,10 +207,11 @@ class FishSim(Node):
             f"real_time_factor {f'{rtf:g}' if rtf else '0 (as fast as possible)'}, "
             f"use_sim_time {str(self._value('use_sim_time')).lower()}, "
             + (
-                "/tf odom -> base_link"
+                "/tf and /tf_static (odom -> base_link, the URDF's joints)"
                 if tf
-                else "no /tf: tf2_msgs is not installed (odom -> base_link is odom's pose)"
+                else "no /tf: tf2_msgs is not installed (the recorder writes /tf into bags)"
             )
+            + (f", frame prefix '{self.frame_prefix}'" if self.frame_prefix else "")
         )
 
     def _warn(self, key: str, text: str, period: float = 2.0) -> None:
@@ -236,7 +251,7 @@ class FishSim(Node):
             2.0 * p["body.semi_axis_horizontal"],
             2.0 * p["body.semi_axis_vertical"],
         )
-        cache = messages.TickMessages(self.publish_clock, *dims)
+        cache = messages.TickMessages(self.publish_clock, *dims, frame_prefix=self.frame_prefix)
         if cache.fallback:  # no serialized layout (bridge/serialized.py): the objects
             self.get_logger().info(f"publishing message objects ({cache.fallback})", once=True)
         return cache
@@ -276,8 +291,34 @@ class FishSim(Node):
         self._retime()
 
     def publish_description(self) -> None:
-        """robot_description: the URDF of the current lengths (bridge/urdf.py)."""
-        self.description_pub.publish(String(data=robot_description(self.params)))
+        """robot_description: the URDF of the current lengths (bridge/urdf.py); with tf2_msgs,
+        /tf_static (world -> odom and the URDF's fixed joints, bridge/tf.py)."""
+        from ucika_ros.bridge.tf import static_transforms, urdf_joints
+
+        urdf = robot_description(self.params)
+        self.description_pub.publish(String(data=urdf))
+        self._joints = urdf_joints(urdf)
+        if self.tf_static_pub is not None:
+            static = static_transforms(self._joints, self.engine.t_ns, self.frame_prefix)
+            self.tf_static_pub.publish(
+                self._tf_message(transforms=[messages.transform_stamped(t) for t in static])
+            )
+
+    def _publish_tf(self, t_ns: int, state, sample) -> None:
+        """/tf of a tick: odom -> base_link and every joint of the URDF at joint_states' angles
+        (what robot_state_publisher would publish from them)."""
+        from ucika_ros.bridge.tf import odom_transform, transforms
+
+        theta1 = float(sample[0])
+        theta3 = float(self.engine.model.tail_angles(*sample)[0])
+        positions = {
+            messages.JOINT_NAMES[0]: theta1,
+            messages.JOINT_NAMES[1]: theta3,
+            messages.JOINT_NAMES[2]: float(state[3]),
+        }
+        out = [odom_transform(t_ns, float(state[0]), float(state[1]), float(state[2]), self.frame_prefix)]
+        out += transforms(self._joints, positions, t_ns, self.frame_prefix)
+        self.tf_pub.publish(self._tf_message(transforms=[messages.transform_stamped(t) for t in out]))
 
     # ------------------------------------------------------------------ actuation
     def _too_big(self, points: int | None, size: int | None = None) -> bool:
@@ -349,7 +390,10 @@ class FishSim(Node):
         for topic, msg in out:
             self.pubs[topic].publish(msg)
         if self.tf_pub is not None and len(out) > 1:  # the state, not the clock alone
-            self.tf_pub.publish(self._tf_message(transforms=[messages.odom_transform(t_ns, state)]))
+            try:
+                self._publish_tf(t_ns, state, sample)
+            except (ArithmeticError, ValueError) as err:
+                self._warn("tf", f"no /tf at t = {engine.sim_time:.6f} s: {err}")
 
     def _publish_clock(self) -> None:
         if self.publish_clock:

@@ -30,6 +30,13 @@
   early). Under sim time, a message received before the first /clock (a recorder started
   mid-run) is held and logged at the first /clock's time, never at 0. Publish time is the
   source timestamp DDS reports, as rosbag2 does.
+* TF (``tf_from_state``): where tf2_msgs cannot be imported (the PyPI route: no node can
+  publish /tf), the recorder writes /tf itself from what it records, as
+  robot_state_publisher would publish it: at each odom message odom -> base_link, at each
+  joint_states message every joint of the URDF (the namespace's recorded
+  robot_description, else the recorder's own parameters), each at its source's log time and
+  stamp, frames prefixed as that fish's odom names them (``fish1/odom``); and /tf_static
+  (world -> odom, bridge/tf.py) once per fish, latched. ``on``/``off`` force it either way.
 * The model parameter set goes into the bag: fetched from ``parameters_from`` (default
   ``fish_sim``) over its parameter services, else the recorder's own model parameters (from
   the same ``--params-file``), labelled with the ``profile`` it was built on (that node's
@@ -45,6 +52,8 @@ from __future__ import annotations
 import datetime as _dt
 import functools
 import importlib
+import importlib.util
+import math
 import time
 from typing import Any
 
@@ -65,6 +74,7 @@ from ucika_ros.bridge.ros_parameters import (
 )
 from ucika_ros.model.parameters import PARAMETER_SPECS, PROFILE_NAMES, PROFILE_PARAMETER, ParameterError
 from ucika_ros.nodes.drain import take_waiting
+from ucika_ros.nodes.errors import one_line
 from ucika_ros.nodes.runner import run_node
 
 __all__ = ["Recorder", "make_recorder", "DEFAULT_TOPICS", "HEADER_LOG_TYPES", "LOG_TIMES", "main"]
@@ -92,7 +102,12 @@ CONTRACT_TYPES = {
     "/clock": "rosgraph_msgs/msg/Clock",
     "robot_description": "std_msgs/msg/String",
     "/tf": "tf2_msgs/msg/TFMessage",
+    "/tf_static": "tf2_msgs/msg/TFMessage",
 }
+TF_TYPE = "tf2_msgs/msg/TFMessage"
+TF_FROM_STATE = ("auto", "on", "off")
+#: joint_states held per namespace until its odom names the fish's frames.
+TF_PENDING_LIMIT = 100
 DEFAULT_TOPICS = tuple(CONTRACT_TYPES)
 
 
@@ -155,6 +170,16 @@ NODE_PARAMETERS = (
         ),
     ),
     (
+        "tf_from_state",
+        "auto",
+        node_descriptor(
+            "write /tf and /tf_static from the recorded odom and joint_states: 'auto' (when "
+            "tf2_msgs cannot be imported, so no node publishes /tf), 'on' or 'off'",
+            read_only=True,
+            constraints="auto, on or off",
+        ),
+    ),
+    (
         "diagnostics_period",
         1.0,
         node_descriptor(
@@ -185,6 +210,7 @@ class Recorder(Node):
         parameters_from_node(self)
         self.add_on_set_parameters_callback(make_validator())
 
+        self.all_topics = bool(self.get_parameter("all_topics").value)
         # Topic names first: a bad one is refused before the bag directory exists.
         self.wanted = {self._resolve(t) for t in self.get_parameter("topics").value}
         output = self.get_parameter("output").value or (
@@ -196,13 +222,22 @@ class Recorder(Node):
             compression=str(self.get_parameter("compression").value),
             custom_data={"ucika_ros.source": "recorder node"},
         )
-        self.all_topics = bool(self.get_parameter("all_topics").value)
         self.subs: dict[str, Any] = {}
         self._clock_handle = self.get_clock().handle
         self._sim_time = bool(self.get_parameter("use_sim_time").value)
         self.log_time = str(self.get_parameter("log_time").value)
         if self.log_time not in LOG_TIMES:
             raise ParameterError(f"parameter 'log_time' = {self.log_time!r}: allowed: {', '.join(LOG_TIMES)}")
+        tf_mode = str(self.get_parameter("tf_from_state").value)
+        if tf_mode not in TF_FROM_STATE:
+            raise ParameterError(
+                f"parameter 'tf_from_state' = {tf_mode!r}: allowed: {', '.join(TF_FROM_STATE)}"
+            )
+        self.tf_from_state = (
+            tf_mode == "on" or (tf_mode == "auto" and importlib.util.find_spec("tf2_msgs") is None)
+        ) and (self.all_topics or "/tf" in self.wanted)
+        self._tf_sources: dict[str, str] = {}  # topic -> "odom" | "joints" | "description"
+        self._tf_fish: dict[str, dict] = {}  # namespace -> prefix, joints, pending joint_states
         self._early: list[tuple] = []  # (topic, type, data, publish ns) before the first /clock
         self._early_dropped = 0
         self._clock_seen = False
@@ -421,6 +456,15 @@ class Recorder(Node):
         # Two free arguments: rclpy then passes the message info (source timestamp).
         if type_name in STAMPED_TYPES:
             self.gaps[topic] = GridGaps()
+        if self.tf_from_state:
+            base = topic.rsplit("/", 1)[-1]
+            kind = {
+                ("odom", "nav_msgs/msg/Odometry"): "odom",
+                ("joint_states", "sensor_msgs/msg/JointState"): "joints",
+                ("robot_description", "std_msgs/msg/String"): "description",
+            }.get((base, type_name))
+            if kind is not None:
+                self._tf_sources[topic] = kind
         callback = functools.partial(self._on_message, topic, type_name, self.gaps.get(topic))
         self.subs[topic] = self.create_subscription(cls, topic, callback, qos, raw=True)
         self.get_logger().info(f"recording '{topic}' ({type_name})")
@@ -472,10 +516,88 @@ class Recorder(Node):
             )
             if isinstance(source, int) and source > 0:
                 publish_ns = source
+        self._emit(topic, type_name, data, log_ns if log_ns > 0 else 0, publish_ns)
+
+    def _emit(self, topic: str, type_name: str, data: bytes, log_ns: int, publish_ns: int | None) -> None:
         try:
-            writer.write(topic, type_name, data, log_ns if log_ns > 0 else 0, publish_ns)
+            self.writer.write(topic, type_name, data, log_ns, publish_ns)
+            if self._tf_sources and topic in self._tf_sources:
+                self._derive_tf(topic, self._tf_sources[topic], data, log_ns)
         except BagError as err:
             self._note_error(err)
+
+    # ------------------------------------------------------------------ /tf from the state
+    def _fish(self, topic: str) -> dict:
+        namespace = topic.rsplit("/", 1)[0]
+        fish = self._tf_fish.get(namespace)
+        if fish is None:
+            fish = self._tf_fish[namespace] = {
+                "namespace": namespace,
+                "prefix": None,
+                "joints": None,
+                "pending": [],
+            }
+        return fish
+
+    def _urdf_joints(self, fish: dict):
+        if fish["joints"] is None:
+            from ucika_ros.bridge.tf import urdf_joints
+            from ucika_ros.bridge.urdf import robot_description
+
+            fish["joints"] = urdf_joints(robot_description(parameters_from_node(self)))
+        return fish["joints"]
+
+    def _derive_tf(self, topic: str, kind: str, data: bytes, log_ns: int) -> None:
+        """/tf (and, once per fish, /tf_static) from a recorded message (module docstring)."""
+        from rclpy.serialization import deserialize_message
+
+        from ucika_ros.bag.codec import encode
+        from ucika_ros.bridge.messages import stamp_to_ns
+        from ucika_ros.bridge.tf import odom_transform, static_transforms, transforms, urdf_joints
+
+        fish = self._fish(topic)
+        try:
+            if kind == "description":
+                fish["joints"] = urdf_joints(
+                    deserialize_message(data, message_class(CONTRACT_TYPES["robot_description"])).data
+                )
+                return
+            if kind == "odom":
+                msg = deserialize_message(data, message_class("nav_msgs/msg/Odometry"))
+                child = msg.child_frame_id
+                prefix = child[: -len("base_link")] if child.endswith("base_link") else ""
+                stamp = stamp_to_ns(msg.header.stamp)
+                p, q = msg.pose.pose.position, msg.pose.pose.orientation
+                out = [odom_transform(stamp, p.x, p.y, 2.0 * math.atan2(q.z, q.w), prefix)]
+                if fish["prefix"] is None:
+                    fish["prefix"] = prefix
+                    static = static_transforms(self._urdf_joints(fish), stamp, prefix)
+                    self._write_tf("/tf_static", encode(TF_TYPE, {"transforms": static}), log_ns)
+                self._write_tf("/tf", encode(TF_TYPE, {"transforms": out}), log_ns)
+                pending, fish["pending"] = fish["pending"], []
+                for args in pending:
+                    self._derive_tf(*args)
+                return
+            if fish["prefix"] is None:  # the fish's frames are not known yet: after its odom
+                if len(fish["pending"]) < TF_PENDING_LIMIT:
+                    fish["pending"].append((topic, kind, data, log_ns))
+                return
+            msg = deserialize_message(data, message_class("sensor_msgs/msg/JointState"))
+            positions = dict(zip(msg.name, (float(v) for v in msg.position)))
+            stamp = stamp_to_ns(msg.header.stamp)
+            out = transforms(self._urdf_joints(fish), positions, stamp, fish["prefix"])
+        except (KeyError, ValueError, TypeError, ArithmeticError, ImportError) as err:
+            self.get_logger().warning(f"no /tf from '{topic}': {one_line(err)}", throttle_duration_sec=5.0)
+            return
+        self._write_tf("/tf", encode(TF_TYPE, {"transforms": out}), log_ns)
+
+    def _write_tf(self, topic: str, data: bytes, log_ns: int) -> None:
+        if topic not in self.writer.topics:
+            from ucika_ros.bridge.tf import TF_QOS, TF_STATIC_QOS
+
+            qos = TF_STATIC_QOS if topic == "/tf_static" else TF_QOS
+            self.writer.add_topic(topic, TF_TYPE, QosProfile(**qos))
+        self.writer.write(topic, TF_TYPE, data, log_ns)
 
     def _hold(self, topic: str, type_name: str, data: bytes, info: Any) -> None:
         """A message received before the first /clock: kept for that clock's time."""
@@ -503,10 +625,7 @@ class Recorder(Node):
         )
         if isinstance(source, int) and source > 0:
             publish_ns = source
-        try:
-            self.writer.write(topic, type_name, data, max(log_ns, 0), publish_ns)
-        except BagError as err:
-            self._note_error(err)
+        self._emit(topic, type_name, data, max(log_ns, 0), publish_ns)
 
     def _follow_use_sim_time(self, params):
         from rcl_interfaces.msg import SetParametersResult
