@@ -29,6 +29,9 @@ def test_ucika_run_odom_log_times_are_20_ms_apart(run_bag):
     assert min(steps) >= 19 * MS and max(steps) <= 21 * MS
     print(f"/odom log-time steps: {min(steps) / MS:.6f} .. {max(steps) / MS:.6f} ms over {len(steps)} steps")
     assert all(m.log_time == cdr_stamp_ns(m.data) for m in odom)  # the header stamps themselves
+    bag = open_bag(run_bag)
+    first_clock = min(m.log_time for m in bag.messages("/clock"))
+    assert min(m.log_time for m in bag.messages()) >= first_clock  # nothing before the first /clock
 
 
 def test_unstamped_topics_keep_receive_times_in_sim_time(run_bag):
@@ -130,3 +133,24 @@ def test_a_recorder_started_mid_run_logs_nothing_before_the_first_clock(
     logs = {m.topic: m.log_time for m in bag.messages()}
     assert min(m.log_time for m in bag.messages()) == first_clock
     assert logs["/robot_description"] >= first_clock and logs["/motor_torque"] >= first_clock
+
+
+def test_ucika_run_log_time_receive_keeps_receipt_times(tmp_path):
+    path = tmp_path / "receive"
+    assert (
+        main(["run", "--duration", "2.0", "--bag", str(path), "--no-progress", "--log-time", "receive"]) == 0
+    )
+    bag = open_bag(path)
+    odom = list(bag.messages("/odom"))
+    assert len(odom) == 101
+    # receipt on the recorder's /clock: never ahead of the stamp, and not the stamps themselves
+    assert all(m.log_time >= cdr_stamp_ns(m.data) for m in odom)
+    assert any(m.log_time != cdr_stamp_ns(m.data) for m in odom)
+    first_clock = min(m.log_time for m in bag.messages("/clock"))
+    assert min(m.log_time for m in bag.messages()) >= first_clock  # nothing before the first /clock
+
+
+def test_ucika_run_refuses_an_unknown_log_time(capsys):
+    with pytest.raises(SystemExit) as stop:
+        main(["run", "--duration", "1", "--log-time", "wall"])
+    assert stop.value.code == 2 and "--log-time" in capsys.readouterr().err

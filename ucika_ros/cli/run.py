@@ -41,6 +41,13 @@ def add_parser(subparsers) -> argparse.ArgumentParser:
     )
     parser.add_argument("--no-bag", action="store_true", help="do not record the run")
     parser.add_argument(
+        "--log-time",
+        choices=("header", "receive"),
+        default="header",
+        help="bag log times: 'header' (stamped messages at their header stamp in sim time: an even "
+        "replay; default) or 'receive' (every message at its receipt on /clock, as ros2 bag record)",
+    )
+    parser.add_argument(
         "--real-time-factor",
         type=float,
         default=0.0,
@@ -147,6 +154,7 @@ def run(args) -> int:
             profile=args.profile,
             initial_pose=pose,
             bag=bag,
+            log_time=args.log_time,
             real_time_factor=args.real_time_factor,
             progress=progress,
         )

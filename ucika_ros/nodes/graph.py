@@ -214,12 +214,14 @@ def run_graph(
     monitor: bool = True,
     profile: str | None = None,
     initial_pose: tuple[float, float, float] | None = None,
+    log_time: str = "header",
 ) -> GraphResult:
     """Start the graph, run to ``duration`` s of sim time, return what the monitor received.
 
     ``params_file`` (default ``config/ucika1.yaml``) goes to every node; ``profile``
     replaces its profile line (as ``load_parameters(params_file, profile)``); ``initial_pose``
-    (x, y [m], yaw [rad]) sets fish_sim's ``initial_pose.*`` parameters.
+    (x, y [m], yaw [rad]) sets fish_sim's ``initial_pose.*`` parameters; ``log_time`` is the
+    recorder's (``header`` or ``receive``, nodes/recorder.py).
     ``monitor=False`` leaves the odom monitor out (the benchmark: only fish_sim and
     motor_driver work); the result then holds the final state only.
     """
@@ -240,7 +242,7 @@ def run_graph(
     try:
         recorder = hold = None
         if bag is not None:
-            recorder = _make_recorder(context, bag, params_file, profile)
+            recorder = _make_recorder(context, bag, params_file, profile, log_time)
             nodes.append(recorder)
             hold = RecorderLag(recorder)
         sim, driver, scenario, odom_monitor = _make_nodes(
@@ -383,7 +385,7 @@ def _drain(executor, recorder, quiet: float = 0.3, timeout: float = 30.0) -> Non
         executor.spin_once(timeout_sec=0.01)
 
 
-def _make_recorder(context, bag, params_file, profile=None):
+def _make_recorder(context, bag, params_file, profile=None, log_time="header"):
     """Hook for the bag engineer's recorder node (ucika_ros/nodes/recorder.py)."""
     if not recorder_available():
         raise RuntimeError("recording needs ucika_ros.nodes.recorder, which is not installed yet")
@@ -392,7 +394,7 @@ def _make_recorder(context, bag, params_file, profile=None):
     cli = ["--ros-args", "--params-file", str(params_file)] if params_file else None
     # Log times from fish_sim's /clock (as `ros2 bag record --use-sim-time`): the bag lasts
     # the run's sim time and plays back at real speed.
-    sim_time = [Parameter("use_sim_time", value=True)]
+    sim_time = [Parameter("use_sim_time", value=True), Parameter("log_time", value=str(log_time))]
     if factory is not None:
         return factory(
             context=context,
