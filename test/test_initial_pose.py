@@ -99,8 +99,8 @@ def test_the_graph_from_an_initial_pose_matches_the_offline_model(ros_domain_id)
     pytest.importorskip("rclpy")
     from ucika_ros.nodes.graph import run_graph
 
-    # motor_driver starts the tail at full amplitude: scenario.ramp_time is the offline scenario's
-    params = load_parameters().replace({"scenario.ramp_time": 0.0})
+    # both with the profile's soft start (motor_driver ramps as the offline model does)
+    params = load_parameters()
     result = run_graph(duration=2.0, timeout=60, domain_id=ros_domain_id, initial_pose=POSE)
     offline = simulate(params, duration=2.0, method="rkf45_fixed", output_rate=50.0, initial_pose=POSE)
     index = {round(t * 50): i for i, t in enumerate(offline.t)}

@@ -20,6 +20,7 @@ from ucika_ros.nodes.fish_sim import FishSim  # noqa: E402
 from ucika_ros.nodes.motor_driver import MotorDriver  # noqa: E402
 
 NS = 1_000_000_000
+NO_RAMP = [Parameter("scenario.ramp_time", value=0.0)]
 
 
 def test_restarted_driver_continues_theta1_without_a_jump(ros_context, ros_executor, spin_until):
@@ -43,7 +44,9 @@ def test_restarted_driver_continues_theta1_without_a_jump(ros_context, ros_execu
         lambda m: joints.append((messages.stamp_to_ns(m.header.stamp), m.position[0])),
         1000,
     )
-    driver = MotorDriver(context=ros_context)
+    # full amplitude from the start (a driver restarted during the soft start reads the
+    # measured angle as a full stroke: docs/nodes.md)
+    driver = MotorDriver(context=ros_context, parameter_overrides=NO_RAMP)
     for node in (sim, op, driver):
         ros_executor.add_node(node)
     new = None
@@ -53,7 +56,7 @@ def test_restarted_driver_continues_theta1_without_a_jump(ros_context, ros_execu
         assert spin_until(ros_executor, lambda: sim.engine.waiting, timeout=10)
         spin_until(ros_executor, lambda: False, timeout=0.5)
         t_wait = sim.engine.t_ns
-        new = MotorDriver(context=ros_context)
+        new = MotorDriver(context=ros_context, parameter_overrides=NO_RAMP)
         ros_executor.add_node(new)
         assert spin_until(ros_executor, lambda: sim.engine.t_ns >= t_wait + NS // 2, timeout=10)
         assert sim.engine.failure is None

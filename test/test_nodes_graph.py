@@ -25,8 +25,9 @@ NS = 1_000_000_000
 
 
 def test_graph_matches_offline_fixed_step_model(ros_domain_id):
-    # motor_driver starts the tail at full amplitude: scenario.ramp_time is the offline scenario's
-    params = load_parameters().replace({"scenario.ramp_time": 0.0})
+    # both with the profile's soft start (scenario.ramp_time: 2 s of amplitude ramp)
+    params = load_parameters()
+    assert params["scenario.ramp_time"] > 0
     torque = params["scenario.torque"]
     result = run_graph(duration=3.0, torque=torque, timeout=60, domain_id=ros_domain_id)
     offline = simulate(params, duration=3.0, torque=torque, method="rkf45_fixed", output_rate=50.0)
@@ -39,7 +40,7 @@ def test_graph_matches_offline_fixed_step_model(ros_domain_id):
     yaw_err = np.angle(np.exp(1j * (result.yaw - offline.yaw[rows])))
     assert np.max(np.abs(yaw_err)) < 1e-6
     assert abs(result.x[-1] - offline.x[-1]) < 1e-6 and abs(result.y[-1] - offline.y[-1]) < 1e-6
-    assert result.x[-1] > 0.015  # it swims forward (0.027 m in 3 s, calibrated, the tail's strips)
+    assert result.x[-1] > 0.008  # it swims forward (0.0123 m in 3 s, calibrated, with its 2 s soft start)
 
 
 class TorqueHarness(Node):
@@ -62,7 +63,9 @@ def test_motor_torque_sets_the_tail_frequency(ros_context, ros_executor, spin_un
             Parameter("wait_for_actuation", value=True),
         ],
     )
-    driver = MotorDriver(context=ros_context)
+    driver = MotorDriver(
+        context=ros_context, parameter_overrides=[Parameter("scenario.ramp_time", value=0.0)]
+    )
     harness = TorqueHarness(context=ros_context)
     nodes = (sim, driver, harness)
     try:

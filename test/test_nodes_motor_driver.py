@@ -9,7 +9,7 @@ import pytest
 
 pytestmark = pytest.mark.ros
 rclpy = pytest.importorskip("rclpy")
-
+import rclpy.parameter  # noqa: E402
 from rclpy.node import Node  # noqa: E402
 from rosgraph_msgs.msg import Clock  # noqa: E402
 from std_msgs.msg import Float64  # noqa: E402
@@ -50,9 +50,14 @@ class Harness(Node):
         self.clock.publish(messages.clock(t_ns))
 
 
+#: The exact-stroke tests drive at full amplitude from the start (no soft start; the ramp
+#: has its own test below).
+NO_RAMP = [rclpy.parameter.Parameter("scenario.ramp_time", value=0.0)]
+
+
 @pytest.fixture
 def graph(ros_context, ros_executor, spin_until):
-    driver = MotorDriver(context=ros_context)
+    driver = MotorDriver(context=ros_context, parameter_overrides=NO_RAMP)
     harness = Harness(context=ros_context)
     for n in (driver, harness):
         ros_executor.add_node(n)
@@ -112,6 +117,52 @@ def test_torque_gives_eq22_frequency_and_exact_trajectory(graph, spin_until):
     assert harness.buffer.end_ns >= 0.5 * NS  # the horizon
     # Any sub-step time: quintic Hermite between 10 ms points is exact to ~1e-11 rad.
     _assert_exact(harness.buffer, 0.0, harness.buffer.end_ns * 1e-9, omega)
+
+
+def test_soft_start_ramps_the_amplitude_with_the_phase_untouched(ros_context, ros_executor, spin_until):
+    """scenario.ramp_time in the node graph: theta1 = A r(t) sin(omega t), r the quintic ramp
+    offline runs use (model.motor.amplitude_ramp), then the full stroke, one phase throughout."""
+    from ucika_ros.model.motor import amplitude_ramp
+
+    ramp = 0.6
+    driver = MotorDriver(
+        context=ros_context, parameter_overrides=[rclpy.parameter.Parameter("scenario.ramp_time", value=ramp)]
+    )
+    harness = Harness(context=ros_context)
+    for n in (driver, harness):
+        ros_executor.add_node(n)
+    try:
+        assert spin_until(
+            ros_executor,
+            lambda: harness.torque.get_subscription_count() > 0 and driver.pub.get_subscription_count() > 0,
+        )
+        harness.send_clock(0)
+        assert spin_until(ros_executor, lambda: driver.clock_seen)
+        torque = 3.0
+        harness.torque.publish(Float64(data=torque))
+        assert spin_until(ros_executor, lambda: harness.msgs)
+        for k in range(1, 12):  # the clock runs to 1.1 s: the horizon reaches past the ramp
+            harness.send_clock(k * NS // 10)
+            assert spin_until(
+                ros_executor, lambda: harness.buffer.end_ns >= k * NS // 10 + driver.low_water_ns
+            )
+        omega = 2 * math.pi * CURVE.frequency(torque)
+        rng = random.Random(3)
+        for _ in range(400):
+            t = rng.uniform(0.0, 1.5)
+            r, dr, ddr = amplitude_ramp(t, 0.0, ramp)
+            th, w, a = _analytic(t, omega)  # the full stroke, same phase
+            want = (r * th, dr * th + r * w, ddr * th + 2 * dr * w + r * a)
+            got = harness.buffer(t)
+            assert abs(got[0] - want[0]) < 1e-9 and abs(got[1] - want[1]) < 1e-6 * omega
+            if t >= ramp:
+                assert got[0] == pytest.approx(th, abs=1e-9)  # full amplitude after the ramp
+        assert harness.buffer(0.0)[:2] == pytest.approx((0.0, 0.0), abs=1e-15)  # from rest
+        # 0.1 s in: r(1/6) = 0.036 of the stroke
+        assert max(abs(harness.buffer(k * 1e-3)[0]) for k in range(100)) < 0.04 * A
+    finally:
+        for n in (driver, harness):
+            n.destroy_node()
 
 
 def test_horizon_follows_clock(graph, spin_until):

@@ -53,7 +53,14 @@ class Harness(Node):
 
 @pytest.fixture
 def graph(ros_context, ros_executor, spin_until):
-    driver = MotorDriver(context=ros_context, parameter_overrides=[Parameter("tail_bias_rate", value=RATE)])
+    # (full amplitude from the start: the bias tests compare with the exact stroke)
+    driver = MotorDriver(
+        context=ros_context,
+        parameter_overrides=[
+            Parameter("tail_bias_rate", value=RATE),
+            Parameter("scenario.ramp_time", value=0.0),
+        ],
+    )
     harness = Harness(context=ros_context)
     for n in (driver, harness):
         ros_executor.add_node(n)

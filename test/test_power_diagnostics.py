@@ -171,8 +171,8 @@ def test_fish_sim_diagnostics_carry_the_power_budget(ros_domain_id):
     # what the offline model gives over the same window of sim time
     t_end, span = float(last["power_window_end [s]"]), float(last["power_window [s]"])
     assert span > 1.0
-    # motor_driver starts the tail at full amplitude: scenario.ramp_time is the offline scenario's
-    offline_params = load_parameters().replace({"scenario.ramp_time": 0.0})
+    # both with the profile's soft start (motor_driver ramps as the offline model does)
+    offline_params = load_parameters()
     offline = simulate(offline_params, duration=result.duration, method="rkf45_fixed", output_rate=50.0)
     summary = offline.power_summary((t_end - span, t_end))
     assert float(last["mechanical_power [W]"]) == pytest.approx(summary.mechanical_power, rel=1e-4)

@@ -384,6 +384,9 @@ class PhaseActuation:
     ):
         self.amplitude = float(amplitude)
         self.ramp = float(ramp)  # soft start [s]: the amplitude rises over this time from the first start
+        #: Where the soft start begins [s]; None: at the first segment's start. A driver that
+        #: forgets old segments (``prune``) or continues a beating tail sets it.
+        self.ramp_start: float | None = None
         # Three parallel lists (start [s], phase at start [rad], omega [rad/s]): what
         # phase_sample reads, here and in compiled code (as arrays).
         self.starts: list[float] = [float(s[0]) for s in segments]
@@ -579,6 +582,8 @@ class PhaseActuation:
     def sample(self, t: float, left: bool = False) -> ActuationSample:
         """(theta1, theta1_rate, theta1_accel) at time t [rad, rad/s, rad/s^2]; ``left``: the
         limit from before a segment start."""
+        if self.ramp > 0.0 and self.ramp_start is not None:
+            return self._sample_ramped(t, left)
         return _actuation_sample(
             self.amplitude,
             self.starts,
@@ -594,6 +599,20 @@ class PhaseActuation:
 
     __call__ = sample
 
+    def _sample_ramped(self, t: float, left: bool) -> ActuationSample:
+        """sample() with the soft start from ``ramp_start``: the full-amplitude stroke
+        (th, w, a) times the ramp factor r (product rule: r th, dr th + r w,
+        ddr th + 2 dr w + r a), plus the bias."""
+        th, w, a = _phase_sample(self.amplitude, self.starts, self.phases, self.omegas, t, left, 0.0)
+        r, dr, ddr = _amplitude_ramp(t, self.ramp_start, self.ramp)
+        theta1, rate, accel = r * th, dr * th + r * w, ddr * th + 2.0 * dr * w + r * a
+        if self.bias_starts:
+            j = _phase_segment(self.bias_starts, t, left)
+            bias_rate = self.bias_rates[j]
+            theta1 += self.biases[j] + bias_rate * (t - self.bias_starts[j])
+            rate += bias_rate
+        return theta1, rate, accel
+
     def _segment_array(self, t):
         starts, _, _ = self.arrays()
         return np.clip(np.searchsorted(starts, t, side="right") - 1, 0, None)
@@ -608,7 +627,8 @@ class PhaseActuation:
         s, c = np.sin(phase), np.cos(phase)
         a = self.amplitude
         if self.ramp > 0.0 and self.starts:
-            x = np.clip((t - self.starts[0]) / self.ramp, 0.0, 1.0)
+            origin = self.starts[0] if self.ramp_start is None else self.ramp_start
+            x = np.clip((t - origin) / self.ramp, 0.0, 1.0)
             r = x**3 * (10.0 - 15.0 * x + 6.0 * x * x)
             dr = 30.0 * x * x * (1.0 - x) ** 2 / self.ramp
             ddr = 60.0 * x * (1.0 - x) * (1.0 - 2.0 * x) / self.ramp**2
@@ -640,3 +660,4 @@ class PhaseActuation:
 _phase_sample = uncompiled(phase_sample)
 _actuation_sample = uncompiled(actuation_sample)
 _phase_segment = uncompiled(phase_segment)
+_amplitude_ramp = uncompiled(amplitude_ramp)

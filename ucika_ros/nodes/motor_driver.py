@@ -6,7 +6,10 @@ with the phase continuous across commands. The tail bias theta_b (steering, ``ta
 follows its command at ``tail_bias_rate`` at most (a ramp ending on the point grid, so
 theta1 stays continuous), limited to |theta_b| + A <= motor.BIAS_REACH of the linkage's
 closing angle (a larger command is clamped, a non-finite one ignored, with a throttled
-warning). A bias takes effect like a torque command (latency rule below); before any
+warning). Soft start: a tail that starts from rest (the first trajectory, after a reset)
+beats with its amplitude rising from 0 over ``scenario.ramp_time`` (the quintic ramp of
+``model.motor.amplitude_ramp``, as offline runs), phase continuous; a driver that continues
+a beating tail does not ramp. A bias takes effect like a torque command (latency rule below); before any
 torque command it is held. The driver publishes that motion ahead of the simulation
 as a JointTrajectory of points ``point_period`` apart (position, velocity, acceleration of
 ``tail_link1_joint``); fish_sim interpolates them (quintic Hermite, exact to ~1e-11 rad).
@@ -65,9 +68,12 @@ from ucika_ros.nodes.runner import publisher_events, run_node
 __all__ = ["MotorDriver", "main"]
 
 MOTOR_PARAMETERS = ("motor.amplitude", "motor.curve_slope", "motor.curve_intercept")
+#: The soft start the offline model honours too (issue 18): the stroke's amplitude rises
+#: from 0 over this time when the tail starts from rest.
+SOFT_START_PARAMETERS = ("scenario.ramp_time",)
 #: The linkage lengths that set the closing angle, hence the tail bias limit.
 LINKAGE_PARAMETERS = ("linkage.ob", "linkage.oc", "linkage.de", "linkage.ec")
-DRIVER_MODEL_PARAMETERS = MOTOR_PARAMETERS + LINKAGE_PARAMETERS
+DRIVER_MODEL_PARAMETERS = MOTOR_PARAMETERS + LINKAGE_PARAMETERS + SOFT_START_PARAMETERS
 
 
 #: motor_driver's own parameters (besides MOTOR_PARAMETERS): (name, default, descriptor).
@@ -175,7 +181,7 @@ class MotorDriver(Node):
         self.bias_limit = bias_limit(linkage.max_theta1, params["motor.amplitude"])
         self.bias_rate = float(self.get_parameter("tail_bias_rate").value)
         # the phase-continuous actuation, in seconds of sim time (sim ns * 1e-9)
-        self.phase = PhaseActuation(params["motor.amplitude"])
+        self.phase = PhaseActuation(params["motor.amplitude"], ramp=params["scenario.ramp_time"])
         self.grid_ns = max(1, round(self.get_parameter("point_period").value * NS_PER_S))
         self.horizon_ns = max(self.grid_ns, round(self.get_parameter("horizon").value * NS_PER_S))
         if self.horizon_ns // self.grid_ns > MAX_POINTS_PER_HORIZON:
@@ -390,6 +396,7 @@ class MotorDriver(Node):
         lead = lead_ns if lead_ns is not None else 0 if waiting else self.start_lead_ns
         effect = _ceil(self.clock_ns + lead, self.grid_ns)
         self.phase.start(effect * 1e-9, omega, self._joint_phase(effect, omega) if self.clock_ns > 0 else 0.0)
+        self._soft_start(effect, continuing=self.clock_ns > 0 and self._tail_beating(effect))
         self._restart_bias(effect)
         self.last_effect_ns = effect
         self._publish(
@@ -402,6 +409,19 @@ class MotorDriver(Node):
         self.destroy_timer(timer)
         if self._deferred_start is not None and self.sent_end_ns is None:
             self._start(self._deferred_start[0], give_up_waiting=True)
+
+    def _soft_start(self, effect_ns: int, continuing: bool) -> None:
+        """The amplitude ramp (scenario.ramp_time) from effect_ns when the tail starts from
+        rest; none when the trajectory continues a tail that beats (a restarted driver).
+        The phase is untouched: only the stroke's amplitude rises."""
+        self.phase.ramp_start = -math.inf if continuing else effect_ns * 1e-9
+
+    def _tail_beating(self, effect: int) -> bool:
+        """Whether fish_sim's joint_states show the tail moving (where a start continues it)."""
+        if self.joint is None or self.joint[0] > effect:
+            return False
+        _, theta, rate = self.joint
+        return abs(theta) >= 1e-12 or abs(rate) >= 1e-12
 
     def _restart_bias(self, effect_ns: int) -> None:
         """A trajectory (re)started at effect_ns: the bias from 0 there, ramping to the command."""
@@ -465,6 +485,7 @@ class MotorDriver(Node):
             if self.command is not None:
                 effect = _ceil(t, self.grid_ns)
                 self.phase.start(effect * 1e-9, 2.0 * math.pi * self.curve.frequency(self.command))
+                self._soft_start(effect, continuing=False)  # the fish is back at rest
                 self._restart_bias(effect)
                 self.last_effect_ns = effect
                 self._publish(effect, max(effect + self.grid_ns, _ceil(t + self.horizon_ns, self.grid_ns)))
