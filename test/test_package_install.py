@@ -195,8 +195,9 @@ def test_setup_cfg_sends_colcon_scripts_to_lib():
     assert cfg["install"]["install_scripts"] == "$base/lib/ucika_ros"
 
 
-def test_launch_file_parses_and_builds_if_launch_ros_exists(monkeypatch, tmp_path):
-    path = REPO / "launch" / "sim.launch.py"
+@pytest.mark.parametrize("name", ["sim.launch.py", "fleet.launch.py"])
+def test_launch_file_parses_and_builds_if_launch_ros_exists(monkeypatch, tmp_path, name):
+    path = REPO / "launch" / name
     tree = ast.parse(path.read_text(), filename=str(path))
     functions = {n.name for n in tree.body if isinstance(n, ast.FunctionDef)}
     assert "generate_launch_description" in functions

@@ -32,7 +32,27 @@ def add_parser(subparsers) -> argparse.ArgumentParser:
         "--duration", type=float, metavar="S", help="seconds of sim time (default: scenario.duration)"
     )
     parser.add_argument(
-        "--torque", type=float, metavar="T", help="constant motor torque [N m] (default: scenario.torque)"
+        "--torque",
+        type=float,
+        nargs="+",
+        metavar="T",
+        help="constant motor torque [N m] (default: scenario.torque); with --fish N, one for every "
+        "fish or one per fish",
+    )
+    parser.add_argument(
+        "--fish",
+        type=int,
+        default=1,
+        metavar="N",
+        help="N fish in one world (namespaces fish1..fishN, frames fishK/odom, fishK/base_link, one "
+        "/clock; docs/nodes.md, 'Many fish in one world'; default 1: the lone fish)",
+    )
+    parser.add_argument(
+        "--fish-spacing",
+        type=float,
+        default=None,
+        metavar="M",
+        help="metres between neighbouring fish along y at the start (default 1.0)",
     )
     add_model_arguments(parser, what="ROS 2 params file of the nodes")
     add_initial_pose_argument(parser)
@@ -140,8 +160,22 @@ def run(args) -> int:
             f"--duration {duration!r}: allowed: a finite number of seconds > 0 and below 2**31 "
             "(the seconds of a ROS time stamp are an int32)"
         )
-    if args.torque is not None and not math.isfinite(args.torque):
-        raise UserError(f"--torque {args.torque!r}: allowed: a finite number [N m]")
+    from ucika_ros.nodes.fleet import MAX_FISH
+
+    if not 1 <= args.fish <= MAX_FISH:
+        raise UserError(f"--fish {args.fish}: allowed: an integer from 1 to {MAX_FISH}")
+    if args.fish_spacing is not None and not math.isfinite(args.fish_spacing):
+        raise UserError(f"--fish-spacing {args.fish_spacing!r}: allowed: a finite number of metres")
+    torques = args.torque
+    for t in torques or ():
+        if not math.isfinite(t):
+            raise UserError(f"--torque {t!r}: allowed: a finite number [N m]")
+    if torques is not None and len(torques) not in (1, args.fish):
+        raise UserError(
+            f"--torque: {len(torques)} values for {args.fish} fish; allowed: one, or one per fish"
+        )
+    if torques is not None and len(torques) == 1:
+        torques = torques * args.fish
     bag = None if args.no_bag else (args.bag or default_bag_path())
     if bag is not None and not recorder_available():
         raise UserError("recording needs the recorder node (ucika_ros.nodes.recorder), not available")
@@ -149,7 +183,10 @@ def run(args) -> int:
     try:
         result = run_graph(
             duration=duration,
-            torque=args.torque,
+            torque=torques[0] if torques else None,
+            torques=torques if args.fish > 1 else None,
+            fish=args.fish,
+            spacing=args.fish_spacing,
             params_file=args.params,
             profile=args.profile,
             initial_pose=pose,
@@ -161,6 +198,8 @@ def run(args) -> int:
     except RuntimeError as err:
         raise UserError(str(err)) from None
     print(_table(result))
+    for other in result.fleet[1:]:
+        print(f"\n{other.namespace.strip('/')}:\n{_summary(other)}")
     if len(result.t) and result.t[0] > 0:
         print(
             f"\nnote: the table covers the last {len(result.t)} ticks ({result.t[0]:.1f}-{result.t[-1]:.1f} s): "

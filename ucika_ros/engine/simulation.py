@@ -368,6 +368,17 @@ class SimEngine:
             self.pacer.settle(target, self.t_ns)
         self.pacer.measure(self.t_ns)
 
+    def follow(self, target_ns: int) -> None:
+        """Step towards another simulation's clock (a fish among several on one /clock): up
+        to ``target_ns`` at most, within CALLBACK_BUDGET, unless held. No pacing of its own:
+        the clock's source paces the world."""
+        if self.paused or self.failure is not None:
+            return
+        self._report_wait()
+        if self.hold is None or not self.hold(self.ticks_published):
+            self.advance(max_steps=1_000_000, until_ns=int(target_ns), budget=self.CALLBACK_BUDGET)
+        self.pacer.measure(self.t_ns)
+
     # ------------------------------------------------------------------ waiting, status
     def _set_waiting(self, waiting: bool) -> None:
         """Waiting for actuation starts or ends. on_status() hears only of a wait that

@@ -85,6 +85,9 @@ _OWN = (
      "rate of odom, pose, twist, joint_states, fin_angle, markers and /clock [Hz of sim time]", (0.01, 1e4), False),
     ("real_time_factor", 1.0, "sim seconds per wall second; 0 runs as fast as possible [-]", (0.0, 1e4), False),
     ("publish_clock", True, "publish /clock (sim time) at publish_rate", None, True),
+    ("follow_clock", False,
+     "step to the /clock another fish_sim publishes (one of several fish in one world) instead of "
+     "pacing itself; publishes no /clock then", None, True),
     ("wait_for_actuation", False,
      "wait for tail_actuation from t = 0 instead of starting with the tail at rest", None, True),
     ("start_paused", False, "start paused (resume with ~/pause false)", None, True),
@@ -138,7 +141,9 @@ class FishSim(Node):
         model = FishModel(self.params)
         self._declaring = False
         self.power = PowerWindow(float(self._value("power_window")), self.params["body.mass"])
-        self.publish_clock = self._value("publish_clock")
+        self.follow_clock = bool(self._value("follow_clock"))
+        self.publish_clock = self._value("publish_clock") and not self.follow_clock
+        self._clock_target = 0  # the followed /clock [ns]
         self.frame_prefix = str(self._value("frame_prefix"))
         self._cache = self._message_cache()
         self.engine = SimEngine(
@@ -188,6 +193,8 @@ class FishSim(Node):
         self.create_subscription(
             JointTrajectory, "tail_actuation", self.on_actuation_data, QoSProfile(depth=1000), raw=True
         )
+        if self.follow_clock:
+            self.create_subscription(ClockMsg, "/clock", self.on_clock, QoSProfile(depth=10))
         self.create_service(Trigger, "~/reset", self.on_reset)
         self.create_service(SetBool, "~/pause", self.on_pause)
         self.add_post_set_parameters_callback(self._apply_parameters)
@@ -212,6 +219,7 @@ class FishSim(Node):
                 else "no /tf: tf2_msgs is not installed (the recorder writes /tf into bags)"
             )
             + (f", frame prefix '{self.frame_prefix}'" if self.frame_prefix else "")
+            + (", following /clock" if self.follow_clock else "")
         )
 
     def _warn(self, key: str, text: str, period: float = 2.0) -> None:
@@ -233,16 +241,33 @@ class FishSim(Node):
 
     def _retime(self) -> None:
         """Set the update timer's period to what the engine asks (SimEngine.update_period)."""
-        ns = round(self.engine.update_period() * NS_PER_S)
+        # (a follower steps on each /clock; its timer only catches up after a wait)
+        ns = round((SimEngine.IDLE_PERIOD if self.follow_clock else self.engine.update_period()) * NS_PER_S)
         if ns != self.timer.timer_period_ns:
             self.timer.timer_period_ns = ns
             self.timer.reset()  # the next call is due one new period from now, not the old one
 
     def update(self) -> None:
         try:
-            self.engine.update()
+            if self.follow_clock:
+                self.engine.follow(self._clock_target)
+            else:
+                self.engine.update()
         finally:
             self._retime()
+
+    def on_clock(self, msg: ClockMsg) -> None:
+        """The world's /clock (``follow_clock``): step to it; a clock that jumps back (the
+        source was reset) resets this fish too."""
+        t = messages.stamp_to_ns(msg.clock)
+        if t < 0:
+            return
+        if t < self._clock_target:
+            self.power.clear()
+            self.engine.reset(self.initial_pose)
+            self.get_logger().info(f"/clock went back to {t * 1e-9:.6f} s: reset to the initial pose")
+        self._clock_target = t
+        self.update()
 
     def _message_cache(self) -> messages.TickMessages:
         p = self.params
@@ -365,7 +390,7 @@ class FishSim(Node):
         if warning:
             self.get_logger().warning(warning)
         self._retime()  # a wait may be over
-        if engine.real_time_factor == 0.0 and engine.waiting and engine.can_step():
+        if (self.follow_clock or engine.real_time_factor == 0.0) and engine.waiting and engine.can_step():
             # As fast as possible, go on in this callback (bounded by AFAP_BUDGET, as the
             # timer's): one executor cycle per horizon of the driver less.
             self.update()

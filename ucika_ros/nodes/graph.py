@@ -66,6 +66,12 @@ class GraphResult:
     params: object = None
     #: fish_sim's power budget over its last power_window at the end (the /diagnostics values)
     power: dict = field(default_factory=dict)
+    #: the fish's namespace ("/" for a lone fish) and the warnings its fish_sim gave (key ->
+    #: wall time of the last), e.g. "joints" for a tail_actuation meant for another fish
+    namespace: str = "/"
+    warnings: dict = field(default_factory=dict)
+    #: every fish of the world, in order (this one first), when run_graph ran several
+    fleet: list = field(default_factory=list)
 
     @property
     def real_time_factor(self) -> float:
@@ -77,7 +83,8 @@ def recorder_available() -> bool:
 
 
 class ScenarioNode(Node):
-    """Publishes a constant torque on /motor_torque once the driver listens."""
+    """Publishes a constant torque on motor_torque (relative: /motor_torque, or a fish's own
+    in its namespace) once the driver listens."""
 
     def __init__(self, torque: float, node_name: str = "scenario", **kwargs):
         # an internal helper: no parameter services, fewer entities for the executor
@@ -86,7 +93,7 @@ class ScenarioNode(Node):
         self.torque = float(torque)
         # transient_local: a late subscriber (the recorder) still gets the command
         self.pub = self.create_publisher(
-            Float64, "/motor_torque", QoSProfile(depth=1, durability=DurabilityPolicy.TRANSIENT_LOCAL)
+            Float64, "motor_torque", QoSProfile(depth=1, durability=DurabilityPolicy.TRANSIENT_LOCAL)
         )
         self.sent = False
         self.go = True  # run_graph holds it back until the recorder listens
@@ -174,7 +181,10 @@ def _make_nodes(
     profile=None,
     initial_pose=None,
     hold=None,
+    spec=None,
 ):
+    """fish_sim, motor_driver, the scenario and the monitor of one fish (``spec``: its
+    namespace, frames, pose and clock role, nodes/fleet.py; None: the lone fish)."""
     cli = ["--ros-args", "--params-file", str(params_file)] if params_file else None
     pose = (
         []
@@ -184,21 +194,56 @@ def _make_nodes(
             for axis, v in zip(("x", "y", "yaw"), initial_pose)
         ]
     )
+    ns = {"namespace": spec.namespace} if spec is not None and spec.namespace else {}
+    fish = (
+        [
+            Parameter(k, value=v)
+            for k, v in spec.fish_sim_parameters().items()
+            if not k.startswith("initial_pose")
+        ]
+        if spec is not None
+        else []
+    )
+    # a follower steps on the leader's /clock: its own pacing is not used
+    rtf = float(real_time_factor) if spec is None or spec.clock_source else 1.0
     sim = FishSim(
         context=context,
         hold=hold,
         cli_args=cli,
         parameter_overrides=[
-            Parameter("real_time_factor", value=float(real_time_factor)),
+            Parameter("real_time_factor", value=rtf),
             Parameter("wait_for_actuation", value=True),
             Parameter("end_time", value=float(duration)),
         ]
         + _profile_override(profile)
-        + pose,
+        + pose
+        + fish,
+        **ns,
     )
-    driver = MotorDriver(context=context, cli_args=cli, parameter_overrides=_profile_override(profile))
-    scenario = ScenarioNode(torque, context=context)
-    return sim, driver, scenario, OdomMonitor(context=context) if monitor else None
+    driver = MotorDriver(context=context, cli_args=cli, parameter_overrides=_profile_override(profile), **ns)
+    scenario = ScenarioNode(torque, context=context, **ns)
+    return sim, driver, scenario, OdomMonitor(context=context, **ns) if monitor else None
+
+
+class FleetLag:
+    """The clock source's ``hold`` in a world of several fish in one executor: true while a
+    follower is more than one publish tick behind it (or ``then`` holds, the recorder's
+    lag), so as fast as possible the followers keep up and every stamp is one sim time."""
+
+    def __init__(self, then=None):
+        self.leader = None
+        self.followers: list = []
+        self.then = then
+
+    def __call__(self, ticks_published: int) -> bool:
+        if self.leader is not None:
+            t = self.leader.engine.t_ns
+            period = self.leader.engine.publish_period_ns
+            for f in self.followers:
+                e = f.engine
+                if e.failure is None and not e.finished and e.t_ns + period < t:
+                    return True
+        return self.then is not None and self.then(ticks_published)
 
 
 def run_graph(
@@ -215,6 +260,9 @@ def run_graph(
     profile: str | None = None,
     initial_pose: tuple[float, float, float] | None = None,
     log_time: str = "header",
+    fish: int = 1,
+    torques: list[float] | None = None,
+    spacing: float | None = None,
 ) -> GraphResult:
     """Start the graph, run to ``duration`` s of sim time, return what the monitor received.
 
@@ -224,7 +272,13 @@ def run_graph(
     recorder's (``header`` or ``receive``, nodes/recorder.py).
     ``monitor=False`` leaves the odom monitor out (the benchmark: only fish_sim and
     motor_driver work); the result then holds the final state only.
+
+    ``fish`` > 1: that many fish in one world (nodes/fleet.py), fish k commanded with
+    ``torques[k - 1]`` (default: ``torque`` for every one), ``spacing`` m apart; the result
+    is fish1's, with every fish's in ``result.fleet`` (in order).
     """
+    from ucika_ros.nodes.fleet import DEFAULT_SPACING, fleet
+
     dds = configure_dds(domain_id=domain_id)
 
     if params_file is None:
@@ -234,6 +288,11 @@ def run_graph(
         torque = params["scenario.torque"]
     if not (math.isfinite(duration) and duration > 0):
         raise ValueError(f"duration = {duration!r} s: allowed: a finite number > 0")
+    specs = fleet(fish, DEFAULT_SPACING if spacing is None else spacing, initial_pose or (0.0, 0.0, 0.0))
+    if torques is None:
+        torques = [torque] * len(specs)
+    if len(torques) != len(specs):
+        raise ValueError(f"{len(torques)} torques for {len(specs)} fish: give one, or one per fish")
     context = Context()
     rclpy.init(context=context)
     nodes = []
@@ -242,21 +301,45 @@ def run_graph(
     try:
         recorder = hold = None
         if bag is not None:
-            recorder = _make_recorder(context, bag, params_file, profile, log_time)
+            namespaces = [spec.namespace for spec in specs]
+            recorder = _make_recorder(context, bag, params_file, profile, log_time, namespaces)
             nodes.append(recorder)
-            hold = RecorderLag(recorder)
-        sim, driver, scenario, odom_monitor = _make_nodes(
-            context, params_file, duration, torque, real_time_factor, monitor, profile, initial_pose, hold
-        )
-        nodes = [sim, driver, scenario] + ([odom_monitor] if monitor else []) + nodes
+            hold = RecorderLag(recorder, topic=_resolve("odom", specs[0].namespace))
+        lag = FleetLag(hold) if len(specs) > 1 else None
+        world = []
+        for spec, fish_torque in zip(specs, torques):
+            pose = spec.initial_pose if (initial_pose is not None or len(specs) > 1) else None
+            world.append(
+                _make_nodes(
+                    context,
+                    params_file,
+                    duration,
+                    fish_torque,
+                    real_time_factor,
+                    monitor,
+                    profile,
+                    pose,
+                    (lag or hold) if spec.clock_source else None,
+                    spec if len(specs) > 1 else None,
+                )
+            )
+        if lag is not None:
+            lag.leader = world[0][0]
+            lag.followers = [w[0] for w in world[1:]]
+        sim, driver, scenario, odom_monitor = world[0]
+        fish_nodes = [n for w in world for n in w if n is not None]
+        nodes = fish_nodes + nodes
         sim.get_logger().info(dds.summary())
         engine = sim.engine
-        scenario.go = recorder is None
+        scenarios = [w[2] for w in world]
+        for sc in scenarios:
+            sc.go = recorder is None
         for node in nodes:
             executor.add_node(node)
         if recorder is not None:
             _wait_for_recorder(executor, recorder)
-            scenario.go = True
+            for sc in scenarios:
+                sc.go = True
         if on_start is not None:
             on_start(nodes, executor)
         if progress:
@@ -275,12 +358,13 @@ def run_graph(
 
         def done():
             if not monitor:
-                return engine.t_ns >= end_ns
-            return odom_monitor.last_stamp_ns >= end_ns and end_ns in odom_monitor.joints
+                return all(w[0].engine.t_ns >= end_ns for w in world)
+            return all(m.last_stamp_ns >= end_ns and end_ns in m.joints for m in (w[3] for w in world))
 
         while not done():
-            if engine.failure is not None:
-                raise RuntimeError(engine.failure)
+            for w in world:
+                if w[0].engine.failure is not None:
+                    raise RuntimeError(w[0].engine.failure)
             if timeout is not None and time.monotonic() - wall0 > timeout:
                 raise TimeoutError(
                     f"the graph did not reach {duration} s of sim time within "
@@ -295,37 +379,11 @@ def run_graph(
             _drain(executor, recorder)
         if bar is not None:
             bar.update(max(0.0, duration - shown))
-        if monitor:
-            joints = odom_monitor.joints
-            rows = np.array(
-                [r + joints[r[0]] for r in odom_monitor.rows if r[0] <= end_ns and r[0] in joints],
-                dtype=float,
-            )
-        else:
-            s = engine.state
-            th1, _, _ = engine.current_sample()
-            th3 = engine.model.tail_angles(*engine.current_sample())[0]
-            rows = np.array([(engine.t_ns, s[0], s[1], s[2], *body_velocity(s), th1, th3, s[3])], dtype=float)
-        return GraphResult(
-            t=rows[:, 0] * 1e-9,
-            x=rows[:, 1],
-            y=rows[:, 2],
-            yaw=rows[:, 3],
-            surge=rows[:, 4],
-            sway=rows[:, 5],
-            yaw_rate=rows[:, 6],
-            theta1=rows[:, 7],
-            theta3=rows[:, 8],
-            fin_angle=rows[:, 9],
-            duration=duration,
-            torque=float(torque),
-            wall_time=wall,
-            steps=engine.steps,
-            final_state=list(engine.state),
-            params=params,
-            actuation_waits=max(0, engine.wait_count - 1),
-            power=sim.power.values(),
-        )
+        results = [
+            _result(w[0], w[3], monitor, end_ns, duration, t, wall, params) for w, t in zip(world, torques)
+        ]
+        results[0].fleet = results
+        return results[0]
     finally:
         if bar is not None:
             bar.close()
@@ -333,6 +391,48 @@ def run_graph(
         for node in nodes:
             node.destroy_node()
         rclpy.try_shutdown(context=context)
+
+
+def _resolve(topic: str, namespace: str) -> str:
+    return f"/{namespace}/{topic}" if namespace else f"/{topic}"
+
+
+def _result(sim, odom_monitor, monitor, end_ns, duration, torque, wall, params) -> GraphResult:
+    """One fish's GraphResult: what its monitor received (or its final state)."""
+    engine = sim.engine
+    if monitor:
+        joints = odom_monitor.joints
+        rows = np.array(
+            [r + joints[r[0]] for r in odom_monitor.rows if r[0] <= end_ns and r[0] in joints],
+            dtype=float,
+        )
+    else:
+        s = engine.state
+        th1, _, _ = engine.current_sample()
+        th3 = engine.model.tail_angles(*engine.current_sample())[0]
+        rows = np.array([(engine.t_ns, s[0], s[1], s[2], *body_velocity(s), th1, th3, s[3])], dtype=float)
+    return GraphResult(
+        t=rows[:, 0] * 1e-9,
+        x=rows[:, 1],
+        y=rows[:, 2],
+        yaw=rows[:, 3],
+        surge=rows[:, 4],
+        sway=rows[:, 5],
+        yaw_rate=rows[:, 6],
+        theta1=rows[:, 7],
+        theta3=rows[:, 8],
+        fin_angle=rows[:, 9],
+        duration=duration,
+        torque=float(torque),
+        wall_time=wall,
+        steps=engine.steps,
+        final_state=list(engine.state),
+        params=params,
+        actuation_waits=max(0, engine.wait_count - 1),
+        power=sim.power.values(),
+        namespace=sim.get_namespace(),
+        warnings=dict(sim._warned),
+    )
 
 
 # How many publish ticks fish_sim may be ahead of the recorder (its queues hold 1000).
@@ -385,7 +485,7 @@ def _drain(executor, recorder, quiet: float = 0.3, timeout: float = 30.0) -> Non
         executor.spin_once(timeout_sec=0.01)
 
 
-def _make_recorder(context, bag, params_file, profile=None, log_time="header"):
+def _make_recorder(context, bag, params_file, profile=None, log_time="header", namespaces=("",)):
     """Hook for the bag engineer's recorder node (ucika_ros/nodes/recorder.py)."""
     if not recorder_available():
         raise RuntimeError("recording needs ucika_ros.nodes.recorder, which is not installed yet")
@@ -395,6 +495,15 @@ def _make_recorder(context, bag, params_file, profile=None, log_time="header"):
     # Log times from fish_sim's /clock (as `ros2 bag record --use-sim-time`): the bag lasts
     # the run's sim time and plays back at real speed.
     sim_time = [Parameter("use_sim_time", value=True), Parameter("log_time", value=str(log_time))]
+    if any(namespaces):  # several fish: each one's topics, and the world's
+        topics = [
+            t if t.startswith("/") else f"/{ns}/{t}"
+            for ns in namespaces
+            for t in module.DEFAULT_TOPICS
+            if not t.startswith("/") or ns == namespaces[0]
+        ]
+        sim_time.append(Parameter("topics", value=topics))
+        sim_time.append(Parameter("parameters_from", value=f"/{namespaces[0]}/fish_sim"))
     if factory is not None:
         return factory(
             context=context,

@@ -123,7 +123,7 @@ class HeadingController(Node):
         self._check_parameters([self.get_parameter(name) for name, _, _ in NODE_PARAMETERS], startup=True)
 
         self.bias_pub = self.create_publisher(Float64, "tail_bias", 10)
-        self.torque_pub = self.create_publisher(Float64, "/motor_torque", 10)
+        self.torque_pub = self.create_publisher(Float64, "motor_torque", 10)
         self.create_subscription(Odometry, "odom", self.on_odom, 10)
         self.create_subscription(PoseStamped, "goal_pose", self.on_goal, 10)
 

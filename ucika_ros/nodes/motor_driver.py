@@ -1,4 +1,4 @@
-"""motor_driver: /motor_torque (std_msgs/Float64, N m), tail_bias (std_msgs/Float64, rad) -> tail_actuation.
+"""motor_driver: motor_torque (std_msgs/Float64, N m), tail_bias (std_msgs/Float64, rad) -> tail_actuation.
 
 The motor turns a torque command into a tail-beat frequency by eq. 22 (``MotorCurve``,
 clamped to [0, stall]) and drives link 1 as theta1 = theta_b + A sin(phase), phase' = 2 pi f,
@@ -264,7 +264,8 @@ class MotorDriver(Node):
             JointTrajectory, "tail_actuation", QoSProfile(depth=100), event_callbacks=events
         )
         self.diag_pub = self.create_publisher(DiagnosticArray, "/diagnostics", 10, event_callbacks=events)
-        self.create_subscription(Float64, "/motor_torque", self.on_torque, 10)
+        # relative: a namespaced driver (one fish of several) takes its own fish's command
+        self.create_subscription(Float64, "motor_torque", self.on_torque, 10)
         self.create_subscription(Float64, "tail_bias", self.on_bias, 10)
         self.joint: tuple[int, float, float] | None = None  # (stamp, theta1, rate) measured
         self.joint_state_timeout = 1.0  # s of wall time a restart waits for joint_states

@@ -97,7 +97,7 @@ CONTRACT_TYPES = {
     "fin_angle": "sensor_msgs/msg/JointState",
     "markers": "visualization_msgs/msg/MarkerArray",
     "tail_actuation": "trajectory_msgs/msg/JointTrajectory",
-    "/motor_torque": "std_msgs/msg/Float64",
+    "motor_torque": "std_msgs/msg/Float64",
     "/diagnostics": "diagnostic_msgs/msg/DiagnosticArray",
     "/clock": "rosgraph_msgs/msg/Clock",
     "robot_description": "std_msgs/msg/String",
