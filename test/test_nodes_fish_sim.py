@@ -343,3 +343,60 @@ def test_an_idle_fish_sim_as_fast_as_possible_does_not_spin(
         sim.set_parameters([Parameter("end_time", value=1.0)])
     assert spin_until(ros_executor, lambda: sim.engine.t_ns >= t_idle + NS // 2, timeout=5)
     assert sim.timer.timer_period_ns in (0, round(sim.engine.IDLE_PERIOD * NS))
+
+
+def test_live_tf_places_every_link_with_the_frame_prefix(ros_context):
+    """fish_sim's /tf and /tf_static where tf2_msgs is installed (here a stand-in publisher
+    and message class when it is not): every URDF link placed from world, base_link at the
+    state's pose, the fin's origin at the model's F, every frame prefixed."""
+    import xml.etree.ElementTree as ET
+
+    from ucika_ros.bridge.tf import place_links
+    from ucika_ros.bridge.urdf import robot_description
+
+    sim = FishSim(
+        context=ros_context,
+        parameter_overrides=[
+            Parameter("frame_prefix", value="fish3/"),
+            Parameter("start_paused", value=True),
+        ],
+    )
+    try:
+        sent = []
+
+        class Publisher:
+            def publish(self, msg):
+                sent.append(msg)
+
+        sim.tf_pub = sim.tf_static_pub = Publisher()
+        sim._tf_message = lambda transforms: transforms
+        sim.publish_description()  # /tf_static
+        engine = sim.engine
+        state = [0.3, -0.2, 0.4, 0.1, 0.0, 0.0, 0.0, 0.0]
+        sample = (0.12, 0.5, 0.0)
+        sim._publish_tf(1_000_000_000, state, sample)
+        static, live = sent
+        tree = {
+            t.child_frame_id: (
+                t.header.frame_id,
+                (t.transform.translation.x, t.transform.translation.y, t.transform.translation.z),
+                (
+                    t.transform.rotation.x,
+                    t.transform.rotation.y,
+                    t.transform.rotation.z,
+                    t.transform.rotation.w,
+                ),
+            )
+            for t in static + live
+        }
+        assert all(t.header.stamp.sec == 1 for t in live)
+        links = [
+            "fish3/" + link.get("name") for link in ET.fromstring(robot_description(sim.params)).iter("link")
+        ]
+        placed = place_links(links, tree.get, "world")
+        assert set(placed) == set(links)
+        assert placed["fish3/base_link"][0] == pytest.approx((0.3, -0.2, 0.0), abs=1e-12)
+        f = engine.model.kinematics(state, sample).points["F"]
+        assert placed["fish3/caudal_fin"][0][:2] == pytest.approx(tuple(f), abs=1e-9)
+    finally:
+        sim.destroy_node()
