@@ -586,7 +586,7 @@ class Recorder(Node):
             positions = dict(zip(msg.name, (float(v) for v in msg.position)))
             stamp = stamp_to_ns(msg.header.stamp)
             out = transforms(self._urdf_joints(fish), positions, stamp, fish["prefix"])
-        except (KeyError, ValueError, TypeError, ArithmeticError, ImportError) as err:
+        except Exception as err:  # noqa: BLE001 - malformed CDR (rclpy's error types vary), bad URDF
             self.get_logger().warning(f"no /tf from '{topic}': {one_line(err)}", throttle_duration_sec=5.0)
             return
         self._write_tf("/tf", encode(TF_TYPE, {"transforms": out}), log_ns)
