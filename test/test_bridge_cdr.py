@@ -89,3 +89,42 @@ def test_reader_aligns_after_the_encapsulation_header():
         reader.uint32()
     with pytest.raises(CdrError):
         CdrReader(b"\0\1")
+
+
+def test_odometry_pose_and_joint_positions_read_what_rclpy_wrote():
+    pytest.importorskip("rclpy")
+    from nav_msgs.msg import Odometry
+    from rclpy.serialization import serialize_message
+    from sensor_msgs.msg import JointState
+
+    from ucika_ros.bridge.cdr import CdrError, joint_positions, odometry_pose
+
+    odom = Odometry()
+    odom.header.stamp.sec, odom.header.stamp.nanosec = 12, 340_000_000
+    odom.header.frame_id, odom.child_frame_id = "fish2/odom", "fish2/base_link"
+    p, q = odom.pose.pose.position, odom.pose.pose.orientation
+    p.x, p.y, p.z, q.z, q.w = 1.25, -0.5, 0.0, 0.6, 0.8
+    data = serialize_message(odom)
+    assert odometry_pose(data) == (12_340_000_000, "fish2/base_link", 1.25, -0.5, 0.6, 0.8)
+    js = JointState(name=["a", "bb", "ccc"], position=[0.1, -0.2, 0.3])
+    js.header.stamp.sec = 3
+    assert joint_positions(serialize_message(js)) == (3_000_000_000, {"a": 0.1, "bb": -0.2, "ccc": 0.3})
+    for cut in (3, 10, 40, 60, 100):  # (the pose ends at byte 108: the covariances are not read)
+        with pytest.raises(CdrError):
+            odometry_pose(data[:cut])
+
+
+def test_fixed_cdr_pack_one_is_a_row_of_pack():
+    import numpy as np
+
+    from ucika_ros.bag.cdr import FixedCdr
+
+    layout = FixedCdr(
+        "geometry_msgs/msg/PoseStamped",
+        {"header": {"frame_id": "odom"}, "pose": {"orientation": {"w": 1.0}}},
+        (("header.stamp.sec", "int32"), ("header.stamp.nanosec", "uint32"), ("pose.position.x", "float64")),
+    )
+    row = layout.pack([np.array([7]), np.array([5]), np.array([0.125])])[0].tobytes()
+    assert layout.pack_one((7, 5, 0.125)) == row
+    with pytest.raises(ValueError):
+        layout.pack_one((2**31, 0, 0.0))

@@ -144,7 +144,12 @@ def test_a_world_of_processes_swims_and_shuts_down_within_seconds(
         start = min(sim_time(1), sim_time(2))
         assert spin_until(ros_executor, lambda: min(sim_time(1), sim_time(2)) > start + 2.0, timeout=30)
         assert probe.count_publishers("/clock") == 1
-        assert abs(sim_time(1) - sim_time(2)) < 0.5  # one world time (the follower a tick or so behind)
+        # one world time: the follower steps to fish1's clock (a tick or so behind, more for
+        # a moment while it catches up after starting late)
+        assert spin_until(ros_executor, lambda: abs(sim_time(1) - sim_time(2)) < 0.1, timeout=10), (
+            sim_time(1),
+            sim_time(2),
+        )
         assert last[2].child_frame_id == "fish2/base_link" and last[1].child_frame_id == "fish1/base_link"
         assert last[2].pose.pose.position.y == pytest.approx(1.0, abs=0.05)  # its own start, 1 m over
         assert math.hypot(last[1].pose.pose.position.x, last[1].pose.pose.position.y) < 0.5

@@ -19,6 +19,7 @@ from __future__ import annotations
 import copy
 import random
 import re
+import struct
 from typing import Any, Sequence
 
 import numpy as np
@@ -29,6 +30,8 @@ __all__ = ["FixedCdr"]
 
 _STEP = re.compile(r"^(\w+)(?:\[(\d+)\])?$")
 _KINDS = {"float64": "<f8", "int32": "<i4", "uint32": "<u4", "int64": "<i8", "uint64": "<u8"}
+#: The struct format of each (standard sizes, little endian), for pack_one.
+_STRUCT = {"f8": "<d", "i4": "<i", "u4": "<I", "i8": "<q", "u8": "<Q"}
 
 
 def _walk(tree: Any, path: str) -> tuple[Any, Any]:
@@ -92,6 +95,7 @@ class FixedCdr:
         base = encode(template)
         self.size = len(base)
         self._template = np.frombuffer(base, dtype=np.uint8)
+        self._one = None  # pack_one's template bytes and struct formats
         rng = random.Random(0x5EED)
         for attempt in range(4):  # a sentinel's bytes can occur by chance elsewhere: others
             try:
@@ -134,6 +138,26 @@ class FixedCdr:
         if self.pack([np.array([v]) for v in sentinels])[0].tobytes() != probe:
             raise ValueError(f"{type_name}: rewriting the fields does not give the encoder's bytes")
         return slots
+
+    def pack_one(self, values: Sequence) -> bytes:
+        """One message's CDR bytes with ``values[k]`` in field k: what ``pack`` gives for one
+        row, without numpy (a live writer's single message). ValueError for a value that does
+        not fit its field."""
+        if len(values) != len(self._slots):
+            raise ValueError(f"{self.type_name}: {len(self._slots)} values needed, {len(values)} given")
+        if self._one is None:
+            self._one = (
+                self._template.tobytes(),
+                [(at, _STRUCT[dtype.str[1:]]) for at, dtype in self._slots],
+            )
+        template, slots = self._one
+        out = bytearray(template)
+        try:
+            for (at, fmt), value in zip(slots, values):
+                struct.pack_into(fmt, out, at, value)
+        except struct.error as err:
+            raise ValueError(f"{self.type_name}: {err}") from None
+        return bytes(out)
 
     def pack(self, columns: Sequence[np.ndarray]) -> np.ndarray:
         """(n, size) uint8: row i the message with ``columns[k][i]`` in field k. Integer

@@ -24,6 +24,7 @@ from typing import Any, Callable
 import numpy as np
 
 from ucika_ros.bag.errors import BagError
+from ucika_ros.bag.transforms import TF_TYPE, tf_layout
 from ucika_ros.bag.writer import BagWriter
 from ucika_ros.engine import NS_PER_S
 
@@ -266,40 +267,17 @@ class _TfColumns:
     """/tf of every tick as one fixed layout: odom -> base_link, then each moving joint of
     the URDF (bridge/tf.py), as tf2_msgs/TFMessage CDR bytes."""
 
-    TYPE = "tf2_msgs/msg/TFMessage"
+    TYPE = TF_TYPE
 
     def __init__(self, params, columns: _Columns):
-        from ucika_ros.bag.cdr import FixedCdr
         from ucika_ros.bridge.tf import joint_columns, urdf_joints
         from ucika_ros.bridge.urdf import robot_description
 
         self.joints = urdf_joints(robot_description(params))
         positions = {_JOINTS[0]: columns.theta1, _JOINTS[1]: columns.theta3, _JOINTS[2]: columns.fin}
         self.moving = joint_columns(self.joints, positions)
-        template = [self._transform(_WORLD, _BODY, (0.0, 0.0, 0.0))] + [
-            self._transform(parent, child, xyz) for parent, child, xyz, _ in self.moving
-        ]
-        stamp = ("header.stamp.sec", "int32"), ("header.stamp.nanosec", "uint32")
-        fields = [(f"transforms[0].{p}", k) for p, k in stamp] + [
-            (f"transforms[0].transform.{p}", "float64")
-            for p in ("translation.x", "translation.y", "rotation.z", "rotation.w")
-        ]
-        for k in range(1, len(template)):
-            fields += [(f"transforms[{k}].{p}", kind) for p, kind in stamp]
-            fields += [(f"transforms[{k}].transform.rotation.{a}", "float64") for a in "xyzw"]
-        self.layout = FixedCdr(self.TYPE, {"transforms": template}, fields)
+        self.layout = tf_layout(self.moving)
         self.columns = columns
-
-    @staticmethod
-    def _transform(parent: str, child: str, xyz) -> dict:
-        return {
-            "header": {"frame_id": parent},
-            "child_frame_id": child,
-            "transform": {
-                "translation": dict(zip("xyz", (float(v) for v in xyz))),
-                "rotation": {"w": 1.0},
-            },
-        }
 
     def block(self, lo: int, hi: int) -> list[np.ndarray]:
         c, sl = self.columns, slice(lo, hi)

@@ -6,15 +6,16 @@ CDR (XCDR1, OMG DDS-XTypes 1.3, 7.4.1): primitives aligned to their size counted
 end of the header, a string as a uint32 length (including its NUL) and its bytes, a
 sequence as a uint32 count and its elements. ``serialized.FixedLayout`` needs none of it
 (it finds the numbers in what the middleware's serializer wrote); fish_sim reads the point
-count of a tail_actuation here before deciding whether to decode it, and the recorder and
-``ucika bag info`` read the header stamp of each state message here (bag/gaps.py).
+count of a tail_actuation here before deciding whether to decode it, the recorder and
+``ucika bag info`` read the header stamp of each state message here (bag/gaps.py), and the
+recorder the pose of odom and the angles of joint_states it writes /tf from.
 """
 
 from __future__ import annotations
 
 import struct
 
-__all__ = ["CdrError", "CdrReader", "trajectory_point_count"]
+__all__ = ["CdrError", "CdrReader", "trajectory_point_count", "odometry_pose", "joint_positions"]
 
 #: ucika_ros.engine.NS_PER_S, not imported: the engine brings the model (numba, scipy), and
 #: the bag tools that read stamps here start without them.
@@ -22,8 +23,8 @@ _NS_PER_S = 1_000_000_000
 #: Bytes of the encapsulation header before the message.
 HEADER = 4
 #: (uint32, int32) of each byte order, made once (a reader is made per message).
-_LITTLE = (struct.Struct("<I"), struct.Struct("<i"))
-_BIG = (struct.Struct(">I"), struct.Struct(">i"))
+_LITTLE = (struct.Struct("<I"), struct.Struct("<i"), struct.Struct("<d"))
+_BIG = (struct.Struct(">I"), struct.Struct(">i"), struct.Struct(">d"))
 
 
 class CdrError(ValueError):
@@ -38,7 +39,7 @@ class CdrReader:
             raise CdrError(f"{len(data)} bytes: shorter than the encapsulation header")
         self.data = data
         self.pos = HEADER
-        self._u32, self._i32 = _LITTLE if data[1] & 1 else _BIG
+        self._u32, self._i32, self._f64 = _LITTLE if data[1] & 1 else _BIG
 
     @property
     def plain(self) -> bool:
@@ -86,6 +87,45 @@ class CdrReader:
     def string(self) -> None:
         """Skip a string."""
         self.skip(self.length())
+
+    def text(self) -> str:
+        """A string's text (UTF-8, without its NUL)."""
+        n = self.length()
+        start = self.pos
+        self.skip(n)
+        return self.data[start : start + max(n - 1, 0)].decode("utf-8", errors="replace")
+
+    def float64(self) -> float:
+        """A float64 (aligned to 8)."""
+        self.pos += -(self.pos - HEADER) % 8
+        if self.pos + 8 > len(self.data):
+            raise CdrError(f"a float64 at offset {self.pos} runs past the end ({len(self.data)} bytes)")
+        (value,) = self._f64.unpack_from(self.data, self.pos)
+        self.pos += 8
+        return value
+
+
+def odometry_pose(data: bytes) -> tuple[int, str, float, float, float, float]:
+    """(stamp [ns], child_frame_id, x, y, orientation z, w) of a serialized nav_msgs/Odometry,
+    read without decoding the rest (its covariances); CdrError if the bytes cannot hold it."""
+    reader = CdrReader(data)
+    stamp = reader.time_ns()
+    reader.string()  # header.frame_id
+    child = reader.text()
+    x, y, _ = reader.float64(), reader.float64(), reader.float64()
+    _, _, qz, qw = reader.float64(), reader.float64(), reader.float64(), reader.float64()
+    return stamp, child, x, y, qz, qw
+
+
+def joint_positions(data: bytes) -> tuple[int, dict[str, float]]:
+    """(stamp [ns], joint name -> position) of a serialized sensor_msgs/JointState;
+    CdrError if the bytes cannot hold it."""
+    reader = CdrReader(data)
+    stamp = reader.time_ns()
+    reader.string()  # header.frame_id
+    names = [reader.text() for _ in range(reader.length())]
+    positions = [reader.float64() for _ in range(reader.length())]
+    return stamp, dict(zip(names, positions))
 
 
 def trajectory_point_count(data: bytes) -> int | None:

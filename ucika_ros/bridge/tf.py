@@ -36,6 +36,7 @@ __all__ = [
     "odom_transform",
     "static_transforms",
     "joint_columns",
+    "moving_joints",
     "frame_prefix",
     "place_links",
     "quaternion_rotate",
@@ -152,6 +153,32 @@ def _stamped(stamp_ns: int, parent: str, child: str, xyz: Vector, q: Quaternion)
     }
 
 
+def moving_joints(
+    joints: list[UrdfJoint], positions: Mapping[str, float]
+) -> list[tuple[str, str, Vector, Quaternion]]:
+    """(parent, child, xyz, rotation) of every moving joint at ``positions`` (joint name ->
+    angle [rad]; mimic joints follow their leader): the joint's origin followed by the
+    rotation about its axis. A moving joint without a position is a KeyError."""
+    out = []
+    for j in joints:
+        if j.kind == "fixed":
+            continue
+        if j.kind not in ("revolute", "continuous"):
+            raise ValueError(f"joint '{j.name}': type {j.kind!r} is not supported")
+        if j.mimic is not None:
+            leader, multiplier, offset = j.mimic
+            angle = multiplier * positions[leader] + offset
+        else:
+            angle = positions[j.name]
+        n = math.sqrt(sum(a * a for a in j.axis))
+        s = math.sin(angle / 2) / n
+        q = quaternion_multiply(
+            j.rotation, (j.axis[0] * s, j.axis[1] * s, j.axis[2] * s, math.cos(angle / 2))
+        )
+        out.append((j.parent, j.child, j.xyz, q))
+    return out
+
+
 def transforms(
     joints: list[UrdfJoint],
     positions: Mapping[str, float],
@@ -162,24 +189,16 @@ def transforms(
     """parent -> child of every moving joint (``fixed``: of every fixed joint, for
     /tf_static) at ``positions`` (joint name -> angle [rad]; mimic joints follow their
     leader), frame names prefixed by ``prefix``. A moving joint without a position is an error."""
-    out = []
-    for j in joints:
-        if (j.kind == "fixed") != fixed:
-            continue
-        q = j.rotation
-        if j.kind in ("revolute", "continuous"):
-            if j.mimic is not None:
-                leader, multiplier, offset = j.mimic
-                angle = multiplier * positions[leader] + offset
-            else:
-                angle = positions[j.name]
-            n = math.sqrt(sum(a * a for a in j.axis))
-            s = math.sin(angle / 2) / n
-            q = quaternion_multiply(q, (j.axis[0] * s, j.axis[1] * s, j.axis[2] * s, math.cos(angle / 2)))
-        elif j.kind != "fixed":
-            raise ValueError(f"joint '{j.name}': type {j.kind!r} is not supported")
-        out.append(_stamped(stamp_ns, prefix + j.parent, prefix + j.child, j.xyz, q))
-    return out
+    if not fixed:
+        return [
+            _stamped(stamp_ns, prefix + parent, prefix + child, xyz, q)
+            for parent, child, xyz, q in moving_joints(joints, positions)
+        ]
+    return [
+        _stamped(stamp_ns, prefix + j.parent, prefix + j.child, j.xyz, j.rotation)
+        for j in joints
+        if j.kind == "fixed"
+    ]
 
 
 def odom_transform(stamp_ns: int, x: float, y: float, yaw: float, prefix: str = "") -> dict:

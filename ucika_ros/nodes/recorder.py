@@ -53,7 +53,6 @@ import datetime as _dt
 import functools
 import importlib
 import importlib.util
-import math
 import time
 from typing import Any
 
@@ -238,6 +237,7 @@ class Recorder(Node):
         ) and (self.all_topics or "/tf" in self.wanted)
         self._tf_sources: dict[str, str] = {}  # topic -> "odom" | "joints" | "description"
         self._tf_fish: dict[str, dict] = {}  # namespace -> prefix, joints, pending joint_states
+        self._tf_topics: set[str] = set()  # /tf, /tf_static once declared
         self._early: list[tuple] = []  # (topic, type, data, publish ns) before the first /clock
         self._early_dropped = 0
         self._clock_seen = False
@@ -536,6 +536,7 @@ class Recorder(Node):
                 "prefix": None,
                 "joints": None,
                 "pending": [],
+                "layouts": {},
             }
         return fish
 
@@ -547,33 +548,42 @@ class Recorder(Node):
             fish["joints"] = urdf_joints(robot_description(parameters_from_node(self)))
         return fish["joints"]
 
-    def _derive_tf(self, topic: str, kind: str, data: bytes, log_ns: int) -> None:
-        """/tf (and, once per fish, /tf_static) from a recorded message (module docstring)."""
-        from rclpy.serialization import deserialize_message
+    def _layout(self, fish: dict, kind: str, moving=()):
+        """The fish's TFMessage layout of ``kind`` (odom, or joints: one per set of frames)."""
+        from ucika_ros.bag.transforms import tf_layout
 
+        # one layout per kind: the frames of a fish's joints change only with a new URDF
+        # (robot_description clears them)
+        layout = fish["layouts"].get(kind)
+        if layout is None:
+            layout = fish["layouts"][kind] = tf_layout(moving, fish["prefix"], odom=kind == "odom")
+        return layout
+
+    def _derive_tf(self, topic: str, kind: str, data: bytes, log_ns: int) -> None:
+        """/tf (and, once per fish, /tf_static) from a recorded message (module docstring):
+        the fields read from the CDR bytes (bridge/cdr.py), the TFMessage packed into a fixed
+        layout (bag/cdr.py), about 0.1 ms a message."""
         from ucika_ros.bag.codec import encode
-        from ucika_ros.bridge.messages import stamp_to_ns
-        from ucika_ros.bridge.tf import odom_transform, static_transforms, transforms, urdf_joints
+        from ucika_ros.bridge.cdr import joint_positions, odometry_pose
+        from ucika_ros.bridge.tf import moving_joints, static_transforms, urdf_joints
 
         fish = self._fish(topic)
         try:
             if kind == "description":
-                fish["joints"] = urdf_joints(
-                    deserialize_message(data, message_class(CONTRACT_TYPES["robot_description"])).data
-                )
+                from rclpy.serialization import deserialize_message
+
+                text = deserialize_message(data, message_class(CONTRACT_TYPES["robot_description"])).data
+                fish["joints"] = urdf_joints(text)
+                fish["layouts"].pop("joints", None)
                 return
             if kind == "odom":
-                msg = deserialize_message(data, message_class("nav_msgs/msg/Odometry"))
-                child = msg.child_frame_id
-                prefix = child[: -len("base_link")] if child.endswith("base_link") else ""
-                stamp = stamp_to_ns(msg.header.stamp)
-                p, q = msg.pose.pose.position, msg.pose.pose.orientation
-                out = [odom_transform(stamp, p.x, p.y, 2.0 * math.atan2(q.z, q.w), prefix)]
+                stamp, child, x, y, qz, qw = odometry_pose(data)
+                sec, nsec = divmod(stamp, 1_000_000_000)
                 if fish["prefix"] is None:
-                    fish["prefix"] = prefix
-                    static = static_transforms(self._urdf_joints(fish), stamp, prefix)
+                    fish["prefix"] = child[: -len("base_link")] if child.endswith("base_link") else ""
+                    static = static_transforms(self._urdf_joints(fish), stamp, fish["prefix"])
                     self._write_tf("/tf_static", encode(TF_TYPE, {"transforms": static}), log_ns)
-                self._write_tf("/tf", encode(TF_TYPE, {"transforms": out}), log_ns)
+                self._write_tf("/tf", self._layout(fish, "odom").pack_one((sec, nsec, x, y, qz, qw)), log_ns)
                 pending, fish["pending"] = fish["pending"], []
                 for args in pending:
                     self._derive_tf(*args)
@@ -582,17 +592,21 @@ class Recorder(Node):
                 if len(fish["pending"]) < TF_PENDING_LIMIT:
                     fish["pending"].append((topic, kind, data, log_ns))
                 return
-            msg = deserialize_message(data, message_class("sensor_msgs/msg/JointState"))
-            positions = dict(zip(msg.name, (float(v) for v in msg.position)))
-            stamp = stamp_to_ns(msg.header.stamp)
-            out = transforms(self._urdf_joints(fish), positions, stamp, fish["prefix"])
-        except Exception as err:  # noqa: BLE001 - malformed CDR (rclpy's error types vary), bad URDF
+            stamp, positions = joint_positions(data)
+            sec, nsec = divmod(stamp, 1_000_000_000)
+            moving = moving_joints(self._urdf_joints(fish), positions)
+            values = []
+            for *_, q in moving:
+                values += [sec, nsec, *q]
+            packed = self._layout(fish, "joints", moving).pack_one(values)
+        except Exception as err:  # noqa: BLE001 - malformed CDR, a bad URDF, an unknown joint
             self.get_logger().warning(f"no /tf from '{topic}': {one_line(err)}", throttle_duration_sec=5.0)
             return
-        self._write_tf("/tf", encode(TF_TYPE, {"transforms": out}), log_ns)
+        self._write_tf("/tf", packed, log_ns)
 
     def _write_tf(self, topic: str, data: bytes, log_ns: int) -> None:
-        if topic not in self.writer.topics:
+        if topic not in self._tf_topics:
+            self._tf_topics.add(topic)
             from ucika_ros.bridge.tf import TF_QOS, TF_STATIC_QOS
 
             qos = TF_STATIC_QOS if topic == "/tf_static" else TF_QOS
