@@ -16,8 +16,9 @@ def test_sample_bag_is_the_paper_scenario():
     assert bag.notes == [] and not bag.recovered
     assert bag.size < 600 * 1024
     assert bag.duration_ns == 40_000_000_000 and bag.start_ns == 0
-    for topic in ("/odom", "/pose", "/twist", "/joint_states", "/fin_angle", "/markers", "/clock"):
+    for topic in ("/odom", "/pose", "/twist", "/joint_states", "/fin_angle", "/markers", "/clock", "/tf"):
         assert bag.topics[topic].message_count == 801  # 40 s at 20 Hz, both ends
+    assert bag.topics["/robot_description"].message_count == bag.topics["/tf_static"].message_count == 1
     stored = bag.parameters
     assert stored["scenario.duration"] == 40.0
     assert stored["scenario.torque"] == pytest.approx((2.667 - 1.0) / 0.366)

@@ -100,6 +100,12 @@ def test_a_simulate_bag_places_every_link(simulate_bag, read):
     assert check_placed(read(simulate_bag)) >= 20
 
 
+@pytest.mark.parametrize("read", [read_rosbags, read_mcap_ros2])
+def test_the_sample_bag_places_every_link(read):
+    sample = Path(__file__).resolve().parents[1] / "bags" / "sample_paper_scenario"
+    assert check_placed(read(sample), every=20) >= 40
+
+
 @pytest.mark.ros
 @pytest.mark.parametrize("read", [read_rosbags, read_mcap_ros2])
 def test_a_ucika_run_bag_places_every_link(read, run_bag):

@@ -5,8 +5,74 @@ rosbag2_bagfile_information:
     nanoseconds: 40000000000
   starting_time:
     nanoseconds_since_epoch: 0
-  message_count: 5649
+  message_count: 6452
   topics_with_message_count:
+    - topic_metadata:
+        name: /robot_description
+        type: std_msgs/msg/String
+        serialization_format: cdr
+        offered_qos_profiles:
+          - history: keep_last
+            depth: 1
+            reliability: reliable
+            durability: transient_local
+            deadline:
+              sec: 9223372036
+              nsec: 854775807
+            lifespan:
+              sec: 9223372036
+              nsec: 854775807
+            liveliness: automatic
+            liveliness_lease_duration:
+              sec: 9223372036
+              nsec: 854775807
+            avoid_ros_namespace_conventions: false
+        type_description_hash: RIHS01_df668c740482bbd48fb39d76a70dfd4bd59db1288021743503259e948f6b1a18
+      message_count: 1
+    - topic_metadata:
+        name: /tf_static
+        type: tf2_msgs/msg/TFMessage
+        serialization_format: cdr
+        offered_qos_profiles:
+          - history: keep_last
+            depth: 1
+            reliability: reliable
+            durability: transient_local
+            deadline:
+              sec: 9223372036
+              nsec: 854775807
+            lifespan:
+              sec: 9223372036
+              nsec: 854775807
+            liveliness: automatic
+            liveliness_lease_duration:
+              sec: 9223372036
+              nsec: 854775807
+            avoid_ros_namespace_conventions: false
+        type_description_hash: RIHS01_e369d0f05a23ae52508854b66f6aa0437f3449d652e8cbf22d5abe85d020f087
+      message_count: 1
+    - topic_metadata:
+        name: /tf
+        type: tf2_msgs/msg/TFMessage
+        serialization_format: cdr
+        offered_qos_profiles:
+          - history: keep_last
+            depth: 100
+            reliability: reliable
+            durability: volatile
+            deadline:
+              sec: 9223372036
+              nsec: 854775807
+            lifespan:
+              sec: 9223372036
+              nsec: 854775807
+            liveliness: automatic
+            liveliness_lease_duration:
+              sec: 9223372036
+              nsec: 854775807
+            avoid_ros_namespace_conventions: false
+        type_description_hash: RIHS01_e369d0f05a23ae52508854b66f6aa0437f3449d652e8cbf22d5abe85d020f087
+      message_count: 801
     - topic_metadata:
         name: /motor_torque
         type: std_msgs/msg/Float64
@@ -215,7 +281,7 @@ rosbag2_bagfile_information:
         nanoseconds_since_epoch: 0
       duration:
         nanoseconds: 40000000000
-      message_count: 5649
+      message_count: 6452
   custom_data:
     ucika_ros.source: ucika simulate (offline, no DDS)
     ucika_ros.samples: '801'
@@ -235,12 +301,17 @@ rosbag2_bagfile_information:
     ucika_ros.parameters.body.nose_length: '0.213'
     ucika_ros.parameters.body.area_x: '0.014'
     ucika_ros.parameters.body.area_y: '0.078'
+    ucika_ros.parameters.tail.mass: '0.2'
+    ucika_ros.parameters.tail.height: '0.05'
+    ucika_ros.parameters.tail.crossflow_drag: '1.1'
     ucika_ros.parameters.fin.mass: '0.05'
     ucika_ros.parameters.fin.inertia: '0.0007'
     ucika_ros.parameters.fin.span: '0.17'
     ucika_ros.parameters.fin.half_chord: '0.028'
     ucika_ros.parameters.fin.spring_stiffness: '9.62'
     ucika_ros.parameters.fin.stall_angle: '0.2617993877991494'
+    ucika_ros.parameters.fin.profile_drag: '0.0'
+    ucika_ros.parameters.fin.normal_force_coefficient: '1.2'
     ucika_ros.parameters.fin.damping: '0.0'
     ucika_ros.parameters.motor.amplitude: '0.1308996938995747'
     ucika_ros.parameters.motor.curve_slope: '-0.366'
@@ -258,12 +329,18 @@ rosbag2_bagfile_information:
     ucika_ros.parameters.physics.body_added_mass: 'false'
     ucika_ros.parameters.physics.fin_aspect_ratio: 'false'
     ucika_ros.parameters.physics.lift_stall: 'false'
+    ucika_ros.parameters.physics.fin_plate_model: 'false'
+    ucika_ros.parameters.physics.fin_leading_edge_suction: 'false'
+    ucika_ros.parameters.physics.fin_unsteady_lift: 'false'
+    ucika_ros.parameters.physics.fin_inertia_from_geometry: 'false'
+    ucika_ros.parameters.physics.tail_strips: 'false'
     ucika_ros.parameters.integrator.method: rkf45
     ucika_ros.parameters.integrator.rtol: '0.001'
     ucika_ros.parameters.integrator.atol: 1e-05
     ucika_ros.parameters.integrator.fixed_step: '0.005'
     ucika_ros.parameters.integrator.max_step: '0.05'
     ucika_ros.parameters.scenario.duration: '40.0'
+    ucika_ros.parameters.scenario.ramp_time: '0.0'
     ucika_ros.parameters.scenario.torque: '4.554644808743169'
     ucika_ros.parameters_profile: paper
   ros_distro: jazzy
