@@ -175,3 +175,67 @@ def test_a_world_of_processes_swims_and_shuts_down_within_seconds(
     assert elapsed < 15.0
     for out in outputs:
         assert "ignoring tail_actuation" not in out and "Traceback" not in out, out
+
+
+def test_a_follower_steps_to_the_clock_and_restarts_when_it_goes_back(ros_context, ros_executor, spin_until):
+    from rclpy.node import Node
+    from rclpy.parameter import Parameter
+    from rosgraph_msgs.msg import Clock
+
+    from ucika_ros.bridge import messages
+    from ucika_ros.nodes.fish_sim import FishSim
+
+    (_, spec) = fleet(2)
+    follower = FishSim(
+        context=ros_context,
+        namespace=spec.namespace,
+        parameter_overrides=[Parameter(k, value=v) for k, v in spec.fish_sim_parameters().items()],
+    )
+    source = Node("clock_source", context=ros_context)
+    clock = source.create_publisher(Clock, "/clock", 10)
+    for n in (follower, source):
+        ros_executor.add_node(n)
+    try:
+        assert spin_until(ros_executor, lambda: clock.get_subscription_count() > 0)
+        assert source.count_publishers("/clock") == 1  # the follower publishes none
+        engine = follower.engine
+        for k in range(1, 26):  # the world's clock to 0.5 s
+            clock.publish(messages.clock(k * 20_000_000))
+            spin_until(ros_executor, lambda: False, timeout=0.01)
+        assert spin_until(ros_executor, lambda: engine.t_ns == 500_000_000)
+        spin_until(ros_executor, lambda: False, timeout=0.3)
+        assert engine.t_ns == 500_000_000  # no further: it has no pace of its own
+        assert engine.state[1] == pytest.approx(1.0)  # its own start, 1 m over
+        clock.publish(messages.clock(40_000_000))  # fish1 was reset
+        assert spin_until(ros_executor, lambda: engine.t_ns == 40_000_000)
+    finally:
+        for n in (follower, source):
+            n.destroy_node()
+
+
+def test_each_fish_node_uses_its_own_topics(ros_context):
+    """A namespaced fish's driver and controller: every topic under the fish but the
+    world's (/clock, /diagnostics, /tf)."""
+    from ucika_ros.nodes.heading_controller import HeadingController
+    from ucika_ros.nodes.motor_driver import MotorDriver
+
+    nodes = [
+        MotorDriver(context=ros_context, namespace="fish2"),
+        HeadingController(context=ros_context, namespace="fish2"),
+    ]
+    try:
+        for node in nodes:
+            topics = [
+                name for name, _ in node.get_publisher_names_and_types_by_node(node.get_name(), "/fish2")
+            ]
+            topics += [
+                name for name, _ in node.get_subscriber_names_and_types_by_node(node.get_name(), "/fish2")
+            ]
+            own = [t for t in topics if t not in ("/clock", "/diagnostics", "/rosout", "/parameter_events")]
+            assert own and all(t.startswith("/fish2/") for t in own), topics
+        assert "/fish2/motor_torque" in [
+            n for n, _ in nodes[0].get_subscriber_names_and_types_by_node("motor_driver", "/fish2")
+        ]
+    finally:
+        for node in nodes:
+            node.destroy_node()
