@@ -85,6 +85,9 @@ _OWN = (
      "rate of odom, pose, twist, joint_states, fin_angle, markers and /clock [Hz of sim time]", (0.01, 1e4), False),
     ("real_time_factor", 1.0, "sim seconds per wall second; 0 runs as fast as possible [-]", (0.0, 1e4), False),
     ("publish_clock", True, "publish /clock (sim time) at publish_rate", None, True),
+    ("follow_clock", False,
+     "step to the /clock another fish_sim publishes (one of several fish in one world) instead of "
+     "pacing itself; publishes no /clock then", None, True),
     ("wait_for_actuation", False,
      "wait for tail_actuation from t = 0 instead of starting with the tail at rest", None, True),
     ("start_paused", False, "start paused (resume with ~/pause false)", None, True),
@@ -101,6 +104,16 @@ _OWN = (
 NODE_PARAMETERS = tuple(
     (name, default, node_descriptor(text, *(limits or (None, None)), read_only=read_only))
     for name, default, text, limits, read_only in _OWN
+) + (
+    (
+        "frame_prefix",
+        "",
+        node_descriptor(
+            "prefix of every frame id (as robot_state_publisher's frame_prefix): 'fish1/' gives "
+            "fish1/odom and fish1/base_link, for several fish under one world frame",
+            read_only=True,
+        ),
+    ),
 )
 _MODEL_NAMES = frozenset(s.name for s in PARAMETER_SPECS)
 
@@ -128,7 +141,10 @@ class FishSim(Node):
         model = FishModel(self.params)
         self._declaring = False
         self.power = PowerWindow(float(self._value("power_window")), self.params["body.mass"])
-        self.publish_clock = self._value("publish_clock")
+        self.follow_clock = bool(self._value("follow_clock"))
+        self.publish_clock = self._value("publish_clock") and not self.follow_clock
+        self._clock_target = 0  # the followed /clock [ns]
+        self.frame_prefix = str(self._value("frame_prefix"))
         self._cache = self._message_cache()
         self.engine = SimEngine(
             model,
@@ -159,21 +175,26 @@ class FishSim(Node):
         self.description_pub = self.create_publisher(
             String, "robot_description", LATCHED_QOS, event_callbacks=events
         )
-        self.publish_description()
-        self.tf_pub, self._tf_message = None, None
+        self.tf_pub = self.tf_static_pub = self._tf_message = None
         try:
             from tf2_msgs.msg import TFMessage
         except ImportError:
-            pass  # said once, in the startup line
+            pass  # said once, in the startup line; the recorder writes /tf into bags then
         else:
             self._tf_message = TFMessage
             self.tf_pub = self.create_publisher(
                 TFMessage, "/tf", QoSProfile(depth=100), event_callbacks=events
             )
+            self.tf_static_pub = self.create_publisher(
+                TFMessage, "/tf_static", LATCHED_QOS, event_callbacks=events
+            )
+        self.publish_description()
         # raw: the size and the point count are checked on the CDR bytes before decoding
         self.create_subscription(
             JointTrajectory, "tail_actuation", self.on_actuation_data, QoSProfile(depth=1000), raw=True
         )
+        if self.follow_clock:
+            self.create_subscription(ClockMsg, "/clock", self.on_clock, QoSProfile(depth=10))
         self.create_service(Trigger, "~/reset", self.on_reset)
         self.create_service(SetBool, "~/pause", self.on_pause)
         self.add_post_set_parameters_callback(self._apply_parameters)
@@ -193,10 +214,12 @@ class FishSim(Node):
             f"real_time_factor {f'{rtf:g}' if rtf else '0 (as fast as possible)'}, "
             f"use_sim_time {str(self._value('use_sim_time')).lower()}, "
             + (
-                "/tf odom -> base_link"
+                "/tf and /tf_static (odom -> base_link, the URDF's joints)"
                 if tf
-                else "no /tf: tf2_msgs is not installed (odom -> base_link is odom's pose)"
+                else "no /tf: tf2_msgs is not installed (the recorder writes /tf into bags)"
             )
+            + (f", frame prefix '{self.frame_prefix}'" if self.frame_prefix else "")
+            + (", following /clock" if self.follow_clock else "")
         )
 
     def _warn(self, key: str, text: str, period: float = 2.0) -> None:
@@ -218,16 +241,33 @@ class FishSim(Node):
 
     def _retime(self) -> None:
         """Set the update timer's period to what the engine asks (SimEngine.update_period)."""
-        ns = round(self.engine.update_period() * NS_PER_S)
+        # (a follower steps on each /clock; its timer only catches up after a wait)
+        ns = round((SimEngine.IDLE_PERIOD if self.follow_clock else self.engine.update_period()) * NS_PER_S)
         if ns != self.timer.timer_period_ns:
             self.timer.timer_period_ns = ns
             self.timer.reset()  # the next call is due one new period from now, not the old one
 
     def update(self) -> None:
         try:
-            self.engine.update()
+            if self.follow_clock:
+                self.engine.follow(self._clock_target)
+            else:
+                self.engine.update()
         finally:
             self._retime()
+
+    def on_clock(self, msg: ClockMsg) -> None:
+        """The world's /clock (``follow_clock``): step to it; a clock that jumps back (the
+        source was reset) resets this fish too."""
+        t = messages.stamp_to_ns(msg.clock)
+        if t < 0:
+            return
+        if t < self._clock_target:
+            self.power.clear()
+            self.engine.reset(self.initial_pose)
+            self.get_logger().info(f"/clock went back to {t * 1e-9:.6f} s: reset to the initial pose")
+        self._clock_target = t
+        self.update()
 
     def _message_cache(self) -> messages.TickMessages:
         p = self.params
@@ -236,7 +276,7 @@ class FishSim(Node):
             2.0 * p["body.semi_axis_horizontal"],
             2.0 * p["body.semi_axis_vertical"],
         )
-        cache = messages.TickMessages(self.publish_clock, *dims)
+        cache = messages.TickMessages(self.publish_clock, *dims, frame_prefix=self.frame_prefix)
         if cache.fallback:  # no serialized layout (bridge/serialized.py): the objects
             self.get_logger().info(f"publishing message objects ({cache.fallback})", once=True)
         return cache
@@ -276,8 +316,34 @@ class FishSim(Node):
         self._retime()
 
     def publish_description(self) -> None:
-        """robot_description: the URDF of the current lengths (bridge/urdf.py)."""
-        self.description_pub.publish(String(data=robot_description(self.params)))
+        """robot_description: the URDF of the current lengths (bridge/urdf.py); with tf2_msgs,
+        /tf_static (world -> odom and the URDF's fixed joints, bridge/tf.py)."""
+        from ucika_ros.bridge.tf import static_transforms, urdf_joints
+
+        urdf = robot_description(self.params)
+        self.description_pub.publish(String(data=urdf))
+        self._joints = urdf_joints(urdf)
+        if self.tf_static_pub is not None:
+            static = static_transforms(self._joints, self.engine.t_ns, self.frame_prefix)
+            self.tf_static_pub.publish(
+                self._tf_message(transforms=[messages.transform_stamped(t) for t in static])
+            )
+
+    def _publish_tf(self, t_ns: int, state, sample) -> None:
+        """/tf of a tick: odom -> base_link and every joint of the URDF at joint_states' angles
+        (what robot_state_publisher would publish from them)."""
+        from ucika_ros.bridge.tf import odom_transform, transforms
+
+        theta1 = float(sample[0])
+        theta3 = float(self.engine.model.tail_angles(*sample)[0])
+        positions = {
+            messages.JOINT_NAMES[0]: theta1,
+            messages.JOINT_NAMES[1]: theta3,
+            messages.JOINT_NAMES[2]: float(state[3]),
+        }
+        out = [odom_transform(t_ns, float(state[0]), float(state[1]), float(state[2]), self.frame_prefix)]
+        out += transforms(self._joints, positions, t_ns, self.frame_prefix)
+        self.tf_pub.publish(self._tf_message(transforms=[messages.transform_stamped(t) for t in out]))
 
     # ------------------------------------------------------------------ actuation
     def _too_big(self, points: int | None, size: int | None = None) -> bool:
@@ -324,7 +390,7 @@ class FishSim(Node):
         if warning:
             self.get_logger().warning(warning)
         self._retime()  # a wait may be over
-        if engine.real_time_factor == 0.0 and engine.waiting and engine.can_step():
+        if (self.follow_clock or engine.real_time_factor == 0.0) and engine.waiting and engine.can_step():
             # As fast as possible, go on in this callback (bounded by AFAP_BUDGET, as the
             # timer's): one executor cycle per horizon of the driver less.
             self.update()
@@ -349,7 +415,10 @@ class FishSim(Node):
         for topic, msg in out:
             self.pubs[topic].publish(msg)
         if self.tf_pub is not None and len(out) > 1:  # the state, not the clock alone
-            self.tf_pub.publish(self._tf_message(transforms=[messages.odom_transform(t_ns, state)]))
+            try:
+                self._publish_tf(t_ns, state, sample)
+            except (ArithmeticError, ValueError) as err:
+                self._warn("tf", f"no /tf at t = {engine.sim_time:.6f} s: {err}")
 
     def _publish_clock(self) -> None:
         if self.publish_clock:
