@@ -100,23 +100,29 @@ class MotorCurve:
         return (frequency - self.intercept) / self.slope
 
 
+def _checked_schedule(times: Sequence[float], values: Sequence[float], what: str) -> tuple[tuple, tuple]:
+    """(times, values) of a piecewise-constant schedule of ``what`` as tuples of floats;
+    ValueError unless they pair up, start at t = 0, are finite and the times increase."""
+    times = [float(t) for t in times]
+    values = [float(v) for v in values]
+    plural = "biases" if what == "bias" else f"{what}s"
+    if not times or len(times) != len(values):
+        raise ValueError(f"a {what} schedule needs as many times as {plural}, at least one")
+    if times[0] != 0.0:
+        raise ValueError(f"a {what} schedule starts at t = 0 s, not {times[0]!r}")
+    for i, (t, v) in enumerate(zip(times, values)):
+        if not math.isfinite(t) or not math.isfinite(v):
+            raise ValueError(f"{what} schedule row {i + 1}: time {t!r}, {what} {v!r} must be finite")
+        if i and t <= times[i - 1]:
+            raise ValueError(f"{what} schedule row {i + 1}: time {t!r} s does not increase")
+    return tuple(times), tuple(values)
+
+
 class TorqueSchedule:
     """A piecewise-constant torque command: ``torques[i]`` applies from ``times[i]`` on [s, N m]."""
 
     def __init__(self, times: Sequence[float], torques: Sequence[float]):
-        times = [float(t) for t in times]
-        torques = [float(q) for q in torques]
-        if not times or len(times) != len(torques):
-            raise ValueError("a torque schedule needs as many times as torques, at least one")
-        if times[0] != 0.0:
-            raise ValueError(f"a torque schedule starts at t = 0 s, not {times[0]!r}")
-        for i, (t, q) in enumerate(zip(times, torques)):
-            if not math.isfinite(t) or not math.isfinite(q):
-                raise ValueError(f"torque schedule row {i + 1}: time {t!r}, torque {q!r} must be finite")
-            if i and t <= times[i - 1]:
-                raise ValueError(f"torque schedule row {i + 1}: time {t!r} s does not increase")
-        self.times = tuple(times)
-        self.torques = tuple(torques)
+        self.times, self.torques = _checked_schedule(times, torques, "torque")
 
     @classmethod
     def constant(cls, torque: float) -> "TorqueSchedule":
@@ -129,29 +135,36 @@ class TorqueSchedule:
         return f"TorqueSchedule(times={self.times}, torques={self.torques})"
 
 
-def load_torque_schedule(path: str | Path) -> TorqueSchedule:
-    """Read a torque schedule: a CSV with a header ``time,torque`` (s, N m), one row per change."""
+def _load_schedule_csv(path: str | Path, column: str, unit: str, build):
+    """A piecewise-constant schedule from a CSV with a header ``time,<column>`` (s, unit),
+    one row per change (``#`` lines skipped), as ``build(times, values)``; every problem a
+    one-line ParameterError naming the file and line."""
     path = Path(path)
     try:
         with path.open(newline="") as handle:
             rows = list(csv.reader(handle))
     except OSError as err:
-        raise ParameterError(f"cannot read torque schedule '{path}': {err.strerror}") from None
+        raise ParameterError(f"cannot read {column} schedule '{path}': {err.strerror}") from None
     rows = [r for r in rows if r and not r[0].lstrip().startswith("#")]
-    if not rows or [c.strip() for c in rows[0]] != ["time", "torque"]:
-        raise ParameterError(f"{path}: line 1 must be the header 'time,torque' (s, N m)")
-    times, torques = [], []
+    if not rows or [c.strip() for c in rows[0]] != ["time", column]:
+        raise ParameterError(f"{path}: line 1 must be the header 'time,{column}' (s, {unit})")
+    times, values = [], []
     for number, row in enumerate(rows[1:], start=2):
         try:
-            t, q = (float(c) for c in row)
+            t, v = (float(c) for c in row)
         except ValueError:
             raise ParameterError(f"{path}: line {number}: expected two numbers, got {row!r}") from None
         times.append(t)
-        torques.append(q)
+        values.append(v)
     try:
-        return TorqueSchedule(times, torques)
+        return build(times, values)
     except ValueError as err:
         raise ParameterError(f"{path}: {err}") from None
+
+
+def load_torque_schedule(path: str | Path) -> TorqueSchedule:
+    """Read a torque schedule: a CSV with a header ``time,torque`` (s, N m), one row per change."""
+    return _load_schedule_csv(path, "torque", "N m", TorqueSchedule)
 
 
 class BiasSchedule:
@@ -159,19 +172,7 @@ class BiasSchedule:
     ``times[i]`` [s] on; the actuation ramps to it at the bias rate limit."""
 
     def __init__(self, times: Sequence[float], biases: Sequence[float]):
-        times = [float(t) for t in times]
-        biases = [float(b) for b in biases]
-        if not times or len(times) != len(biases):
-            raise ValueError("a bias schedule needs as many times as biases, at least one")
-        if times[0] != 0.0:
-            raise ValueError(f"a bias schedule starts at t = 0 s, not {times[0]!r}")
-        for i, (t, b) in enumerate(zip(times, biases)):
-            if not math.isfinite(t) or not math.isfinite(b):
-                raise ValueError(f"bias schedule row {i + 1}: time {t!r}, bias {b!r} must be finite")
-            if i and t <= times[i - 1]:
-                raise ValueError(f"bias schedule row {i + 1}: time {t!r} s does not increase")
-        self.times = tuple(times)
-        self.biases = tuple(biases)
+        self.times, self.biases = _checked_schedule(times, biases, "bias")
 
     @classmethod
     def constant(cls, bias: float) -> "BiasSchedule":
@@ -196,27 +197,7 @@ class BiasSchedule:
 
 def load_bias_schedule(path: str | Path) -> BiasSchedule:
     """Read a bias schedule: a CSV with a header ``time,bias`` (s, rad), one row per change."""
-    path = Path(path)
-    try:
-        with path.open(newline="") as handle:
-            rows = list(csv.reader(handle))
-    except OSError as err:
-        raise ParameterError(f"cannot read bias schedule '{path}': {err.strerror}") from None
-    rows = [r for r in rows if r and not r[0].lstrip().startswith("#")]
-    if not rows or [c.strip() for c in rows[0]] != ["time", "bias"]:
-        raise ParameterError(f"{path}: line 1 must be the header 'time,bias' (s, rad)")
-    times, biases = [], []
-    for number, row in enumerate(rows[1:], start=2):
-        try:
-            t, b = (float(c) for c in row)
-        except ValueError:
-            raise ParameterError(f"{path}: line {number}: expected two numbers, got {row!r}") from None
-        times.append(t)
-        biases.append(b)
-    try:
-        return BiasSchedule(times, biases)
-    except ValueError as err:
-        raise ParameterError(f"{path}: {err}") from None
+    return _load_schedule_csv(path, "bias", "rad", BiasSchedule)
 
 
 @jit
