@@ -175,3 +175,33 @@ def test_serialized_trajectories_refuse_what_joint_trajectory_refuses():
         serialized(0, [0, 1, 2], [(0.0, 0.0, 0.0)] * 2)
     big = serialized(0, list(range(5)), [(0.0, 0.0, 0.0)] * 5)  # beyond max_points: the object
     assert not isinstance(big, bytes) and len(big.points) == 5
+
+
+def test_a_sentinel_copied_into_padding_does_not_shorten_the_message(monkeypatch):
+    # The serializer leaves padding uninitialised: it can hold a field's bytes, here those
+    # of the last point's time_from_start.nanosec in the 4 padding bytes before the first
+    # point's positions (after the points' count). The length is still the message's.
+    from ucika_ros.bridge import serialized
+
+    n = 3
+    msg = messages.joint_trajectory(0, [1_000_000 * (k + 1) for k in range(n)], [(0.1, 0.2, 0.3)] * n)
+    msg.points[-1].time_from_start.nanosec = 123_456_789
+    data = bytes(serialize_message(msg))
+    pattern = (123_456_789).to_bytes(4, "little")
+    true_end = data.rfind(pattern) + 4
+    assert deserialize_message(data[:true_end], type(msg)) == msg
+
+    def decodes_unchanged(at):  # bytes the decoder skips: padding
+        planted = data[:at] + pattern + data[at + 4 :]
+        try:
+            return deserialize_message(planted, type(msg)) == msg
+        except Exception:  # noqa: BLE001 - a length or count changed
+            return False
+
+    padding = next(at for at in range(4, true_end - 8, 4) if decodes_unchanged(at))
+    planted = data[:padding] + pattern + data[padding + 4 :]
+    assert planted.find(pattern) == padding < true_end - 4
+    # found from the fields' ends, not by _decoded_length's search from the end (one decoding
+    # per byte: 0.4 s for a trajectory of 45 points, at random start-ups before)
+    monkeypatch.setattr(serialized, "_decoded_length", lambda *a: pytest.fail("searched from the end"))
+    assert serialized._message_length(planted, type(msg), [pattern]) == true_end

@@ -101,3 +101,33 @@ def test_polynomial_representation_matches_exact_solution():
     # Beyond the fitted range it falls back to the exact solution.
     beyond = poly.limit * 1.5
     assert poly.evaluate(beyond, 0.0, 0.0)[0] == link.solve(beyond).theta3
+
+
+def test_linkage_amplitudes_kept_on_disk_are_the_computed_ones(tmp_path, monkeypatch):
+    # reproduce keeps the 4000 solutions' maxima next to the compiled model: read back, every
+    # bit is the computation's; a damaged file is computed again; another geometry is its own.
+    from ucika_ros.analysis import reproduce
+    from ucika_ros.model import jit
+
+    monkeypatch.setattr(jit, "cache_dir", lambda: tmp_path)
+    reproduce._stored_amplitudes.cache_clear()
+    link = TailLinkage.from_parameters(PARAMS)
+    key = (link.ob, link.oc, link.de, link.ec, link.cf, link.mo, link.solution)
+    computed = dict(reproduce._linkage_amplitudes(key, float(PARAMS["motor.amplitude"]), 1.0, 4000))
+    try:
+        assert linkage_amplitudes(PARAMS, frequency=1.0) == computed
+        (stored,) = (tmp_path / "linkage_amplitudes").glob("*.json")
+        reproduce._stored_amplitudes.cache_clear()
+        monkeypatch.setattr(reproduce, "_linkage_amplitudes", lambda *a: pytest.fail("computed again"))
+        read = linkage_amplitudes(PARAMS, frequency=1.0)
+        assert read == computed and all(type(v) is float for v in read.values())
+        monkeypatch.undo()
+        monkeypatch.setattr(jit, "cache_dir", lambda: tmp_path)
+        stored.write_text('[["theta1", ')
+        reproduce._stored_amplitudes.cache_clear()
+        assert linkage_amplitudes(PARAMS, frequency=1.0) == computed
+        other = linkage_amplitudes(PARAMS.replace({"linkage.oc": PARAMS["linkage.oc"] * 1.01}), frequency=1.0)
+        assert other["theta3"] != computed["theta3"]
+        assert len(list((tmp_path / "linkage_amplitudes").glob("*.json"))) == 2
+    finally:
+        reproduce._stored_amplitudes.cache_clear()

@@ -104,10 +104,45 @@ def linkage_amplitudes(params: Parameters, frequency: float, samples: int = 4000
     linkage = TailLinkage.from_parameters(params)
     # Profiles side by side share the linkage: its 4000 exact solutions are computed once.
     key = (linkage.ob, linkage.oc, linkage.de, linkage.ec, linkage.cf, linkage.mo, linkage.solution)
-    return dict(_linkage_amplitudes(key, float(params["motor.amplitude"]), float(frequency), samples))
+    return dict(_stored_amplitudes(key, float(params["motor.amplitude"]), float(frequency), samples))
 
 
 @functools.lru_cache(maxsize=32)
+def _stored_amplitudes(key: tuple, a: float, frequency: float, samples: int) -> tuple:
+    """_linkage_amplitudes, kept on disk next to the compiled model (model.jit.cache_dir): the
+    4000 solutions cost ~0.3 s, which `ucika run` and `ucika reproduce` would pay at each
+    start for the same geometry. The file is named by the arguments and a hash of the model's
+    sources and of this file, so an edit of either computes it again; its numbers are the
+    computed ones (JSON keeps every bit of a float)."""
+    import hashlib
+    import json
+    import os
+    from pathlib import Path
+
+    from ..model.jit import cache_dir, source_fingerprint
+
+    directory = cache_dir()
+    if directory is None:
+        return _linkage_amplitudes(key, a, frequency, samples)
+    digest = hashlib.sha256(
+        repr((key, a, frequency, samples, source_fingerprint())).encode() + Path(__file__).read_bytes()
+    ).hexdigest()[:32]
+    path = directory / "linkage_amplitudes" / f"{digest}.json"
+    try:
+        return tuple((str(name), float(value)) for name, value in json.loads(path.read_text()))
+    except (OSError, ValueError, TypeError):
+        pass
+    values = _linkage_amplitudes(key, a, frequency, samples)
+    try:
+        path.parent.mkdir(parents=True, exist_ok=True)
+        staged = path.with_name(f"{path.name}.{os.getpid()}.tmp")
+        staged.write_text(json.dumps(values))
+        os.replace(staged, path)  # whole or not at all, whichever process writes last
+    except OSError:
+        pass
+    return values
+
+
 def _linkage_amplitudes(key: tuple, a: float, frequency: float, samples: int) -> tuple:
     linkage = TailLinkage(*key[:6], solution=key[6])
     omega = 2.0 * math.pi * frequency

@@ -146,14 +146,22 @@ def _message_length(data: bytes, msg_type: type, patterns: Sequence[bytes]) -> i
     ``effort``), _decoded_length's search from the end."""
     from rclpy.serialization import deserialize_message
 
-    ends = [at + len(p) for p in patterns for at in (data.find(p),) if at >= 0]
-    if ends:
-        end = max(ends)
-        try:
-            if deserialize_message(data[:end], msg_type) == deserialize_message(data, msg_type):
-                return end
-        except Exception:  # noqa: BLE001 - the message goes on after its last field
-            pass
+    # Every pattern lies in the message, so the largest end of their first occurrences is at
+    # most the message's end. A sentinel's bytes can also lie in uninitialised padding before
+    # its field (then that end falls short) or after the message: the ends of all
+    # occurrences from there on are tried in increasing order, and the first prefix that
+    # decodes to the whole message is the message (a shorter one cuts its last field).
+    firsts = [at + len(p) for p in patterns for at in (data.find(p),) if at >= 0]
+    if firsts:
+        start = max(firsts)
+        ends = sorted({at + len(p) for p in patterns for at in _occurrences(data, p) if at + len(p) >= start})
+        whole = deserialize_message(data, msg_type)
+        for end in ends[:8]:
+            try:
+                if deserialize_message(data[:end], msg_type) == whole:
+                    return end
+            except Exception:  # noqa: BLE001 - the message goes on after this end
+                continue
     return _decoded_length(data, msg_type)
 
 

@@ -20,13 +20,12 @@ drive it with a fake clock (test/test_engine.py).
 
 from __future__ import annotations
 
-import functools
 import math
 import time
 from typing import Callable, Iterable, Sequence
 
-from ucika_ros.model import warm_up
 from ucika_ros.model.drivers import STEPS_BEYOND_POLYNOMIAL, STEPS_NON_FINITE
+from ucika_ros.model.simulate import warm_up_stepping
 
 from .actuation import (
     REST,
@@ -46,9 +45,16 @@ def _nothing(*args) -> None:
     pass
 
 
-#: Compile (or load from numba's disk cache) the model's code once per process, when the
-#: first engine is made: a first compilation takes seconds, far beyond an update's budget.
-_compile_once = functools.cache(warm_up)
+_warmed: list = []
+
+
+def _compile_once(model) -> None:
+    """Compile (or load from numba's disk cache) the stepping code once per process, on the
+    first engine's model: a first compilation takes seconds, far beyond an update's budget.
+    Only what an engine runs (model.warm_up_stepping), not the offline drivers."""
+    if not _warmed:
+        warm_up_stepping(model)
+        _warmed.append(True)
 
 
 class SimEngine:
@@ -92,7 +98,7 @@ class SimEngine:
         on_status: Callable[[], None] = _nothing,
         on_failure: Callable[[str], None] = _nothing,
     ):
-        _compile_once()
+        _compile_once(model)
         self.model = model
         self.dt_ns = max(1, int(fixed_step_ns))
         self.publish_period_ns = max(1, int(publish_period_ns))

@@ -47,6 +47,7 @@ _LAZY = {
     "simulate": "simulate",
     "simulate_batch": "simulate",
     "warm_up": "simulate",
+    "warm_up_stepping": "simulate",
 }
 
 __all__ = [
@@ -81,6 +82,7 @@ __all__ = [
     "simulate",
     "simulate_batch",
     "warm_up",
+    "warm_up_stepping",
 ]
 
 

@@ -2,7 +2,7 @@
 
 The top of the model's stack: ``simulate`` and ``simulate_batch`` run FishModel's System on
 the compiled drivers (drivers.fish) and return ``SimResult`` (with its power budget,
-power.py); ``warm_up`` compiles every entry point once.
+power.py); ``warm_up`` compiles every entry point once, ``warm_up_stepping`` those a node's engine uses.
 """
 
 from __future__ import annotations
@@ -23,7 +23,7 @@ from .motor import DEFAULT_BIAS_RATE, BiasSchedule, PhaseActuation, TorqueSchedu
 from .parameters import ParameterError, Parameters
 from .power import PowerSeries, PowerSummary, power_series, summarize_power
 
-__all__ = ["SimResult", "simulate", "simulate_batch", "warm_up"]
+__all__ = ["SimResult", "simulate", "simulate_batch", "warm_up", "warm_up_stepping"]
 
 
 def _power_field(name: str, doc: str) -> property:
@@ -378,8 +378,8 @@ def _integrate(system: System, y0, t_out, params: Parameters, method: str):
 
 def warm_up() -> float:
     """Compile (or load from the disk cache) every compiled entry point the package uses, on
-    a tiny run: a process that starts nodes or runs many short jobs pays it once, up front.
-    Returns the wall seconds it took."""
+    a tiny run: a process that runs many short jobs pays it once, up front. Returns the wall
+    seconds it took."""
     start = time.perf_counter()
     params = Parameters.defaults()
     result = simulate(params, duration=0.05)
@@ -387,7 +387,17 @@ def warm_up() -> float:
     simulate_batch([params], duration=0.05)
     simulate_batch([params], duration=0.05, method="rkf45_fixed")
     power_series(result)
-    model = FishModel(params)
+    warm_up_stepping(FishModel(params))
+    return time.perf_counter() - start
+
+
+def warm_up_stepping(model: FishModel | None = None) -> float:
+    """Compile (or load from the disk cache) only what stepping a model tick by tick uses
+    (FishModel.step, steps_on_trajectory, tick_quantities: the node's engine), on ``model``
+    (default: the paper's parameter set) without changing it. Loading only these keeps a
+    node's start-up to the code it runs. Returns the wall seconds it took."""
+    start = time.perf_counter()
+    model = FishModel(Parameters.defaults()) if model is None else model
     model.step(model.initial_state(), 0.0, 0.005, lambda t: (0.0, 0.0, 0.0))
     times = np.array([0, 10_000_000], dtype=np.int64)
     model.steps_on_trajectory(model.initial_state(), 0, 5_000_000, 1, times, np.zeros((2, 3)), False)
