@@ -237,3 +237,69 @@ def test_unchunked_file_like_rosbag2_fastwrite(tmp_path):
     report = repair(path)
     assert report.messages == 10
     assert open_bag(report.output).message_count == 10
+
+
+def test_decoded_messages_are_mcap_ros2s_whatever_their_layout(tmp_path):
+    # Bag.decoded builds the messages of a topic's first layout from numpy columns: each
+    # equals mcap_ros2's decoding of its bytes, of the same classes, in the bag's order,
+    # also across blocks (reader._DECODE_BLOCK) and where a message changes layout (a
+    # longer frame_id, a second joint): those go through mcap_ros2 itself.
+    from ucika_ros.bag import reader
+    from ucika_ros.bag.codec import encode
+    from ucika_ros.bag.columns import MessageBuilder
+
+    def odom(i, frame="odom"):
+        return encode(
+            ODOM,
+            {
+                "header": {"stamp": {"sec": i, "nanosec": 7 * i}, "frame_id": frame},
+                "pose": {"pose": {"position": {"x": 0.5 * i - 3.0, "y": -(2.0**-40) * i}}},
+                "twist": {"covariance": [float(k) * i for k in range(36)]},
+            },
+        )
+
+    def joints(i, names=("a",)):
+        return encode(JOINT, {"name": list(names), "position": [0.1 * i] * len(names), "effort": []})
+
+    odd = {7, 1500, 2047, 2048}
+    with BagWriter(tmp_path / "b", chunk_size=20_000) as writer:
+        for i in range(2500):
+            writer.write("/odom", ODOM, odom(i, "world" if i in odd else "odom"), 2 * i)
+            writer.write("/fin_angle", JOINT, joints(i, ("a", "b") if i in odd else ("a",)), 2 * i + 1)
+    bag = open_bag(tmp_path / "b")
+    slow = {topic: bag.decoder(topic) for topic in bag.topics}
+    pairs = list(bag.decoded())
+    assert len(pairs) == 5000 and [raw.log_time for raw, _ in pairs] == list(range(5000))
+    for raw, msg in pairs:
+        expected = slow[raw.topic](raw.data)
+        assert type(msg) is type(expected) and msg == expected
+        assert type(msg.header.stamp) is type(expected.header.stamp)
+    assert pairs[2 * 7][1].header.frame_id == "world" and pairs[2 * 8][1].header.frame_id == "odom"
+    assert pairs[2 * 1500 + 1][1].name == ["a", "b"] and pairs[2 * 1501 + 1][1].name == ["a"]
+    assert pairs[2 * 9][1].twist.covariance[35] == 35.0 * 9
+    # a built message is a new object: changing one leaves the others (and their lists) alone
+    pairs[0][1].twist.covariance[0] = 99.0
+    assert pairs[2][1].twist.covariance[0] == 0.0 and next(bag.decoded("/odom"))[1].twist.covariance[0] == 0.0
+    assert reader._DECODE_BLOCK < 5000  # the bag spans blocks
+    for topic in bag.topics:  # and the fast path is the one taken
+        first = next(bag.messages(topic))
+        assert isinstance(
+            reader._builder_for(bag.topics[topic], first, slow[topic](first.data)), MessageBuilder
+        )
+
+
+def test_an_undecodable_message_is_raised_where_it_lies(tmp_path):
+    # decoding a block at a time does not lose the messages before a bad one
+    with BagWriter(tmp_path / "x") as writer:
+        for i in range(5):
+            writer.write("/odom", ODOM, odom_cdr(i), 2 * i)
+            writer.write("/fin_angle", JOINT, joint_cdr(i), 2 * i + 1)
+        writer.write("/odom", ODOM, b"\x00\x01\x00\x00\x01", 20)
+        writer.write("/fin_angle", JOINT, joint_cdr(9), 21)
+    got = []
+    with pytest.raises(
+        BagError, match=r"at log time 0.000000020 s cannot be decoded as nav_msgs/msg/Odometry"
+    ):
+        for raw, msg in open_bag(tmp_path / "x").decoded():
+            got.append(raw.log_time)
+    assert got == list(range(10))

@@ -234,3 +234,74 @@ def read_columns(bag, topic: str, names: Iterable[str], block: int = 4096) -> tu
             parts[name].append(out[name])
     log_times = np.concatenate(times) if times else np.zeros(0, dtype=np.int64)
     return log_times, {name: np.concatenate(v) if v else np.zeros(0) for name, v in parts.items()}
+
+
+class MessageBuilder:
+    """``mcap_ros2``'s message objects for many messages of one :class:`FixedLayout`: the
+    numbers read a block at a time through the layout's numpy views, each object built by
+    a function generated for the layout (straight-line attribute assignments, no walk of
+    the definition per message). The objects are of the classes, and their sequences of
+    the containers, that ``mcap_ros2`` gives for the first message ``decoded``; each
+    compares equal to what ``mcap_ros2`` decodes from the same bytes."""
+
+    def __init__(self, type_name: str, definition: str, data: bytes, decoded: Any):
+        self.layout = FixedLayout(type_name, definition, data, decoded)
+        numeric = [k for k, (_, spec) in enumerate(self.layout.columns) if isinstance(spec, tuple)]
+        self._numeric = numeric
+        row_of = {k: j for j, k in enumerate(numeric)}
+        names: dict[str, Any] = {}
+        lines: list[str] = []
+        leaves = iter(range(len(self.layout.columns)))
+
+        def bind(value: Any) -> str:
+            name = f"_k{len(names)}"
+            names[name] = value
+            return name
+
+        def expression(obj: Any) -> str:
+            if hasattr(obj, "__slots__") and not isinstance(obj, (str, bytes, bytearray)):
+                var = f"_m{len(lines)}"
+                lines.append(f"{var} = {bind(type(obj))}()")
+                for slot in obj.__slots__:
+                    lines.append(f"{var}.{slot} = {expression(getattr(obj, slot))}")
+                return var
+            if type(obj) is list:
+                return "[" + "".join(f"{expression(v)}, " for v in obj) + "]"
+            if type(obj) is bytes:
+                return "bytes((" + "".join(f"{expression(v)}, " for v in obj) + "))"
+            if isinstance(obj, (list, tuple, bytes, bytearray, memoryview)) or hasattr(obj, "shape"):
+                raise NotFixed(f"a sequence of type {type(obj).__name__}")
+            k = next(leaves)
+            spec = self.layout.columns[k][1]
+            return f"_r[{row_of[k]}]" if k in row_of else bind(spec)
+
+        root = expression(decoded)
+        if next(leaves, None) is not None:
+            raise NotFixed("the fields do not follow the layout's columns")
+        body = "".join(f"    {line}\n" for line in lines)
+        source = f"def _build(_r):\n{body}    return {root}\n"
+        namespace = dict(names)
+        exec(compile(source, f"<ucika_ros.bag.columns: {type_name}>", "exec"), namespace)
+        self._build = namespace["_build"]
+        if self._build(self._rows(np.frombuffer(data, dtype=np.uint8).reshape(1, -1))[0]) != decoded:
+            raise NotFixed("the built message differs from the decoded one")
+
+    def _rows(self, rows: np.ndarray) -> list:
+        columns = self.layout.decode(np.ascontiguousarray(rows))
+        numbers = [columns[k].tolist() for k in self._numeric]
+        return list(zip(*numbers)) if numbers else [()] * len(rows)
+
+    def build(self, datas: list[bytes]) -> list:
+        """The message objects of ``datas`` (CDR bytes), None where a message does not have
+        the layout (another length or other strings and sequence lengths)."""
+        out: list = [None] * len(datas)
+        size = self.layout.size
+        index = [i for i, data in enumerate(datas) if len(data) == size]
+        if not index:
+            return out
+        rows = stack((datas[i] for i in index), size)
+        match = self.layout.matches(rows)
+        build = self._build
+        for i, row in zip(np.flatnonzero(match).tolist(), self._rows(rows[match])):
+            out[index[i]] = build(row)
+        return out

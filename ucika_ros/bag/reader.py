@@ -951,20 +951,95 @@ class Bag:
         return decoder
 
     def decoded(self, topics: Iterable[str] | str | None = None) -> Iterator[tuple[BagMessage, Any]]:
-        """(raw message, decoded message) pairs; decoding failures are BagErrors."""
+        """(raw message, decoded message) pairs in the bag's order; decoding failures are
+        BagErrors. The messages are ``mcap_ros2``'s objects (attribute access, field order
+        kept, ``==`` by value). A topic's messages of its first message's layout (the usual
+        case: the same strings and sequence lengths throughout) are decoded a block at a
+        time by ``columns.FixedLayout`` (one numpy view per field) and built by a
+        constructor made for that layout (columns.MessageBuilder): the same objects, as fast
+        as the bytes can be read; any other message by ``mcap_ros2``'s decoder."""
+        import itertools
+
         decoders: dict[str, Any] = {}
-        for raw in self.messages(topics):
-            decode = decoders.get(raw.topic)
-            if decode is None:
-                decode = decoders[raw.topic] = self.decoder(raw.topic)
-            try:
-                msg = decode(raw.data)
-            except Exception as err:
-                raise BagError(
-                    f"a message on '{raw.topic}' at log time {raw.log_time_s:.9f} s "
-                    f"cannot be decoded as {raw.type} ({type(err).__name__})"
-                ) from None
-            yield raw, msg
+        builders: dict[str, Any] = {}
+        stream = self.messages(topics)
+        while True:
+            block = list(itertools.islice(stream, _DECODE_BLOCK))
+            if not block:
+                return
+            out: list[Any] = [None] * len(block)
+            by_topic: dict[str, list[int]] = {}
+            for i, raw in enumerate(block):
+                by_topic.setdefault(raw.topic, []).append(i)
+            for topic, where in by_topic.items():
+                decode = decoders.get(topic)
+                if decode is None:
+                    try:
+                        decode = self.decoder(topic)
+                    except BagError as err:  # no usable definition: raised at its first message
+                        decode = err
+                    decoders[topic] = decode
+                if isinstance(decode, BagError):
+                    for i in where:
+                        out[i] = _Undecodable(decode)
+                    continue
+                if topic not in builders:
+                    first = block[where[0]]
+                    out[where[0]] = msg = _decode_one(decode, first)
+                    builders[topic] = (
+                        None
+                        if isinstance(msg, _Undecodable)
+                        else _builder_for(self.topics[topic], first, msg)
+                    )
+                builder = builders[topic]
+                if builder is not None:
+                    built = builder.build([block[i].data for i in where])
+                    for i, msg in zip(where, built):
+                        if msg is not None and out[i] is None:
+                            out[i] = msg
+                for i in where:
+                    if out[i] is None:
+                        out[i] = _decode_one(decode, block[i])
+            for raw, msg in zip(block, out):
+                if isinstance(msg, _Undecodable):  # raised where it lies: the messages before it are given
+                    raise msg.error
+                yield raw, msg
+
+
+#: Messages decoded at once by Bag.decoded (a block's raw bytes are held together).
+_DECODE_BLOCK = 1024
+
+
+class _Undecodable:
+    """A message that could not be decoded: its BagError, raised when the reader reaches it."""
+
+    def __init__(self, error: BagError):
+        self.error = error
+
+
+def _decode_one(decode, raw: BagMessage) -> Any:
+    try:
+        return decode(raw.data)
+    except Exception as err:
+        return _Undecodable(
+            BagError(
+                f"a message on '{raw.topic}' at log time {raw.log_time_s:.9f} s "
+                f"cannot be decoded as {raw.type} ({type(err).__name__})"
+            )
+        )
+
+
+def _builder_for(info: TopicInfo, raw: BagMessage, decoded: Any):
+    """A columns.MessageBuilder of the topic's layout, from its first message (None: the
+    topic is decoded message by message)."""
+    if not info.definition or info.schema_encoding != "ros2msg":
+        return None
+    from ucika_ros.bag.columns import MessageBuilder, NotFixed
+
+    try:
+        return MessageBuilder(info.type, info.definition, raw.data, decoded)
+    except (NotFixed, AttributeError, TypeError, ValueError, KeyError, IndexError, SyntaxError):
+        return None
 
 
 def _parse_scalar(text: str) -> Any:
