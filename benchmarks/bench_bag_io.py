@@ -10,12 +10,20 @@ Rows (best of --repeat each, baseline and measurement alternating):
 * write: ``bag.offline.write_sim_result`` of a run of about --messages messages, in
   messages/s, against the ``mcap`` writer alone (same chunk size and compression) writing as
   many messages cycled from the first 1000 ticks of that bag. Target: >= 100 000 msg/s.
+* simulate160: the same at 160 s (56 169 messages), best of min(--repeat, 2).
 * export: ``bag.export.export_csv`` of /odom of a 160 s bag (8001 rows), against rosbags'
   ``AnyReader`` reading and deserialising the same topic. Target: <= 1.5x.
+* decoded: ``Bag.decoded`` (what compare and fit read) of /odom, /joint_states and
+  /fin_angle of that bag, against rosbags' ``AnyReader`` reading and deserialising the same
+  topics. Target: <= 1.0x.
 * help: ``ucika --help`` as a process, against ``python -c pass`` (the interpreter's own
   start). Target: < 0.25 s.
 * run: ``ucika run --duration 40`` as a process (recording, as a user runs it), against the
   graph's own wall time that it prints. Target: < 2.0 s on an idle machine.
+
+``--baseline-tree DIR`` (another commit's files, e.g. from ``git archive``) measures every
+row on this tree and on DIR, each in a process of its own, row by row alternating, and
+prints each row's figure on both (``--tree`` measures one other tree alone).
 
 The machine's load is printed with the table: on a shared machine compare the ratios.
 """
@@ -34,11 +42,13 @@ import time
 from pathlib import Path
 
 ROOT = Path(__file__).resolve().parents[1]
+#: The tree measured (--tree; default this one): first on the path of every process and import.
+TREE = ROOT
 
 
 def _env() -> dict:
     env = dict(os.environ)
-    env["PYTHONPATH"] = str(ROOT) + os.pathsep + env.get("PYTHONPATH", "")
+    env["PYTHONPATH"] = str(TREE) + os.pathsep + env.get("PYTHONPATH", "")
     return env
 
 
@@ -63,19 +73,31 @@ print(run_summary(simulate(params, duration=args.duration, output_rate=args.rate
 """
 
 
-def row_simulate(tmp: Path, repeat: int) -> dict:
+def row_simulate(tmp: Path, repeat: int, duration: int = 40) -> dict:
     py = sys.executable
+    d = str(duration)
     bag_s, nobag_s = float("inf"), float("inf")
     for k in range(repeat):
-        shutil.rmtree(tmp / "sim40", ignore_errors=True)
+        shutil.rmtree(tmp / f"sim{d}", ignore_errors=True)
         bag_s = min(
             bag_s,
-            _wall([py, "-m", "ucika_ros.cli", "simulate", "--duration", "40", "--bag", "sim40"], tmp)[0],
+            _wall([py, "-m", "ucika_ros.cli", "simulate", "--duration", d, "--bag", f"sim{d}"], tmp)[0],
         )
-        nobag_s = min(
-            nobag_s, _wall([py, "-c", NO_BAG, "simulate", "--duration", "40", "--bag", "x"], tmp)[0]
-        )
-    return {"simulate_bag_s": bag_s, "simulate_nobag_s": nobag_s, "simulate_extra_s": bag_s - nobag_s}
+        nobag_s = min(nobag_s, _wall([py, "-c", NO_BAG, "simulate", "--duration", d, "--bag", "x"], tmp)[0])
+    messages = None
+    try:
+        from ucika_ros.bag import open_bag
+
+        messages = open_bag(tmp / f"sim{d}").message_count
+    except Exception:  # noqa: BLE001 - a tree whose simulate writes no bag there
+        pass
+    key = "simulate" if duration == 40 else f"simulate{d}"
+    return {
+        f"{key}_bag_s": bag_s,
+        f"{key}_nobag_s": nobag_s,
+        f"{key}_extra_s": bag_s - nobag_s,
+        f"{key}_messages": messages,
+    }
 
 
 def row_write(tmp: Path, repeat: int, messages: int) -> dict:
@@ -148,12 +170,8 @@ def row_export(tmp: Path, repeat: int) -> dict:
 
     from ucika_ros.bag import open_bag
     from ucika_ros.bag.export import export_csv
-    from ucika_ros.bag.offline import write_sim_result
-    from ucika_ros.model import load_parameters, simulate
 
-    path = tmp / "b160"
-    if not path.exists():
-        write_sim_result(simulate(load_parameters(), duration=160.0, output_rate=50.0), path)
+    path = _bag160(tmp)
     ours, theirs, rows = float("inf"), float("inf"), 0
     for _ in range(repeat):
         t0 = time.perf_counter()
@@ -171,10 +189,53 @@ def row_export(tmp: Path, repeat: int) -> dict:
     return {"export_rows": rows, "export_s": ours, "rosbags_s": theirs, "export_ratio": ours / theirs}
 
 
+DECODED_TOPICS = ("/odom", "/joint_states", "/fin_angle")
+
+
+def row_decoded(tmp: Path, repeat: int) -> dict:
+    """Bag.decoded of the state topics of a 160 s bag (what compare and fit read) against
+    rosbags' AnyReader reading and deserialising the same topics."""
+    from rosbags.highlevel import AnyReader
+
+    from ucika_ros.bag import open_bag
+
+    path = _bag160(tmp)
+    ours, theirs, count = float("inf"), float("inf"), 0
+    for _ in range(repeat):
+        t0 = time.perf_counter()
+        count = sum(1 for _ in open_bag(path).decoded(DECODED_TOPICS))
+        ours = min(ours, time.perf_counter() - t0)
+        t0 = time.perf_counter()
+        with AnyReader([path]) as reader:
+            connections = [c for c in reader.connections if c.topic in DECODED_TOPICS]
+            n = 0
+            for connection, _, raw in reader.messages(connections=connections):
+                reader.deserialize(raw, connection.msgtype)
+                n += 1
+        theirs = min(theirs, time.perf_counter() - t0)
+        assert n == count, (n, count)
+    return {
+        "decoded_messages": count,
+        "decoded_s": ours,
+        "decoded_rosbags_s": theirs,
+        "decoded_ratio": ours / theirs,
+    }
+
+
+def _bag160(tmp: Path) -> Path:
+    from ucika_ros.bag.offline import write_sim_result
+    from ucika_ros.model import load_parameters, simulate
+
+    path = tmp / "b160"
+    if not path.exists():
+        write_sim_result(simulate(load_parameters(), duration=160.0, output_rate=50.0), path)
+    return path
+
+
 def row_help(tmp: Path, repeat: int) -> dict:
     ucika = [sys.executable, "-m", "ucika_ros.cli"]
     script = shutil.which("ucika")
-    if script:
+    if script and TREE == ROOT:  # the installed script runs this tree's code only
         ucika = [script]
     helps, bare = float("inf"), float("inf")
     for _ in range(max(repeat, 5)):
@@ -225,6 +286,18 @@ def table(r: dict) -> str:
                 extra <= 1.0,
             )
         )
+    if "simulate160_bag_s" in r:
+        extra = r["simulate160_extra_s"]
+        rows.append(
+            (
+                f"`ucika simulate --duration 160 --bag` ({r['simulate160_messages']} messages)",
+                f"{r['simulate160_bag_s']:.2f} s",
+                f"{r['simulate160_nobag_s']:.2f} s without the bag",
+                f"+{extra:.2f} s",
+                "(the issue: ~0.4 s of writing)",
+                extra <= 1.0,
+            )
+        )
     if "write_s" in r:
         rate = r["write_msg_per_s"]
         rows.append(
@@ -246,6 +319,17 @@ def table(r: dict) -> str:
                 f"{r['export_ratio']:.2f}x",
                 "<= 1.5x",
                 r["export_ratio"] <= 1.5,
+            )
+        )
+    if "decoded_s" in r:
+        rows.append(
+            (
+                f"`Bag.decoded` {', '.join(DECODED_TOPICS)}, {r['decoded_messages']} messages",
+                f"{r['decoded_s']:.2f} s",
+                f"{r['decoded_rosbags_s']:.2f} s rosbags read + deserialise",
+                f"{r['decoded_ratio']:.2f}x",
+                "<= 1.0x",
+                r["decoded_ratio"] <= 1.0,
             )
         )
     if "help_s" in r:
@@ -280,29 +364,118 @@ def table(r: dict) -> str:
     return head + "\n" + body
 
 
-def main(argv=None) -> int:
-    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--repeat", type=int, default=3)
-    parser.add_argument("--messages", type=int, default=1_000_000)
-    parser.add_argument("--only", default="simulate,write,export,help,run")
-    parser.add_argument("--json", metavar="FILE")
-    args = parser.parse_args(argv)
-    wanted = set(args.only.split(","))
-    before = machine()
+ROWS = ("help", "simulate", "simulate160", "export", "decoded", "write", "run")
+#: Per row, the figure compared with the baseline tree (--baseline-tree) and whether more is better.
+HEADLINE = {
+    "help": ("help_s", False),
+    "simulate": ("simulate_bag_s", False),
+    "simulate160": ("simulate160_bag_s", False),
+    "export": ("export_s", False),
+    "decoded": ("decoded_s", False),
+    "write": ("write_msg_per_s", True),
+    "run": ("run_s", False),
+}
+
+
+def run_rows(wanted: set, args) -> dict:
     results: dict = {}
     with tempfile.TemporaryDirectory() as tmp:
         tmp = Path(tmp)
-        if "help" in wanted:
-            results.update(row_help(tmp, args.repeat))
-        if "simulate" in wanted:
-            results.update(row_simulate(tmp, args.repeat))
-        if "export" in wanted:
-            results.update(row_export(tmp, args.repeat))
-        if "write" in wanted:
-            results.update(row_write(tmp, min(args.repeat, 2), args.messages))
-        if "run" in wanted:
-            results.update(row_run(tmp, args.repeat))
-    print(table(results))
+        for row in ROWS:
+            if row not in wanted:
+                continue
+            if row == "help":
+                results.update(row_help(tmp, args.repeat))
+            elif row == "simulate":
+                results.update(row_simulate(tmp, args.repeat))
+            elif row == "simulate160":
+                results.update(row_simulate(tmp, min(args.repeat, 2), duration=160))
+            elif row == "export":
+                results.update(row_export(tmp, args.repeat))
+            elif row == "decoded":
+                results.update(row_decoded(tmp, args.repeat))
+            elif row == "write":
+                results.update(row_write(tmp, min(args.repeat, 2), args.messages))
+            elif row == "run":
+                results.update(row_run(tmp, args.repeat))
+    return results
+
+
+def _child(tree: Path, row: str, args) -> dict:
+    """One row measured on ``tree`` in a process of its own ({} and a note if it fails there)."""
+    with tempfile.TemporaryDirectory() as tmp:
+        out = Path(tmp) / "row.json"
+        argv = [sys.executable, str(Path(__file__).resolve()), "--tree", str(tree), "--only", row]
+        argv += ["--repeat", str(args.repeat), "--messages", str(args.messages), "--json", str(out)]
+        proc = subprocess.run(argv, capture_output=True, text=True, timeout=3600)
+        if proc.returncode != 0 or not out.exists():
+            last = (proc.stderr.strip().splitlines() or ["no output"])[-1]
+            print(f"  {row} on {tree}: failed ({last[:200]})", file=sys.stderr)
+            return {}
+        return json.loads(out.read_text())
+
+
+def comparison(new: dict, old: dict, label: str) -> str:
+    """Each row's headline figure on this tree and on the baseline tree (same run)."""
+    lines = [
+        f"| row | this tree | baseline ({label}) | change |",
+        "| --- | --- | --- | --- |",
+    ]
+    for row in ROWS:
+        key, more_is_better = HEADLINE[row]
+        if key not in new and key not in old:
+            continue
+        unit = "msg/s" if more_is_better else "s"
+
+        def cell(r):
+            return (
+                f"{r[key]:,.0f} {unit}"
+                if more_is_better and key in r
+                else (f"{r[key]:.3f} {unit}" if key in r else "n/a")
+            )
+
+        change = "n/a"
+        if key in new and key in old and new[key] > 0 and old[key] > 0:
+            ratio = new[key] / old[key] if more_is_better else old[key] / new[key]
+            change = f"{ratio:.2f}x {'faster' if ratio >= 1 else 'slower'}"
+        lines.append(f"| {row} | {cell(new)} | {cell(old)} | {change} |")
+    return "\n".join(lines)
+
+
+def main(argv=None) -> int:
+    global TREE
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--repeat", type=int, default=3)
+    parser.add_argument("--messages", type=int, default=1_000_000)
+    parser.add_argument("--only", default=",".join(ROWS))
+    parser.add_argument("--json", metavar="FILE")
+    parser.add_argument("--tree", help="measure the package in this directory (default: this checkout)")
+    parser.add_argument(
+        "--baseline-tree",
+        metavar="DIR",
+        help="also measure the package in DIR (another commit's files), row by row alternating, and compare",
+    )
+    parser.add_argument("--baseline-label", default="baseline tree")
+    args = parser.parse_args(argv)
+    wanted = set(args.only.split(","))
+    before = machine()
+    if args.tree:
+        TREE = Path(args.tree).resolve()
+        sys.path.insert(0, str(TREE))
+    if args.baseline_tree:
+        new: dict = {}
+        old: dict = {}
+        for row in ROWS:
+            if row in wanted:
+                new.update(_child(TREE, row, args))
+                old.update(_child(Path(args.baseline_tree).resolve(), row, args))
+        results = {"new": new, "baseline": old}
+        print(table(new))
+        print(f"\nagainst {args.baseline_label}, measured in the same run (each row alternating):")
+        print(comparison(new, old, args.baseline_label))
+    else:
+        results = run_rows(wanted, args)
+        print(table(results))
     print(f"\nmachine: before {before}; after {machine()}")
     if args.json:
         Path(args.json).write_text(json.dumps(results, indent=2))

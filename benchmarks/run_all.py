@@ -24,7 +24,9 @@ Python) and the table says so. Rows:
 * bagio: issue 20's bag I/O and start-up rows (``benchmarks/bench_bag_io.py``: offline bag
   writing against the ``mcap`` writer alone, export against rosbags' reader, ``ucika
   simulate --bag`` against the same process without the bag, ``ucika --help`` against the
-  interpreter's start, ``ucika run`` against the graph's own wall time), its own table.
+  interpreter's start, ``ucika run`` against the graph's own wall time, ``Bag.decoded``
+  against rosbags' reader), its own table; then each of those rows' figure against the
+  --baseline commit's, measured row by row alternating (``--baseline-tree``).
 
 All model rows use the paper's parameter set (Parameters.defaults(), config/profiles/paper.yaml
 for the nodes). Ratios are baseline time / new time; "x real time" is simulated / wall seconds.
@@ -397,22 +399,24 @@ def main(argv=None) -> int:
     bagio = None
     if "bagio" in rows:
         # issue 20's rows (bag I/O and start-up), each against its own same-run baseline
-        # (the mcap writer alone, rosbags' reader, the process without the bag): their script
-        print("\nbag I/O and start-up (benchmarks/bench_bag_io.py):")
+        # (the mcap writer alone, rosbags' reader, the process without the bag), and each
+        # row's figure against the --baseline commit's, alternating: their script
+        print("\nbag I/O and start-up (benchmarks/bench_bag_io.py):", flush=True)
         with tempfile.TemporaryDirectory() as tmp:
             out = Path(tmp) / "bagio.json"
-            subprocess.run(
-                [
-                    sys.executable,
-                    str(ROOT / "benchmarks" / "bench_bag_io.py"),
-                    "--repeat",
-                    str(args.repeat),
-                    "--json",
-                    str(out),
-                ],
-                check=True,
-                env={**os.environ, "ROS_DOMAIN_ID": str(args.domain_id)},
-            )
+            argv = [
+                sys.executable,
+                str(ROOT / "benchmarks" / "bench_bag_io.py"),
+                "--repeat",
+                str(args.repeat),
+                "--json",
+                str(out),
+            ]
+            (Path(tmp) / "baseline").mkdir()
+            base = baseline_tree(args.baseline, Path(tmp) / "baseline")
+            if base is not None:
+                argv += ["--baseline-tree", str(base), "--baseline-label", f"commit {args.baseline}"]
+            subprocess.run(argv, check=True, env={**os.environ, "ROS_DOMAIN_ID": str(args.domain_id)})
             bagio = json.loads(out.read_text())
     if args.json:
         Path(args.json).write_text(
