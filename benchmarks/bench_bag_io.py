@@ -49,6 +49,9 @@ TREE = ROOT
 def _env() -> dict:
     env = dict(os.environ)
     env["PYTHONPATH"] = str(TREE) + os.pathsep + env.get("PYTHONPATH", "")
+    # As an installed package runs: from its bytecode, not compiling every module at each
+    # start (a tree from git archive has none until a first run writes it).
+    env.pop("PYTHONDONTWRITEBYTECODE", None)
     return env
 
 
@@ -407,7 +410,8 @@ def _child(tree: Path, row: str, args) -> dict:
         out = Path(tmp) / "row.json"
         argv = [sys.executable, str(Path(__file__).resolve()), "--tree", str(tree), "--only", row]
         argv += ["--repeat", str(args.repeat), "--messages", str(args.messages), "--json", str(out)]
-        proc = subprocess.run(argv, capture_output=True, text=True, timeout=3600)
+        env = {k: v for k, v in os.environ.items() if k != "PYTHONDONTWRITEBYTECODE"}
+        proc = subprocess.run(argv, capture_output=True, text=True, timeout=3600, env=env)
         if proc.returncode != 0 or not out.exists():
             last = (proc.stderr.strip().splitlines() or ["no output"])[-1]
             print(f"  {row} on {tree}: failed ({last[:200]})", file=sys.stderr)

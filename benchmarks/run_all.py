@@ -191,6 +191,9 @@ def _env(tree: Path, jit: str | None, domain_id: int) -> dict:
     env = dict(os.environ)
     env["PYTHONPATH"] = str(tree) + (os.pathsep + env["PYTHONPATH"] if env.get("PYTHONPATH") else "")
     env["ROS_DOMAIN_ID"] = str(domain_id)
+    # As an installed package runs: from bytecode (the baseline tree from git archive has
+    # none until its first run writes it), not compiling every module at each start.
+    env.pop("PYTHONDONTWRITEBYTECODE", None)
     if jit is not None:
         env["UCIKA_JIT"] = jit
     return env

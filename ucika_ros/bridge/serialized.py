@@ -206,13 +206,18 @@ class FixedLayout:
         # the serializer, so the fields are found by their values, not by a difference to
         # the template; _verify decodes the result.)
         originals = [_get(parent, name, index) for parent, name, index, _ in resolved]
-        try:
-            for (parent, name, index, _), value in zip(resolved, sentinels):
-                _set(parent, name, index, value)
-            probe = serialize_message(template)
-        finally:
-            for (parent, name, index, _), value in zip(resolved, originals):
-                _set(parent, name, index, value)
+
+        def serialized_with(values) -> bytes:
+            try:
+                for (parent, name, index, _), value in zip(resolved, values):
+                    _set(parent, name, index, value)
+                return serialize_message(template)
+            finally:
+                for (parent, name, index, _), value in zip(resolved, originals):
+                    _set(parent, name, index, value)
+
+        probe = serialized_with(sentinels)
+        second: list = []  # (other sentinels, their serialisation), made when first needed
         if len(probe) != len(base):
             raise LayoutError(f"{self.msg_type.__name__}: the layout depends on the values")
         # Search the message only: the bytes after it are uninitialised memory, which can hold
@@ -224,10 +229,20 @@ class FixedLayout:
         probe = probe[: self.size]
         for k, (path, packed, (*_, kind)) in enumerate(zip(self.fields, patterns, resolved)):
             places = _occurrences(probe, packed)
-            if len(places) > 1:  # also in padding (uninitialised bytes): decode to tell
-                places = [
-                    at for at in places if self._holds(probe, at, path, order + _FORMATS[kind], sentinels[k])
-                ]
+            if len(places) > 1:
+                # Also in padding (uninitialised bytes, which can hold copies of the fields):
+                # the field's place holds its other sentinel in a second serialisation, where
+                # padding holds what it held before; decoding tells what that leaves open.
+                fmt = order + _FORMATS[kind]
+                if not second:
+                    others = _sentinels([kind for *_, kind in resolved], random.Random())
+                    second[:] = [others, serialized_with(others)]
+                others, probe2 = second
+                other = struct.pack(fmt, others[k])
+                if len(probe2) == len(base):  # the same layout (else the decoding alone tells)
+                    places = [at for at in places if probe2[at : at + len(other)] == other] or places
+                if len(places) > 1:
+                    places = [at for at in places if self._holds(probe, at, path, fmt, sentinels[k])]
             if len(places) != 1:
                 raise LayoutError(
                     f"{self.msg_type.__name__}.{path}: not found at one place in the serialized bytes"

@@ -290,7 +290,7 @@ def run_graph(
                 shown = engine.sim_time
         wall = time.monotonic() - wall0
         if recorder is not None:
-            _drain(executor, recorder)
+            _drain(executor, recorder, hold=hold, ticks=engine.ticks_published)
         if bar is not None:
             bar.update(max(0.0, duration - shown))
         if monitor:
@@ -349,6 +349,11 @@ class RecorderLag:
         self._count = recorder.writer.topic_count
         self._baseline: int | None = None
 
+    @property
+    def baseline(self) -> int | None:
+        """Ticks fish_sim had published when the recorder subscribed to ``topic`` (None: not yet)."""
+        return self._baseline
+
     def __call__(self, ticks_published: int) -> bool:
         if self._baseline is None:
             if self.topic not in getattr(self.recorder, "subs", {}):
@@ -369,18 +374,33 @@ def _wait_for_recorder(executor, recorder, timeout: float = 10.0) -> None:
     raise RuntimeError(f"the recorder did not subscribe to the graph's topics within {timeout} s")
 
 
-def _drain(executor, recorder, quiet: float = 0.3, timeout: float = 30.0) -> None:
-    """Spin until the recorder has written everything in its queues (no new message for
-    ``quiet`` s)."""
+def _drain(
+    executor, recorder, quiet: float = 0.3, timeout: float = 30.0, hold=None, ticks: int | None = None
+) -> None:
+    """Spin until the recorder has written everything in its queues: no new message for
+    ``quiet`` s; once it holds every one of the ``ticks`` fish_sim published on the topic
+    ``hold`` (a RecorderLag) counts, for ``DRAINED_QUIET`` s (the last tick's other topics
+    come with it)."""
     deadline = time.monotonic() + timeout
     last, since = -1, time.monotonic()
+    expected = None
+    if hold is not None and ticks is not None and hold.baseline is not None:
+        expected = ticks - hold.baseline
     while time.monotonic() < deadline:
         count = recorder.writer.message_count
         if count != last:
             last, since = count, time.monotonic()
-        elif time.monotonic() - since >= quiet:
-            return
+        else:
+            wait = quiet
+            if expected is not None and recorder.writer.topic_count(hold.topic) >= expected:
+                wait = min(quiet, DRAINED_QUIET)
+            if time.monotonic() - since >= wait:
+                return
         executor.spin_once(timeout_sec=0.01)
+
+
+#: _drain's quiet time once the recorder has written fish_sim's last tick [s].
+DRAINED_QUIET = 0.1
 
 
 def _make_recorder(context, bag, params_file, profile=None):
