@@ -313,7 +313,8 @@ def main(argv=None) -> int:
         if base is None:
             base_label, base, base_jit = "this tree with UCIKA_JIT=0 (no git history)", ROOT, "0"
         else:
-            base_label, base_jit = f"commit {args.baseline} (before the compiled core)", None
+            what = " (before the compiled core)" if args.baseline == BASELINE_COMMIT else ""
+            base_label, base_jit = f"commit {args.baseline}{what}", None
         new, old = {}, {}
         axes = SWEEP_AXES if not args.quick else ("frequency=0.5:2.5:40", "drag.cx=0.2:0.8:25")
         # Baseline and new code alternate, --rounds times, and each keeps its best: on a

@@ -45,16 +45,36 @@ def _nothing(*args) -> None:
     pass
 
 
-_warmed: list = []
+_warming: list = []
 
 
-def _compile_once(model) -> None:
-    """Compile (or load from numba's disk cache) the stepping code once per process, on the
-    first engine's model: a first compilation takes seconds, far beyond an update's budget.
-    Only what an engine runs (model.warm_up_stepping), not the offline drivers."""
-    if not _warmed:
-        warm_up_stepping(model)
-        _warmed.append(True)
+def _compile_once() -> None:
+    """Compile (or load from numba's disk cache) the stepping code once per process, when the
+    first engine is made: a first compilation takes seconds, far beyond an update's budget.
+    Only what an engine runs (model.warm_up_stepping), in a thread of its own on a model of
+    its own (the engine's buffers are not shared): the node goes on setting up its
+    publishers and discovering its peers meanwhile. numba loads and compiles under one lock
+    (its global compiler lock), so a compiled call made before the warm-up ends waits for
+    it (:func:`wait_compiled`) and then finds the code loaded."""
+    if not _warming:
+        import threading
+
+        thread = threading.Thread(target=_warm_up, name="ucika_ros warm-up")
+        _warming.append(thread)
+        thread.start()
+
+
+def _warm_up() -> None:
+    try:
+        warm_up_stepping()
+    except Exception:  # noqa: BLE001 - the engine's own first compiled call raises it again
+        pass
+
+
+def wait_compiled() -> None:
+    """Return once the process's warm-up (started by the first SimEngine) has ended."""
+    if _warming and _warming[0].is_alive():
+        _warming[0].join()
 
 
 class SimEngine:
@@ -98,7 +118,7 @@ class SimEngine:
         on_status: Callable[[], None] = _nothing,
         on_failure: Callable[[str], None] = _nothing,
     ):
-        _compile_once(model)
+        _compile_once()
         self.model = model
         self.dt_ns = max(1, int(fixed_step_ns))
         self.publish_period_ns = max(1, int(publish_period_ns))
@@ -249,6 +269,7 @@ class SimEngine:
         on_tick() at ticks. The steps between two events (a tick, the end of the actuation
         held, ``until_ns``, ``end_ns``) are one compiled call (FishModel.steps_on_trajectory).
         Returns the steps taken."""
+        wait_compiled()  # the budget counts from when the compiled code is there
         done = 0
         deadline = None if budget is None else self.clock() + budget
         while done < max_steps and self.failure is None and not self.paused:
@@ -338,6 +359,7 @@ class SimEngine:
 
     def publish_tick(self) -> None:
         """A publish tick at the current sim time: on_tick(), then the next tick is due."""
+        wait_compiled()
         self.on_tick()
         self.ticks_published += 1
         while self.next_pub_ns <= self.t_ns:
