@@ -89,3 +89,30 @@ def test_reader_aligns_after_the_encapsulation_header():
         reader.uint32()
     with pytest.raises(CdrError):
         CdrReader(b"\0\1")
+
+
+def test_header_stamp_is_what_rosbags_decodes_in_both_byte_orders():
+    # bag/gaps.cdr_stamp_ns (the recorder reads it from every state message) reads a
+    # little-endian message's stamp directly, any other through CdrReader: both are the
+    # header stamp rosbags decodes; an impossible nanosec or too few bytes give None.
+    from ucika_ros.bag.gaps import cdr_stamp_ns
+
+    t = ROSBAGS.types
+    rng = random.Random(5)
+    for _ in range(200):
+        sec, nanosec = rng.randrange(-(2**31), 2**31), rng.randrange(0, 1_000_000_000)
+        header = t["std_msgs/msg/Header"](
+            stamp=t["builtin_interfaces/msg/Time"](sec=sec, nanosec=nanosec), frame_id="odom"
+        )
+        pose = t["geometry_msgs/msg/Pose"](
+            position=t["geometry_msgs/msg/Point"](x=1.0, y=2.0, z=3.0),
+            orientation=t["geometry_msgs/msg/Quaternion"](x=0.0, y=0.0, z=0.0, w=1.0),
+        )
+        msg = t["geometry_msgs/msg/PoseStamped"](header=header, pose=pose)
+        for little in (True, False):
+            data = bytes(ROSBAGS.serialize_cdr(msg, "geometry_msgs/msg/PoseStamped", little_endian=little))
+            assert cdr_stamp_ns(data) == sec * 1_000_000_000 + nanosec
+            impossible = bytearray(data)
+            impossible[8:12] = (1_000_000_000).to_bytes(4, "little" if little else "big")
+            assert cdr_stamp_ns(bytes(impossible)) is None
+            assert cdr_stamp_ns(data[:11]) is None

@@ -15,6 +15,7 @@ rosgraph_msgs/Clock).
 
 from __future__ import annotations
 
+import struct
 from collections import Counter
 from typing import Iterable
 
@@ -38,10 +39,17 @@ MAX_STEPS = 64
 GAPS_PREFIX = "ucika_ros.gaps."
 
 
+#: builtin_interfaces/Time (int32 sec, uint32 nanosec) in little-endian CDR.
+_STAMP_LE = struct.Struct("<iI")
+
+
 def cdr_stamp_ns(data: bytes) -> int | None:
     """The stamp at the start of a CDR message of a STAMPED_TYPES type [ns], or None."""
     if len(data) < 12:
         return None
+    if data[1] == 1:  # plain little-endian CDR (every ROS 2 middleware): the stamp opens it
+        sec, nsec = _STAMP_LE.unpack_from(data, 4)
+        return sec * 1_000_000_000 + nsec if nsec < 1_000_000_000 else None
     reader = CdrReader(data)
     if not reader.plain:
         return None
