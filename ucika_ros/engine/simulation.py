@@ -48,6 +48,12 @@ def _nothing(*args) -> None:
 _warming: list = []
 
 
+def start_warm_up() -> None:
+    """Start loading the stepping code now (once per process): what the first SimEngine
+    does, for a caller that knows an engine comes (nodes.graph, before rclpy starts)."""
+    _compile_once()
+
+
 def _compile_once() -> None:
     """Compile (or load from numba's disk cache) the stepping code once per process, when the
     first engine is made: a first compilation takes seconds, far beyond an update's budget.

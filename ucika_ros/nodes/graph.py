@@ -35,6 +35,7 @@ from std_msgs.msg import Float64
 from ucika_ros.bridge.dds import configure_dds
 from ucika_ros.bridge.messages import body_velocity, stamp_to_ns
 from ucika_ros.engine import NS_PER_S
+from ucika_ros.engine.simulation import start_warm_up
 from ucika_ros.model.parameters import PROFILE_PARAMETER, default_config_path, load_parameters
 from ucika_ros.nodes.drain import take_waiting
 from ucika_ros.nodes.fish_sim import FishSim
@@ -223,6 +224,7 @@ def run_graph(
     ``monitor=False`` leaves the odom monitor out (the benchmark: only fish_sim and
     motor_driver work); the result then holds the final state only.
     """
+    start_warm_up()  # fish_sim's compiled code loads while rclpy and the nodes start
     dds = configure_dds(domain_id=domain_id)
 
     if params_file is None:
