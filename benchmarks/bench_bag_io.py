@@ -297,7 +297,7 @@ def table(r: dict) -> str:
                 f"{r['simulate160_bag_s']:.2f} s",
                 f"{r['simulate160_nobag_s']:.2f} s without the bag",
                 f"+{extra:.2f} s",
-                "(the issue: ~0.4 s of writing)",
+                "<= +1.0 s (the 40 s target)",
                 extra <= 1.0,
             )
         )
