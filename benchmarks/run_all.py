@@ -24,7 +24,9 @@ Python) and the table says so. Rows:
 * bagio: issue 20's bag I/O and start-up rows (``benchmarks/bench_bag_io.py``: offline bag
   writing against the ``mcap`` writer alone, export against rosbags' reader, ``ucika
   simulate --bag`` against the same process without the bag, ``ucika --help`` against the
-  interpreter's start, ``ucika run`` against the graph's own wall time), its own table.
+  interpreter's start, ``ucika run`` against the graph's own wall time, ``Bag.decoded``
+  against rosbags' reader), its own table; then each of those rows' figure against the
+  --baseline commit's, measured row by row alternating (``--baseline-tree``).
 
 All model rows use the paper's parameter set (Parameters.defaults(), config/profiles/paper.yaml
 for the nodes). Ratios are baseline time / new time; "x real time" is simulated / wall seconds.
@@ -189,6 +191,9 @@ def _env(tree: Path, jit: str | None, domain_id: int) -> dict:
     env = dict(os.environ)
     env["PYTHONPATH"] = str(tree) + (os.pathsep + env["PYTHONPATH"] if env.get("PYTHONPATH") else "")
     env["ROS_DOMAIN_ID"] = str(domain_id)
+    # As an installed package runs: from bytecode (the baseline tree from git archive has
+    # none until its first run writes it), not compiling every module at each start.
+    env.pop("PYTHONDONTWRITEBYTECODE", None)
     if jit is not None:
         env["UCIKA_JIT"] = jit
     return env
@@ -308,7 +313,8 @@ def main(argv=None) -> int:
         if base is None:
             base_label, base, base_jit = "this tree with UCIKA_JIT=0 (no git history)", ROOT, "0"
         else:
-            base_label, base_jit = f"commit {args.baseline} (before the compiled core)", None
+            what = " (before the compiled core)" if args.baseline == BASELINE_COMMIT else ""
+            base_label, base_jit = f"commit {args.baseline}{what}", None
         new, old = {}, {}
         axes = SWEEP_AXES if not args.quick else ("frequency=0.5:2.5:40", "drag.cx=0.2:0.8:25")
         # Baseline and new code alternate, --rounds times, and each keeps its best: on a
@@ -397,22 +403,24 @@ def main(argv=None) -> int:
     bagio = None
     if "bagio" in rows:
         # issue 20's rows (bag I/O and start-up), each against its own same-run baseline
-        # (the mcap writer alone, rosbags' reader, the process without the bag): their script
-        print("\nbag I/O and start-up (benchmarks/bench_bag_io.py):")
+        # (the mcap writer alone, rosbags' reader, the process without the bag), and each
+        # row's figure against the --baseline commit's, alternating: their script
+        print("\nbag I/O and start-up (benchmarks/bench_bag_io.py):", flush=True)
         with tempfile.TemporaryDirectory() as tmp:
             out = Path(tmp) / "bagio.json"
-            subprocess.run(
-                [
-                    sys.executable,
-                    str(ROOT / "benchmarks" / "bench_bag_io.py"),
-                    "--repeat",
-                    str(args.repeat),
-                    "--json",
-                    str(out),
-                ],
-                check=True,
-                env={**os.environ, "ROS_DOMAIN_ID": str(args.domain_id)},
-            )
+            argv = [
+                sys.executable,
+                str(ROOT / "benchmarks" / "bench_bag_io.py"),
+                "--repeat",
+                str(args.repeat),
+                "--json",
+                str(out),
+            ]
+            (Path(tmp) / "baseline").mkdir()
+            base = baseline_tree(args.baseline, Path(tmp) / "baseline")
+            if base is not None:
+                argv += ["--baseline-tree", str(base), "--baseline-label", f"commit {args.baseline}"]
+            subprocess.run(argv, check=True, env={**os.environ, "ROS_DOMAIN_ID": str(args.domain_id)})
             bagio = json.loads(out.read_text())
     if args.json:
         Path(args.json).write_text(

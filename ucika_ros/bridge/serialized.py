@@ -146,14 +146,22 @@ def _message_length(data: bytes, msg_type: type, patterns: Sequence[bytes]) -> i
     ``effort``), _decoded_length's search from the end."""
     from rclpy.serialization import deserialize_message
 
-    ends = [at + len(p) for p in patterns for at in (data.find(p),) if at >= 0]
-    if ends:
-        end = max(ends)
-        try:
-            if deserialize_message(data[:end], msg_type) == deserialize_message(data, msg_type):
-                return end
-        except Exception:  # noqa: BLE001 - the message goes on after its last field
-            pass
+    # Every pattern lies in the message, so the largest end of their first occurrences is at
+    # most the message's end. A sentinel's bytes can also lie in uninitialised padding before
+    # its field (then that end falls short) or after the message: the ends of all
+    # occurrences from there on are tried in increasing order, and the first prefix that
+    # decodes to the whole message is the message (a shorter one cuts its last field).
+    firsts = [at + len(p) for p in patterns for at in (data.find(p),) if at >= 0]
+    if firsts:
+        start = max(firsts)
+        ends = sorted({at + len(p) for p in patterns for at in _occurrences(data, p) if at + len(p) >= start})
+        whole = deserialize_message(data, msg_type)
+        for end in ends[:8]:
+            try:
+                if deserialize_message(data[:end], msg_type) == whole:
+                    return end
+            except Exception:  # noqa: BLE001 - the message goes on after this end
+                continue
     return _decoded_length(data, msg_type)
 
 
@@ -198,13 +206,18 @@ class FixedLayout:
         # the serializer, so the fields are found by their values, not by a difference to
         # the template; _verify decodes the result.)
         originals = [_get(parent, name, index) for parent, name, index, _ in resolved]
-        try:
-            for (parent, name, index, _), value in zip(resolved, sentinels):
-                _set(parent, name, index, value)
-            probe = serialize_message(template)
-        finally:
-            for (parent, name, index, _), value in zip(resolved, originals):
-                _set(parent, name, index, value)
+
+        def serialized_with(values) -> bytes:
+            try:
+                for (parent, name, index, _), value in zip(resolved, values):
+                    _set(parent, name, index, value)
+                return serialize_message(template)
+            finally:
+                for (parent, name, index, _), value in zip(resolved, originals):
+                    _set(parent, name, index, value)
+
+        probe = serialized_with(sentinels)
+        second: list = []  # (other sentinels, their serialisation), made when first needed
         if len(probe) != len(base):
             raise LayoutError(f"{self.msg_type.__name__}: the layout depends on the values")
         # Search the message only: the bytes after it are uninitialised memory, which can hold
@@ -216,10 +229,20 @@ class FixedLayout:
         probe = probe[: self.size]
         for k, (path, packed, (*_, kind)) in enumerate(zip(self.fields, patterns, resolved)):
             places = _occurrences(probe, packed)
-            if len(places) > 1:  # also in padding (uninitialised bytes): decode to tell
-                places = [
-                    at for at in places if self._holds(probe, at, path, order + _FORMATS[kind], sentinels[k])
-                ]
+            if len(places) > 1:
+                # Also in padding (uninitialised bytes, which can hold copies of the fields):
+                # the field's place holds its other sentinel in a second serialisation, where
+                # padding holds what it held before; decoding tells what that leaves open.
+                fmt = order + _FORMATS[kind]
+                if not second:
+                    others = _sentinels([kind for *_, kind in resolved], random.Random())
+                    second[:] = [others, serialized_with(others)]
+                others, probe2 = second
+                other = struct.pack(fmt, others[k])
+                if len(probe2) == len(base):  # the same layout (else the decoding alone tells)
+                    places = [at for at in places if probe2[at : at + len(other)] == other] or places
+                if len(places) > 1:
+                    places = [at for at in places if self._holds(probe, at, path, fmt, sentinels[k])]
             if len(places) != 1:
                 raise LayoutError(
                     f"{self.msg_type.__name__}.{path}: not found at one place in the serialized bytes"

@@ -20,13 +20,12 @@ drive it with a fake clock (test/test_engine.py).
 
 from __future__ import annotations
 
-import functools
 import math
 import time
 from typing import Callable, Iterable, Sequence
 
-from ucika_ros.model import warm_up
 from ucika_ros.model.drivers import STEPS_BEYOND_POLYNOMIAL, STEPS_NON_FINITE
+from ucika_ros.model.simulate import warm_up_stepping
 
 from .actuation import (
     REST,
@@ -46,9 +45,42 @@ def _nothing(*args) -> None:
     pass
 
 
-#: Compile (or load from numba's disk cache) the model's code once per process, when the
-#: first engine is made: a first compilation takes seconds, far beyond an update's budget.
-_compile_once = functools.cache(warm_up)
+_warming: list = []
+
+
+def start_warm_up() -> None:
+    """Start loading the stepping code now (once per process): what the first SimEngine
+    does, for a caller that knows an engine comes (nodes.graph, before rclpy starts)."""
+    _compile_once()
+
+
+def _compile_once() -> None:
+    """Compile (or load from numba's disk cache) the stepping code once per process, when the
+    first engine is made: a first compilation takes seconds, far beyond an update's budget.
+    Only what an engine runs (model.warm_up_stepping), in a thread of its own on a model of
+    its own (the engine's buffers are not shared): the node goes on setting up its
+    publishers and discovering its peers meanwhile. numba loads and compiles under one lock
+    (its global compiler lock), so a compiled call made before the warm-up ends waits for
+    it (:func:`wait_compiled`) and then finds the code loaded."""
+    if not _warming:
+        import threading
+
+        thread = threading.Thread(target=_warm_up, name="ucika_ros warm-up")
+        _warming.append(thread)
+        thread.start()
+
+
+def _warm_up() -> None:
+    try:
+        warm_up_stepping()
+    except Exception:  # noqa: BLE001 - the engine's own first compiled call raises it again
+        pass
+
+
+def wait_compiled() -> None:
+    """Return once the process's warm-up (started by the first SimEngine) has ended."""
+    if _warming and _warming[0].is_alive():
+        _warming[0].join()
 
 
 class SimEngine:
@@ -243,6 +275,7 @@ class SimEngine:
         on_tick() at ticks. The steps between two events (a tick, the end of the actuation
         held, ``until_ns``, ``end_ns``) are one compiled call (FishModel.steps_on_trajectory).
         Returns the steps taken."""
+        wait_compiled()  # the budget counts from when the compiled code is there
         done = 0
         deadline = None if budget is None else self.clock() + budget
         while done < max_steps and self.failure is None and not self.paused:
@@ -332,6 +365,7 @@ class SimEngine:
 
     def publish_tick(self) -> None:
         """A publish tick at the current sim time: on_tick(), then the next tick is due."""
+        wait_compiled()
         self.on_tick()
         self.ticks_published += 1
         while self.next_pub_ns <= self.t_ns:
