@@ -248,11 +248,6 @@ def _the_real_driver_drives_it(ros_context, ros_executor, spin_until, graph, sim
     )
 
 
-# Known to fail after an in-process run_graph earlier in the same pytest process (CI's full
-# suite; alone it passes): fish_sim, at rest as fast as possible, advances ~0.3 s of sim time
-# per update and takes the driver's messages two updates after the /clock they answer, so
-# each first trajectory (0.5 s horizon) arrives after its end. Kept running, not skipped.
-@pytest.mark.xfail(reason="a late driver's first trajectories arrive after their end (open)", strict=False)
 @pytest.mark.parametrize("stale", ["wholly before", "negative stamp"])
 def test_a_stale_first_actuation_does_not_wedge_fish_sim(ros_context, ros_executor, spin_until, graph, stale):
     """A stale first tail_actuation (wholly before the sim time, or with a negative stamp) is
@@ -436,7 +431,6 @@ def test_driver_ranges_that_do_not_work_together_are_refused(ros_context):
     driver.destroy_node()
 
 
-@pytest.mark.xfail(reason="a late driver's first trajectories arrive after their end (open)", strict=False)
 def test_replaying_a_bag_with_tail_actuation_does_not_wedge_fish_sim(
     ros_context, ros_executor, spin_until, graph, tmp_path
 ):

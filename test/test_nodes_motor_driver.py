@@ -263,7 +263,7 @@ def test_a_first_trajectory_outrun_is_started_again_further_ahead(graph, spin_un
     """When fish_sim, free-running at rest, runs past the first trajectory before it arrives
     (its clock passes everything sent), the driver starts again, twice as far ahead of the
     clock each time (outrun_lead_ns, tested on its own below), with phase 0 (the tail at rest)."""
-    from ucika_ros.nodes.motor_driver import outrun_lead_ns
+    from ucika_ros.nodes.motor_driver import outrun_lead_ns, start_lead_for_clock_steps
 
     driver, harness, ex = graph
     harness.send_clock(NS)
@@ -274,13 +274,17 @@ def test_a_first_trajectory_outrun_is_started_again_further_ahead(graph, spin_un
     assert first_end == NS + driver.horizon_ns and driver.outruns == 0
     omega = 2 * math.pi * CURVE.frequency(2.0)
     lead = driver.start_lead_ns
+    previous = NS
     for k, clock in enumerate((3 * NS, 10 * NS), start=1):
         harness.send_clock(clock)  # beyond all that was sent: never taken
         assert spin_until(ex, lambda: len(harness.msgs) == k + 1)
         start = messages.stamp_to_ns(harness.msgs[-1].header.stamp)
         assert driver.outruns == k
-        expected = outrun_lead_ns(k, lead, driver.grid_ns, driver.clock_rate)
-        assert expected >= lead * 2**k
+        expected = start_lead_for_clock_steps(
+            outrun_lead_ns(k, lead, driver.grid_ns, driver.clock_rate), driver.clock_step_ns
+        )
+        assert expected >= lead * 2**k and driver.clock_step_ns == clock - previous
+        previous = clock
         on_grid = -(-(clock + expected) // driver.grid_ns) * driver.grid_ns  # the point grid
         assert start == on_grid == driver.last_effect_ns
         assert harness.buffer(start * 1e-9) == pytest.approx((0.0, A * omega, 0.0), abs=1e-15)
@@ -292,7 +296,9 @@ def test_a_first_trajectory_outrun_is_started_again_further_ahead(graph, spin_un
     driver.outruns = 60  # far behind many times: the lead stops growing
     harness.send_clock(100 * NS)
     assert spin_until(ex, lambda: len(harness.msgs) == 4)
-    furthest = 100 * NS + outrun_lead_ns(60, lead, driver.grid_ns, driver.clock_rate)
+    furthest = 100 * NS + start_lead_for_clock_steps(
+        outrun_lead_ns(60, lead, driver.grid_ns, driver.clock_rate), driver.clock_step_ns
+    )
     assert (
         messages.stamp_to_ns(harness.msgs[-1].header.stamp) == -(-furthest // driver.grid_ns) * driver.grid_ns
     )
@@ -315,6 +321,45 @@ def test_the_driver_measures_the_clock_rate(graph, spin_until):
         harness.send_clock(t - 2 * NS)
         spin_until(ex, lambda: False, timeout=0.03)
     assert driver.clock_rate == 0.0
+
+
+def test_a_start_leads_by_three_of_the_clocks_recent_steps():
+    """A running fish_sim's first trajectory starts START_CLOCK_STEPS of the clock's largest
+    recent step ahead when that is more than the lead otherwise chosen: fish_sim at rest as
+    fast as possible moves one step per update and takes the message an update or two later,
+    so a start within one step would be passed before it arrives (at most MAX_START_LEAD_NS
+    from the steps)."""
+    from ucika_ros.nodes.motor_driver import (
+        MAX_START_LEAD_NS,
+        START_CLOCK_STEPS,
+        start_lead_for_clock_steps,
+    )
+
+    lead = NS // 10
+    assert START_CLOCK_STEPS == 3
+    assert start_lead_for_clock_steps(lead, 0) == lead  # no step seen yet
+    assert start_lead_for_clock_steps(lead, NS // 50) == lead  # 50 Hz ticks: 60 ms < 0.1 s
+    assert start_lead_for_clock_steps(lead, 320_000_000) == 960_000_000  # 0.32 s updates
+    assert start_lead_for_clock_steps(5 * NS, 320_000_000) == 5 * NS  # a longer lead stays
+    assert start_lead_for_clock_steps(lead, 1000 * NS) == MAX_START_LEAD_NS
+
+
+def test_the_first_start_on_a_clock_moving_in_big_steps_is_three_steps_ahead(graph, spin_until):
+    """The driver keeps the clock's latest steps: a first command on a clock that moved in
+    0.32 s steps (fish_sim at rest as fast as possible) starts 0.96 s ahead of it."""
+    driver, harness, ex = graph
+    for k in range(4):
+        harness.send_clock(NS + k * 320_000_000)
+        assert spin_until(ex, lambda: driver.clock_ns == NS + k * 320_000_000)
+    assert driver.clock_step_ns == 320_000_000
+    harness.torque.publish(Float64(data=2.0))
+    assert spin_until(ex, lambda: harness.msgs)
+    clock = NS + 3 * 320_000_000
+    start = messages.stamp_to_ns(harness.msgs[0].header.stamp)
+    assert start == -(-(clock + 960_000_000) // driver.grid_ns) * driver.grid_ns == driver.last_effect_ns
+    harness.send_clock(NS // 2)  # a jump back (fish_sim reset) forgets the steps
+    assert spin_until(ex, lambda: driver.clock_ns == NS // 2)
+    assert driver.clock_step_ns == 0
 
 
 def test_the_outrun_lead_doubles_in_sim_time_and_in_wall_time_of_the_clock_rate():

@@ -40,6 +40,7 @@ time with phase 0 and the last command.
 
 from __future__ import annotations
 
+import collections
 import math
 import time
 
@@ -159,6 +160,18 @@ START_LEAD_WALL = 0.05
 MAX_START_LEAD_WALL = 30.0
 #: Wall time over which the clock's rate (sim s per wall s) is measured [s].
 CLOCK_RATE_WINDOW = 0.25
+#: A running fish_sim's first trajectory starts at least this many of the clock's recent
+#: steps ahead: fish_sim at rest as fast as possible advances one step per update and takes
+#: a message an update or two after the clock it answers.
+START_CLOCK_STEPS = 3
+#: How many of the latest steps between distinct /clock values the driver keeps.
+CLOCK_STEPS_KEPT = 8
+
+
+def start_lead_for_clock_steps(lead_ns: int, clock_step_ns: int) -> int:
+    """A start's lead [ns]: ``lead_ns``, or START_CLOCK_STEPS of the clock's largest recent
+    step when that is more (at most MAX_START_LEAD_NS from the steps)."""
+    return max(lead_ns, min(START_CLOCK_STEPS * max(clock_step_ns, 0), MAX_START_LEAD_NS))
 
 
 def outrun_lead_ns(outruns: int, start_lead_ns: int, grid_ns: int, clock_rate: float | None) -> int:
@@ -240,6 +253,7 @@ class MotorDriver(Node):
         self.clock_msgs = 0
         self._stuck = (0, 0.0, 0)  # (clock value, wall time it first came, repeats)
         self.clock_rate: float | None = None  # sim s per wall s of /clock, as last measured
+        self._clock_steps: collections.deque[int] = collections.deque(maxlen=CLOCK_STEPS_KEPT)
         self._rate_mark: tuple[float, int] | None = None  # (wall time, clock) the measure began
         self.restarts = 0
         self.restart_after = float(self.get_parameter("restart_after").value)
@@ -424,6 +438,8 @@ class MotorDriver(Node):
         # waits for a restarted driver): at the clock's grid point, at once.
         waiting = self.clock_ns == 0 or self._stuck[2] >= 2
         lead = lead_ns if lead_ns is not None else 0 if waiting else self.start_lead_ns
+        if not waiting:
+            lead = start_lead_for_clock_steps(lead, self.clock_step_ns)
         effect = _ceil(self.clock_ns + lead, self.grid_ns)
         self.phase.start(effect * 1e-9, omega, self._joint_phase(effect, omega) if self.clock_ns > 0 else 0.0)
         self._soft_start(effect, continuing=self.clock_ns > 0 and self._tail_beating(effect))
@@ -535,8 +551,18 @@ class MotorDriver(Node):
             else:
                 self._publish(self.sent_end_ns, _ceil(t + self.horizon_ns, self.grid_ns))
 
+    @property
+    def clock_step_ns(self) -> int:
+        """The largest of the latest steps between distinct /clock values received [ns]."""
+        return max(self._clock_steps, default=0)
+
     def _measure_clock_rate(self, now: float, t: int) -> None:
-        """The clock's rate over CLOCK_RATE_WINDOW of wall time (a jump back starts again)."""
+        """The clock's rate over CLOCK_RATE_WINDOW of wall time, and its latest steps (a
+        jump back starts both again)."""
+        if self.clock_seen and t > self.clock_ns > 0:  # (from 0: a start, not a step)
+            self._clock_steps.append(t - self.clock_ns)
+        elif t < self.clock_ns:
+            self._clock_steps.clear()
         mark = self._rate_mark
         if mark is None or t < mark[1]:
             self._rate_mark = (now, t)
