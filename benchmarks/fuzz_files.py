@@ -28,6 +28,8 @@ does with ``benchmarks/corpus/<target>``).
 from __future__ import annotations
 
 import argparse
+import json
+import math
 import os
 import random
 import resource
@@ -38,7 +40,7 @@ import tempfile
 import time
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Callable
+from typing import Any, Callable
 
 REPO = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(REPO))
@@ -55,8 +57,15 @@ class Finding(Exception):
 class Target:
     name: str
     instrument: tuple[str, ...]  # modules atheris instruments for coverage
-    build: Callable[[Input, Path], Path]  # the fuzzer's bytes -> the file to read
-    check: Callable[[Path], None]  # read it; raise Finding on a wrong outcome
+    build: Callable[[Input, Path], Any]  # the fuzzer's bytes -> the case (a file, its options)
+    check: Callable[[Any], None]  # read it; raise Finding on a wrong outcome
+
+
+def _one_line(what: str, err: BaseException) -> None:
+    """The documented error's message must be one non-empty line."""
+    text = str(err)
+    if not text or "\n" in text or "\r" in text:
+        raise Finding(f"{what}: {type(err).__name__} not one line: {text[:200]!r}") from None
 
 
 # ------------------------------------------------------------------------ params files
@@ -176,6 +185,459 @@ def check_params(path: Path) -> None:
                 raise Finding(f"{read.__name__}: ParameterError not one line: {str(err)[:200]!r}") from None
 
 
+# ------------------------------------------------------------------------ tank trial files
+def _tank_seeds() -> dict[str, bytes]:
+    """Small valid files of every CSV format: 3 s of a 1 Hz swim at 50 fps."""
+    import numpy as np
+
+    t = np.arange(150) / 50.0
+    x, y = 0.3 * t, 0.01 * np.sin(2 * np.pi * t)
+    yaw = 0.1 * np.sin(2 * np.pi * t + 0.3)
+    px = [(x + 0.2 * np.cos(yaw)) / 1e-3, (y + 0.2 * np.sin(yaw)) / 1e-3]
+    px += [(x - 0.2 * np.cos(yaw)) / 1e-3, (y - 0.2 * np.sin(yaw)) / 1e-3]
+    rows = list(zip(*px))
+    out = {
+        "pose.csv": "time,x,y,yaw\n"
+        + "".join(f"{a:.3f},{b:.5f},{c:.5f},{d:.5f}\n" for a, b, c, d in zip(t, x, y, yaw)),
+        "track.csv": "# scale: 0.001 m/px\ntime,head_x,head_y,tail_x,tail_y\n"
+        + "".join(f"{a:.3f}," + ",".join(f"{v:.2f}" for v in r) + "\n" for a, r in zip(t, rows)),
+        "markers.txt": "# fps: 50\n" + "".join(",".join(f"{v:.2f}" for v in r) + "\n" for r in rows),
+        "semi.txt": "".join(";".join(f"{v:.2f}".replace(".", ",") for v in r) + "\n" for r in rows),
+        "named.csv": "head_x,head_y,tail_x,tail_y\n"
+        + "".join(",".join(f"{v:.2f}" for v in r) + "\n" for r in rows),
+        "dlc.csv": "scorer,s,s,s,s,s,s\nbodyparts,a,a,a,b,b,b\ncoords,x,y,likelihood,x,y,likelihood\n"
+        + "".join(f"{i},{r[0]:.2f},{r[1]:.2f},0.9,{r[2]:.2f},{r[3]:.2f},0.9\n" for i, r in enumerate(rows)),
+        "dlc_multi.csv": "scorer,s,s,s,s,s,s\nindividuals,f1,f1,f1,f1,f1,f1\n"
+        "bodyparts,a,a,a,b,b,b\ncoords,x,y,likelihood,x,y,likelihood\n"
+        + "".join(f"{i},{r[0]:.2f},{r[1]:.2f},0.9,{r[2]:.2f},{r[3]:.2f},0.9\n" for i, r in enumerate(rows)),
+        "sleap.csv": "track,frame_idx,instance.score,a.x,a.y,a.score,b.x,b.y,b.score\n"
+        + "".join(f"t,{i},1,{r[0]:.2f},{r[1]:.2f},1,{r[2]:.2f},{r[3]:.2f},1\n" for i, r in enumerate(rows)),
+    }
+    return {k: v.encode() for k, v in out.items()}
+
+
+_TANK_SEEDS: dict[str, bytes] = {}
+_CELLS = (
+    "0",
+    "1",
+    "-1",
+    "0.5",
+    "1e3",
+    "-0.0",
+    "nan",
+    "NaN",
+    "inf",
+    "-inf",
+    "",
+    " ",
+    "1,5",
+    "1.5e-320",
+    "1e308",
+    "1e400",
+    "9" * 401,
+    "0x10",
+    "1_0",
+    "+2",
+    "x",
+    "head_x",
+    "a.x",
+    '"1"',
+    '"',
+    "#",
+    "1e-9",
+)
+_HEADERS = (
+    "# fps: 50",
+    "# fps: 1e-8",
+    "# fps: 1e9",
+    "# fps: nan",
+    "# scale: 0.001 m/px",
+    "# scale: 1e-320 m/px",
+    "# scale: 10 cm/px",
+    "# y_axis: down",
+    "# units: x=mm, y=mm, yaw=deg",
+    "# frame: world",
+    "# :",
+    "# head: a",
+    "# tail: b",
+    "# fps:",
+    "# scale: -1 m/px",
+)
+_ROW_HEADS = (
+    "time,head_x,head_y,tail_x,tail_y",
+    "time,x,y,yaw",
+    "time[ms],x[mm],y[mm],yaw[deg]",
+    "head_x,head_y,tail_x,tail_y",
+    "a_x,a_y,b_x,b_y",
+    "track,frame_idx,instance.score,a.x,a.y,a.score,b.x,b.y,b.score",
+    "scorer,s,s,s,s,s,s\nbodyparts,a,a,a,b,b,b\ncoords,x,y,likelihood,x,y,likelihood",
+    "time,head_x,head_x,tail_x,tail_y",
+    "time,head_x,head_y,tail_x,tail_y,tip_x,tip_y",
+    "",
+)
+
+
+def _grammar_table(inp: Input) -> bytes:
+    """A delimited file from parts: header comments, a header row, rows of hostile cells, times
+    that repeat, go back or step by a nanosecond, many columns, odd line ends."""
+    delimiter = inp.choice([",", ",", ";", "\t", " ", "|"])
+    lines = [inp.choice(_HEADERS) for _ in range(inp.u8() % 4)]
+    head = inp.choice(_ROW_HEADS)
+    if head:
+        lines.append(head.replace(",", delimiter) if inp.u8() < 64 else head)
+    width = 1 + inp.u8() % 9
+    rows = inp.u8() % 40 if inp.u8() < 200 else inp.u16() % 5000
+    if inp.u8() < 4:
+        width, rows = 1 + inp.u16() * 2, min(rows, 3)  # up to 131 000 columns
+    step = inp.choice([0.02, 0.02, 1e-9, 1e-6, 0.0, -0.02, 1e6])
+    dlc = "scorer" in head or "frame_idx" in head
+    for r in range(rows):
+        if inp.left() and inp.u8() < 48:
+            cells = [inp.choice(_CELLS) for _ in range(width)]
+        else:
+            base = [f"{r * step:.9g}"] if not dlc else [str(r)]
+            cells = base + [f"{100 + 10 * k + r * 0.5:.2f}" for k in range(width - 1)]
+        lines.append(delimiter.join(cells))
+    if inp.u8() < 8:
+        lines.append("x" * (inp.u16() * 4))  # a cell of up to 256 KiB
+    end = inp.choice(["\n", "\n", "\r\n", "\r"])
+    text = end.join(lines) + (end if inp.u8() < 200 else "")
+    encoding = inp.u8() % 16
+    if encoding == 0:
+        return text.encode("utf-16")
+    if encoding == 1:
+        return b"\xef\xbb\xbf" + text.encode()
+    if encoding == 2:
+        return text.encode("latin-1", errors="replace") + bytes([0x80, 0xFF, 0x00])
+    return text.encode()
+
+
+#: Options a user could type, per format; the fuzzer picks one set per reader.
+_OPTION_SETS = {
+    "markers": (
+        {"fps": 50, "scale": 0.001},
+        {"fps": 50, "head": 0, "tail": 1, "scale": 0.001},
+        {"fps": 50, "head": 1, "tail": 0, "tip": 1, "scale": 0.001, "y_down": True},
+        {"fps": 50, "scale_from": (0, 1, 0.4)},
+        {"fps": 1e-8, "scale": 1e-320},
+        {"fps": 50, "head": 7, "tail": -1, "scale": 0.001, "drop_missing": True},
+        {"fps": 50, "scale": 0.001, "smooth": "butter", "rate": 1000.0},
+        {"fps": 50, "scale": 0.001, "point": "tail", "window_s": 1e-9},
+        {},
+    ),
+    "tracking": (
+        {},
+        {"scale": 0.001},
+        {"scale": 0.001, "y_axis": "down", "point": 0.3},
+        {"columns": "time=t,head_x=hx"},
+        {"scale": 1e-320, "drop_missing": True, "smooth": "butter"},
+        {"scale": 0.001, "rate": 1e9},
+    ),
+    "pose": ({}, {"units": "x=mm, y=mm, yaw=deg"}, {"smooth": "savgol", "window_s": 5.0}, {"rate": 1e-300}),
+    "dlc": (
+        {"fps": 50, "scale": 0.001},
+        {"fps": 50, "head": "a", "tail": "b", "scale": 0.001},
+        {"fps": 50, "head": "b", "tail": "a", "tip": "a", "scale": 0.001, "likelihood": 0.95},
+        {"fps": 50, "scale": 0.001, "individual": "f2"},
+        {"fps": 1e-8, "scale": 1e-320},
+        {},
+    ),
+    "sleap": (
+        {"fps": 50, "scale": 0.001},
+        {"fps": 50, "head": "a", "tail": "b", "scale": 0.001, "track": "t"},
+        {"fps": 50, "scale": 0.001, "track": "nope", "likelihood": 2.0},
+        {"fps": 1e9, "scale": 1e300},
+        {},
+    ),
+}
+_TANK_READERS = ("markers", "tracking", "pose", "dlc", "sleap")
+
+
+def build_tank(inp: Input, work: Path):
+    """One file (a seed mutated, or from the grammar), then the options each reader gets."""
+    if not _TANK_SEEDS:
+        _TANK_SEEDS.update(_tank_seeds())
+    names = sorted(_TANK_SEEDS)
+    name = inp.choice(names)
+    if inp.u8() < 160:
+        data = _mutate_text(_TANK_SEEDS[name], inp)
+    else:
+        data = _grammar_table(inp)
+    path = work / (name if inp.u8() < 240 else name.rsplit(".", 1)[0] + inp.choice([".h5", ".yaml", ""]))
+    path.write_bytes(data)
+    options = {fmt: inp.choice(_OPTION_SETS[fmt]) for fmt in _TANK_READERS}
+    return path, options
+
+
+def check_tank(case) -> None:
+    """Every CSV reader (markers, tracking export, pose CSV, DeepLabCut, SLEAP) and the
+    sniffing ``auto`` on the same file: a Trajectory or one line of AnalysisError."""
+    from ucika_ros.analysis.errors import AnalysisError
+    from ucika_ros.analysis.tank import load_tank
+
+    path, options = case
+    for fmt in ("auto",) + _TANK_READERS:
+        kwargs = options.get(fmt, {}) if fmt != "auto" else {}
+        try:
+            load_tank(path, format=fmt, **kwargs)
+        except AnalysisError as err:
+            _one_line(f"load_tank(format={fmt})", err)
+
+
+# ------------------------------------------------------------------------ tank summaries
+_SUMMARY_SEED = (
+    b"description: one trial\nsource: tank video, 2026-12-01\nquantities:\n"
+    b"  cruise_speed: {value: 0.3, unit: m/s}\n"
+    b"  tail_beat_frequency: {value: 2.0, unit: Hz, note: from the fin marker}\n"
+    b"  yaw_amplitude:\n    value: 5.0\n    unit: deg\n    source: protractor\n"
+    b"  strouhal: {value: null, unit: ''}\n"
+)
+_QUANTITIES = (
+    "cruise_speed",
+    "transient_time",
+    "lateral_amplitude",
+    "yaw_amplitude",
+    "fin_amplitude",
+    "tail_beat_frequency",
+    "tail_amplitude",
+    "strouhal",
+    "speed",
+    "",
+)
+_UNITS = ("m/s", "cm/s", "s", "ms", "m", "mm", "px", "rad", "deg", "Hz", "''", "~", "furlong", "1", "[m]")
+
+
+def _grammar_summary(inp: Input) -> bytes:
+    anchors: list[str] = []
+    lines = []
+    if inp.u8() < 200:
+        lines.append(f"source: {inp.choice(_SCALARS)}")
+    if inp.u8() < 64:
+        lines.append(f"description: {_yaml_value(inp, 0, anchors)}")
+    lines.append("quantities:" if inp.u8() < 240 else f"quantities: {_yaml_value(inp, 0, anchors)}")
+    for _ in range(inp.u8() % 10):
+        name = inp.choice(_QUANTITIES)
+        kind = inp.u8() % 4
+        value = _yaml_value(inp, 0, anchors) if inp.u8() < 96 else inp.choice(["0.3", "2", "-1", "1e-300"])
+        unit = inp.choice(_UNITS) if inp.u8() < 200 else _yaml_value(inp, 0, anchors)
+        if kind == 0:
+            lines.append(f"  {name}: {{value: {value}, unit: {unit}}}")
+        elif kind == 1:
+            lines += [
+                f"  {name}:",
+                f"    value: {value}",
+                f"    unit: {unit}",
+                f"    source: {inp.choice(_SCALARS)}",
+            ]
+        elif kind == 2:
+            lines.append(f"  {name}: {_yaml_value(inp, 0, anchors)}")
+        else:
+            lines += [f"  {name}:", f"    unit: {unit}", f"    note: {_yaml_value(inp, 0, anchors)}"]
+    if inp.u8() < 16:  # an alias bomb in a value
+        lines.append("  b0: &b0 [x, x, x, x, x, x, x, x, x, x]")
+        for k in range(1, 1 + inp.u8() % 9):
+            lines.append(f"  b{k}: &b{k} [" + ", ".join([f"*b{k - 1}"] * 10) + "]")
+    text = "\n".join(lines) + "\n"
+    encoding = inp.u8() % 16
+    if encoding == 0:
+        return text.encode("utf-16")
+    if encoding == 1:
+        return b"\xff\xfe\x00\x81" + text.encode()
+    if encoding == 2:
+        return b"\xef\xbb\xbf" + text.encode()
+    return text.encode()
+
+
+def build_summary(inp: Input, work: Path) -> Path:
+    path = work / inp.choice(["summary.yaml", "summary.yaml", "summary.YML"])
+    kind = inp.u8()
+    if kind == 255:  # not a regular file: a FIFO or a link to /dev/zero
+        if inp.u8() < 128:
+            os.mkfifo(path)
+        else:
+            path.symlink_to("/dev/zero")
+    elif kind < 128:
+        path.write_bytes(_mutate_text(_SUMMARY_SEED, inp))
+    else:
+        path.write_bytes(_grammar_summary(inp))
+    return path
+
+
+def check_summary(path: Path) -> None:
+    """``read_tank_summary`` and ``load_tank`` (auto): a TankSummary of finite SI values (or
+    None for null), or one line of AnalysisError."""
+    from ucika_ros.analysis.errors import AnalysisError
+    from ucika_ros.analysis.tank import load_tank, read_tank_summary
+
+    for read in (read_tank_summary, load_tank):
+        try:
+            summary = read(path)
+        except AnalysisError as err:
+            _one_line(read.__name__, err)
+            continue
+        for name, value in summary.values().items():
+            if value is not None and not (isinstance(value, float) and math.isfinite(value)):
+                raise Finding(f"{read.__name__}: quantity {name} = {value!r}, not a finite float")
+
+
+# ------------------------------------------------------------------------ optimize checkpoints
+def checkpoint_evaluate(values, *context):  # the fingerprint names it; never called here
+    raise AssertionError("not called")
+
+
+def _checkpoint_problem():
+    from ucika_ros.analysis.optimize import DesignVariable, Objective, Problem
+
+    return Problem(
+        variables=[DesignVariable("x", 0.0, 1.0), DesignVariable("y", 0.0, 1.0)],
+        objectives=[Objective("f1", "f1", "f1", "", True)],
+        evaluate=checkpoint_evaluate,
+        constraints=("model", "power"),
+        numeric_columns=("wall_time",),
+    )
+
+
+_ROW_VALUES = (
+    "1.0",
+    "0",
+    "-1",
+    "NaN",
+    "Infinity",
+    "-Infinity",
+    "null",
+    "true",
+    '"0.5"',
+    "[]",
+    "{}",
+    "[1]",
+    "1e400",
+    "9" * 5000,
+    "-0.0",
+    '"\\ud800"',
+    "1E-320",
+)
+
+
+def _checkpoint_line(inp: Input, header: str) -> str:
+    kind = inp.u8() % 12
+    if kind < 5:  # a row, right or wrong in its parts
+        n = inp.choice([2, 2, 2, 0, 1, 3])
+        x = [
+            inp.choice(["0.1", "0.25", "0.5", "1", "NaN", "null", '"a"', "1e400"])
+            if inp.u8() < 32
+            else f"{inp.u16() / 65535:.6g}"
+            for _ in range(n)
+        ]
+        cols = ["f1", "margin_model", "margin_power", "wall_time", "error", "feasible", "other"]
+        row = [
+            f'"{c}": {inp.choice(_ROW_VALUES) if inp.u8() < 96 else "0.5"}' for c in cols if inp.u8() < 220
+        ]
+        xs = "[" + ", ".join(x) + "]" if inp.u8() < 240 else inp.choice(_ROW_VALUES)
+        rows = "{" + ", ".join(row) + "}" if inp.u8() < 240 else inp.choice(_ROW_VALUES)
+        return f'{{"x": {xs}, "row": {rows}}}'
+    if kind == 5:
+        return header
+    if kind == 6:
+        return ""
+    if kind == 7:
+        return "[" * inp.u16() + "]" * inp.u16()
+    if kind == 8:
+        return '{"x": [0.1, 0.2], "row": {"f1": "' + "a" * (inp.u16() * 32) + '"}}'  # to 2 MiB
+    if kind == 9:
+        return inp.blob(64).decode("latin-1")
+    if kind == 10:
+        return "{" * 20 + "}" * 20
+    return inp.choice(_ROW_VALUES)
+
+
+def build_checkpoint(inp: Input, work: Path) -> Path:
+    from ucika_ros.analysis.optimize.checkpoint import CHECKPOINT_KIND
+    from ucika_ros.analysis.optimize.problem import jsonable
+
+    path = work / "run.jsonl"
+    header = json.dumps({"kind": CHECKPOINT_KIND, "version": 1, "problem": jsonable(_checkpoint_header())})
+    kind = inp.u8()
+    if kind == 255:
+        if inp.u8() < 128:
+            os.mkfifo(path)
+        else:
+            path.symlink_to("/dev/zero")
+        return path
+    first = header
+    if inp.u8() < 24:
+        first = inp.choice([header.replace('"x"', '"z"'), header[:-1], "[" * 50_000, "{}", "null", ""])
+    lines = [first] + [_checkpoint_line(inp, header) for _ in range(inp.u8() % 24)]
+    text = "\n".join(lines)
+    if inp.u8() < 200:
+        text += "\n"
+    data = text.encode("utf-8", errors="surrogatepass")
+    if inp.u8() < 32:
+        data = _mutate_text(data, inp)
+    path.write_bytes(data)
+    return path
+
+
+_CHECKPOINT_HEADER: dict = {}
+
+
+def _checkpoint_header() -> dict:
+    if not _CHECKPOINT_HEADER:
+        _CHECKPOINT_HEADER.update(
+            {
+                **_checkpoint_problem().fingerprint(),
+                "seed": 1,
+                "popsize": 5,
+                "polish_fraction": 0.1,
+                "front_points": None,
+            }
+        )
+    return _CHECKPOINT_HEADER
+
+
+def check_checkpoint(path: Path) -> None:
+    """``Checkpoint`` as ``optimize`` opens it to resume: a CheckpointError line, or the rows
+    it kept (each a design of 2 finite numbers, numeric columns numbers or null, NaN margins
+    never feasible), one note line per skipped line, and a file that reads back clean."""
+    from ucika_ros.analysis.optimize.checkpoint import Checkpoint, CheckpointError
+
+    problem = _checkpoint_problem()
+    numeric = ["f1", "margin_model", "margin_power", "wall_time"]
+    try:
+        store = Checkpoint(path, _checkpoint_header(), size=2, numeric=numeric)
+    except CheckpointError as err:
+        _one_line("Checkpoint", err)
+        return
+    try:
+        for note in store.notes():
+            if not note or "\n" in note:
+                raise Finding(f"a checkpoint note is not one line: {note[:200]!r}")
+        for key, row in store.rows.items():
+            if len(key) != 2 or not all(math.isfinite(v) for v in key):
+                raise Finding(f"kept a design {key!r}")
+            violation = problem.violation(row)
+            if not math.isfinite(violation) or violation < 0:
+                raise Finding(f"violation {violation!r} of row {row!r}")
+            if problem.feasible(row):
+                for c in ("margin_model", "margin_power"):
+                    m = row.get(c)
+                    if not (isinstance(m, (int, float)) and math.isfinite(m) and m >= 0):
+                        raise Finding(f"row {row!r} feasible with {c} = {m!r}")
+        rows, dropped = dict(store.rows), store.dropped
+        store.add((0.5, 0.5), {"f1": 1.0, "margin_model": 1.0, "margin_power": 1.0})
+    finally:
+        store.close()
+    again = Checkpoint(path, _checkpoint_header(), size=2, numeric=numeric)
+    try:
+        if again.dropped:
+            raise Finding(
+                f"after a resume that dropped {dropped} line(s), {again.dropped} more: {again.notes()[:2]}"
+            )
+        if set(again.rows) != set(rows) | {(0.5, 0.5)}:
+            raise Finding("the rewritten checkpoint does not hold the rows kept")
+    finally:
+        again.close()
+
+
 TARGETS = {
     "params": Target(
         "params",
@@ -183,13 +645,43 @@ TARGETS = {
         build_params,
         check_params,
     ),
+    "tank": Target(
+        "tank",
+        ("ucika_ros.analysis.tank", "ucika_ros.analysis.trackers", "ucika_ros.analysis.trajectory"),
+        build_tank,
+        check_tank,
+    ),
+    "summary": Target(
+        "summary",
+        ("ucika_ros.analysis.tank", "ucika_ros.model.yaml_io", "ucika_ros.bag.bounded_yaml"),
+        build_summary,
+        check_summary,
+    ),
+    "checkpoint": Target(
+        "checkpoint",
+        ("ucika_ros.analysis.optimize.checkpoint", "ucika_ros.analysis.optimize.problem"),
+        build_checkpoint,
+        check_checkpoint,
+    ),
 }
 
 
 # ------------------------------------------------------------------------ engines
+def _clear(work: Path) -> None:
+    """Empty the case directory (kept: creating and removing a directory per case costs
+    more than most cases)."""
+    if not work.is_dir():
+        work.mkdir(parents=True)
+        return
+    for entry in os.scandir(work):
+        if entry.is_dir(follow_symlinks=False):
+            shutil.rmtree(entry.path, ignore_errors=True)
+        else:
+            os.unlink(entry.path)
+
+
 def one_case(target: Target, work: Path, data: bytes) -> None:
-    shutil.rmtree(work, ignore_errors=True)
-    work.mkdir(parents=True)
+    _clear(work)
     path = target.build(Input(data), work)
     try:
         target.check(path)
@@ -247,8 +739,10 @@ def run_atheris(target: Target, work: Path, args) -> int:
 
     corpus = Path(args.corpus)
     corpus.mkdir(parents=True, exist_ok=True)
-    for mode in (0, 200):  # a mutated seed file, a grammar file
+    rng = random.Random(0)
+    for mode in (0, 100, 200, 250):  # the first bytes choose the builder's branches
         (corpus / f"seed-{mode}").write_bytes(bytes([mode]) + bytes(64))
+        (corpus / f"seed-{mode}-r").write_bytes(bytes([mode]) + rng.randbytes(256))
     Path(args.crash_dir).mkdir(parents=True, exist_ok=True)
     argv = [
         sys.argv[0],
@@ -280,7 +774,9 @@ def main(argv=None) -> int:
     target = TARGETS[args.target]
     args.corpus = args.corpus or str(Path(tempfile.gettempdir()) / f"ucika_fuzz_{target.name}_corpus")
     os.environ.setdefault("AMENT_PREFIX_PATH", sys.prefix)
-    work = Path(tempfile.mkdtemp(prefix=f"ucika_fuzz_{target.name}_"))
+    shm = Path("/dev/shm")  # a memory file system when there is one: cases write files
+    base = str(shm) if shm.is_dir() and os.access(shm, os.W_OK) else None
+    work = Path(tempfile.mkdtemp(prefix=f"ucika_fuzz_{target.name}_", dir=base))
     try:
         if args.replay:
             return replay(target, work / "case", Path(args.replay))

@@ -526,6 +526,32 @@ def test_an_undefined_margin_or_objective_is_never_feasible():
     assert not problem.feasible({"f1": float("nan"), "margin_cap": 0.5, "margin_model": 1.0})
 
 
+@pytest.mark.parametrize("last", ["header", "row"])
+def test_a_checkpoint_whose_last_line_lacks_its_newline_resumes_and_appends_on_a_new_line(tmp_path, last):
+    """Found by the checkpoint fuzzer (benchmarks/fuzz_files.py checkpoint): a checkpoint
+    whose last line, the header or a whole row, had no newline got the next evaluation
+    appended on the same line, and the resume after that refused the file ("not an
+    optimisation checkpoint") or dropped both rows."""
+    from ucika_ros.analysis.optimize.checkpoint import Checkpoint
+
+    header = {"problem": "p", "seed": 1}
+    ckpt = tmp_path / "run.jsonl"
+    store = Checkpoint(ckpt, header, size=2)
+    if last == "row":
+        store.add((0.1, 0.2), {"f1": 1.0})
+    store.close()
+    ckpt.write_bytes(ckpt.read_bytes().rstrip(b"\n"))  # an editor, a copy, a cut
+    store = Checkpoint(ckpt, header, size=2)
+    assert store.dropped == 0
+    store.add((0.3, 0.4), {"f1": 2.0})
+    store.close()
+    again = Checkpoint(ckpt, header, size=2)
+    again.close()
+    assert again.dropped == 0 and again.notes() == []
+    expected = {(0.3, 0.4)} | ({(0.1, 0.2)} if last == "row" else set())
+    assert set(again.rows) == expected
+
+
 def test_a_checkpoint_header_nested_too_deep_is_not_a_checkpoint(tmp_path):
     bad = tmp_path / "deep.jsonl"
     bad.write_text("[" * 50_000 + "]" * 50_000 + "\n")

@@ -40,18 +40,20 @@ MAX_EXPLAINED = 20
 
 
 def _depth(text: str) -> int:
-    """Deepest bracket nesting of a JSON text (brackets inside strings counted too: an upper
-    bound, enough to refuse a line before the parser recurses into it)."""
+    """Deepest bracket nesting of a JSON text, or 0 when it is at most MAX_DEPTH (brackets
+    inside strings counted too: an upper bound, enough to refuse a line before the parser
+    recurses into it)."""
     if text.count("[") + text.count("{") <= MAX_DEPTH:
         return 0  # every line this package writes (no loop over its characters)
-    depth = deepest = 0
+    depth = 0
     for ch in text:
         if ch in "[{":
             depth += 1
-            deepest = max(deepest, depth)
+            if depth > MAX_DEPTH:
+                return depth  # too deep already: the rest of a 1 MiB line is not looked at
         elif ch in "]}":
             depth -= 1
-    return deepest
+    return 0
 
 
 def _is_number(value: Any) -> bool:
@@ -140,7 +142,13 @@ class Checkpoint:
             self._write({"kind": CHECKPOINT_KIND, "version": 1, "problem": header})
 
     def _open_append(self):
-        return os.fdopen(_open_regular(self.path, os.O_WRONLY | os.O_APPEND), "a", encoding="utf-8")
+        fd = _open_regular(self.path, os.O_RDWR | os.O_APPEND)
+        size = os.fstat(fd).st_size
+        if size and os.pread(fd, 1, size - 1) != b"\n":
+            # A whole last line without its newline (the file edited or copied): end it, so
+            # that the next evaluation starts a line of its own.
+            os.write(fd, b"\n")
+        return os.fdopen(fd, "a", encoding="utf-8")
 
     @staticmethod
     def _lines(handle):
