@@ -15,7 +15,8 @@ Checks (exit status 1 when one fails, after the table):
 * memory flat: the last RSS sample within ``--tolerance-mb`` (default 5 MB) of the first
   sample after warm-up (the second sample), likewise the traced heap when measured;
 * nothing lost: per topic, messages in the bag == messages published (``/diagnostics``,
-  published on wall-clock timers, may differ by the few sent while the recorder drains);
+  published on wall-clock timers by fish_sim, motor_driver and the recorder itself, may
+  differ by the few sent while the recorder drains);
 * the bag complete: metadata.yaml present, the MCAP summary read without notes, counts in
   metadata.yaml equal to the data.
 
@@ -80,12 +81,18 @@ class Probe:
 
         self.sim, driver, scenario = nodes[0], nodes[1], nodes[2]
         self.recorder = nodes[-1]
-        for pub in list(self.sim.pubs.values()) + [
+        publishers = list(self.sim.pubs.values()) + [
             self.sim.diag_pub,
             driver.pub,
             driver.diag_pub,
             scenario.pub,
-        ]:
+        ]
+        # The recorder publishes its own /diagnostics (every diagnostics_period of wall time)
+        # and records them with the others: they count as published too.
+        recorder_diag = getattr(self.recorder, "_diag_pub", None)
+        if recorder_diag is not None:
+            publishers.append(recorder_diag)
+        for pub in publishers:
             self._wrap(pub)
         probe = Node("soak_probe", context=self.sim.context)
         probe.create_timer(0.25, self.tick)
@@ -191,9 +198,9 @@ def main(argv=None) -> int:
         type=int,
         default=0,
         metavar="N",
-        help="pause fish_sim while the recorder is more than N messages behind on a topic "
-        "(0: never; the workaround for docs/faults.md F9, which run_graph now "
-        "does itself)",
+        help="pause fish_sim through its ~/pause service while the recorder is more than N "
+        "messages behind on a topic (0: never; run_graph already holds fish_sim while the "
+        "recorder drains, so this is not needed)",
     )
     ap.add_argument(
         "--rtf", type=float, default=0.0, help="fish_sim's real_time_factor (default 0: as fast as possible)"
