@@ -59,6 +59,7 @@ class Target:
     instrument: tuple[str, ...]  # modules atheris instruments for coverage
     build: Callable[[Input, Path], Any]  # the fuzzer's bytes -> the case (a file, its options)
     check: Callable[[Any], None]  # read it; raise Finding on a wrong outcome
+    warm: Callable[[Path], None] | None = None  # imports and first calls, before the cases
 
 
 def _one_line(what: str, err: BaseException) -> None:
@@ -286,7 +287,7 @@ def _grammar_table(inp: Input) -> bytes:
     if head:
         lines.append(head.replace(",", delimiter) if inp.u8() < 64 else head)
     width = 1 + inp.u8() % 9
-    rows = inp.u8() % 40 if inp.u8() < 200 else inp.u16() % 5000
+    rows = inp.u8() % 40 if inp.u8() < 200 else inp.u16() % 1500
     if inp.u8() < 4:
         width, rows = 1 + inp.u16() * 2, min(rows, 3)  # up to 131 000 columns
     step = inp.choice([0.02, 0.02, 1e-9, 1e-6, 0.0, -0.02, 1e6])
@@ -367,6 +368,26 @@ def build_tank(inp: Input, work: Path):
     path.write_bytes(data)
     options = {fmt: inp.choice(_OPTION_SETS[fmt]) for fmt in _TANK_READERS}
     return path, options
+
+
+def warm_tank(work: Path) -> None:
+    """Each seed read as its own format (they are valid files: the mutations start from real
+    formats), so that the lazy imports (scipy.signal) are not a case's."""
+    from ucika_ros.analysis.tank import load_tank
+
+    _clear(work)
+    _TANK_SEEDS.update(_tank_seeds())
+    parts = {"fps": 50, "head": "a", "tail": "b", "scale": 0.001}
+    formats = {"pose.csv": ("pose", {}), "track.csv": ("tracking", {}), "dlc.csv": ("dlc", parts)}
+    formats |= {"dlc_multi.csv": ("dlc", parts), "sleap.csv": ("sleap", parts)}
+    marked = {"fps": 50, "scale": 0.001, "head": 0, "tail": 1}
+    formats |= {n: ("markers", marked) for n in ("markers.txt", "semi.txt", "named.csv")}
+    for name, data in _TANK_SEEDS.items():
+        path = work / name
+        path.write_bytes(data)
+        fmt, options = formats[name]
+        if len(load_tank(path, format=fmt, **options).t) < 100:
+            raise RuntimeError(f"the seed {name} reads short")
 
 
 def check_tank(case) -> None:
@@ -650,6 +671,7 @@ TARGETS = {
         ("ucika_ros.analysis.tank", "ucika_ros.analysis.trackers", "ucika_ros.analysis.trajectory"),
         build_tank,
         check_tank,
+        warm_tank,
     ),
     "summary": Target(
         "summary",
@@ -778,6 +800,11 @@ def main(argv=None) -> int:
     base = str(shm) if shm.is_dir() and os.access(shm, os.W_OK) else None
     work = Path(tempfile.mkdtemp(prefix=f"ucika_fuzz_{target.name}_", dir=base))
     try:
+        import warnings
+
+        warnings.simplefilter("ignore")  # a library's warnings are not findings
+        if target.warm is not None:
+            target.warm(work / "case")
         if args.replay:
             return replay(target, work / "case", Path(args.replay))
         engine = args.engine

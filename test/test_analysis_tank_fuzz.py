@@ -1,6 +1,8 @@
 """Random and mutated tank files: every reader ends in a result or a TankDataError, never
 another exception (property tests; hypothesis shrinks a failure to a small file)."""
 
+import warnings
+
 import numpy as np
 import pytest
 from hypothesis import HealthCheck, example, given, settings
@@ -108,3 +110,27 @@ def test_the_seeds_read(tmp_path):
     for name in ("dlc.csv", "sleap.csv"):
         (tmp_path / name).write_bytes(SEED_FILES[name])
         assert load_tank(tmp_path / name, **OPTIONS[2]).t.size > 100, name
+
+
+# Found by the coverage-guided fuzzer (benchmarks/fuzz_files.py tank); each was a traceback.
+FUZZER_FINDINGS = {
+    # The DeepLabCut header rows and no newline after them: no data row (a ValueError).
+    "dlc header, no newline": (
+        "dlc.csv",
+        b"scorer,s,s,s,s,s,s\nbodyparts,a,a,a,b,b,b\ncoords,x,y,likelihood,x,y,likelihood",
+        "dlc",
+        {"fps": 50, "scale": 0.001},
+    ),
+}
+
+
+@pytest.mark.parametrize("name", sorted(FUZZER_FINDINGS))
+def test_fuzzer_findings_are_one_line(tmp_path, name):
+    file_name, data, fmt, options = FUZZER_FINDINGS[name]
+    path = tmp_path / file_name
+    path.write_bytes(data)
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")  # a warning would be a second line on stderr
+        with pytest.raises(AnalysisError) as err:
+            load_tank(path, format=fmt, **options)
+    assert "\n" not in str(err.value) and str(path) in str(err.value)

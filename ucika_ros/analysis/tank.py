@@ -28,6 +28,7 @@ from __future__ import annotations
 import csv
 import math
 import re
+import warnings as warnings_module
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, Mapping
@@ -321,7 +322,11 @@ def _parse_numbers(
     skip = first_line - 1
     start = 0
     for _ in range(skip):
-        start = raw.index(b"\n", start) + 1
+        newline = raw.find(b"\n", start)
+        if newline < 0:  # the file ends within its header rows: no data row
+            start = len(raw)
+            break
+        start = newline + 1
     end = len(raw)
     while end > start and raw[end - 1] in b"\n \t":
         end -= 1
@@ -343,17 +348,20 @@ def _parse_numbers(
     values = None
     for attempt in range(2):
         try:
-            # latin-1 never fails: the numbers are ASCII, other columns are not parsed.
-            values = np.loadtxt(
-                io.BytesIO(text),
-                delimiter=delimiter,
-                comments="#",
-                usecols=usecols,
-                skiprows=skip,
-                ndmin=2,
-                dtype=float,
-                encoding="latin-1",
-            )
+            # latin-1 never fails: the numbers are ASCII, other columns are not parsed. No
+            # data row is told below in one line, not by numpy's warning as well.
+            with warnings_module.catch_warnings():
+                warnings_module.filterwarnings("ignore", "loadtxt: input contained no data", UserWarning)
+                values = np.loadtxt(
+                    io.BytesIO(text),
+                    delimiter=delimiter,
+                    comments="#",
+                    usecols=usecols,
+                    skiprows=skip,
+                    ndmin=2,
+                    dtype=float,
+                    encoding="latin-1",
+                )
             break
         except ValueError:
             if attempt or delimiter is None:
