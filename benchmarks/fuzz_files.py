@@ -2,8 +2,9 @@
 
     pip install atheris                                            # or the 'fuzz' extra
     python benchmarks/fuzz_files.py params --cases 100000          # atheris, coverage-guided
-    python benchmarks/fuzz_files.py params --engine random --cases 2000
-    python benchmarks/fuzz_files.py params --replay benchmarks/corpus/params   # no fuzzing
+    python benchmarks/fuzz_files.py tank --engine random --cases 2000
+    python benchmarks/fuzz_files.py summary --replay benchmarks/corpus/summary   # no fuzzing
+    python benchmarks/fuzz_files.py checkpoint --corpus DIR --minimize-into OUT  # libFuzzer merge
     # per case: --time-limit 5 (s)  --memory-mb 1024   corpus: --corpus DIR  findings: --crash-dir DIR
 
 A target turns the fuzzer's bytes into a file (``build``), runs the reader on it and checks
@@ -16,13 +17,33 @@ blow-up caught by the limits) is a finding, saved with its input. Targets:
   written from a small grammar (anchors, aliases and alias bombs, deep flow and block
   nesting, tags, huge numbers and strings, binary and UTF-16 bytes, duplicate keys, many
   entries). Oracle: ``Parameters`` or a one-line ``ParameterError``.
+* ``tank``: one delimited file, a valid seed of a format mutated (pose CSV, tracking export,
+  markers with ``,`` or ``;`` and decimal commas, named markers, DeepLabCut single and
+  multi-animal, SLEAP) or written from a grammar (header comments such as ``# fps: 1e-8``
+  or ``# scale: 1e-320 m/px``, header rows of every format, hostile cells: NaN, inf, 401
+  digits, decimal commas, quotes; times that repeat, go back or step by 1 ns; up to 131 000
+  columns; a 256 KiB cell; CRLF or CR line ends; UTF-16, BOM, binary), then read by every
+  CSV reader (``load_tank`` with ``format=`` auto, markers, tracking, pose, dlc and sleap)
+  with options a user could type. Oracle: a Trajectory or a one-line ``AnalysisError``.
+* ``summary``: a tank summary YAML (the seed mutated, or written from a grammar of
+  quantities, values, units, sources, anchors and alias bombs, deep nesting, UTF-16, BOM,
+  NUL bytes; now and then a FIFO or a link to /dev/zero named ``*.yaml``), read by
+  ``read_tank_summary`` and ``load_tank``. Oracle: a summary of finite SI values (or null)
+  or a one-line ``AnalysisError``.
+* ``checkpoint``: an ``optimize --checkpoint`` file (the right header or a wrong one, rows
+  right or wrong in their parts: designs of another length, NaN, null, strings, nested
+  values, 5 000-digit numbers, lone surrogates, lines nested 65 000 deep or up to 2 MiB
+  long, blank, torn or binary lines; now and then a FIFO or /dev/zero) opened as
+  ``optimize`` does to resume. Oracle: a one-line ``CheckpointError``, or the rows kept
+  (designs of finite numbers, a NaN or missing margin never feasible), a note line per
+  skipped line, and a file that reads back clean after one more evaluation is appended.
 
-Another reader gets its own target: a ``Target(name, seeds, build, check)`` in TARGETS
-(the tank summaries' and the optimize checkpoints' readers would fit). With atheris, the
-modules a target names are instrumented for coverage; libFuzzer bounds each case
-(``-timeout``, ``-rss_limit_mb``). The random engine runs under ``RLIMIT_AS`` with a
+A new reader gets a ``Target(name, instrument, build, check[, warm])`` in TARGETS. With
+atheris, the modules a target names are instrumented for coverage and libFuzzer bounds each
+case (``-timeout``, ``-rss_limit_mb``); the random engine runs under ``RLIMIT_AS`` with a
 ``SIGALRM`` per case. ``--replay DIR`` runs each file of a corpus once (what the test suite
-does with ``benchmarks/corpus/<target>``).
+does with ``benchmarks/corpus/<target>``); ``--minimize-into DIR`` keeps the fewest inputs
+of ``--corpus`` that cover as much (libFuzzer's merge), as those corpora were made.
 """
 
 from __future__ import annotations
@@ -756,19 +777,45 @@ def run_random(target: Target, work: Path, args) -> int:
     return 0
 
 
+def _rerun_command(target: Target, work: Path, args) -> str:
+    """An executable that starts this harness on the same target with libFuzzer's arguments
+    (libFuzzer starts its argv[0] again for a merge)."""
+    script = work.parent / "rerun.sh"
+    if not script.exists():
+        script.write_text(
+            f'#!/bin/sh\nexec "{sys.executable}" "{Path(__file__).resolve()}" {target.name} '
+            f'--memory-mb {args.memory_mb} --time-limit {args.time_limit} --inner "$@"\n'
+        )
+        script.chmod(0o755)
+    return str(script)
+
+
 def run_atheris(target: Target, work: Path, args) -> int:
     import atheris
 
     corpus = Path(args.corpus)
     corpus.mkdir(parents=True, exist_ok=True)
     rng = random.Random(0)
-    for mode in (0, 100, 200, 250):  # the first bytes choose the builder's branches
+    for mode in (0, 100, 200, 250) if not args.minimize_into else ():  # the first bytes choose branches
         (corpus / f"seed-{mode}").write_bytes(bytes([mode]) + bytes(64))
         (corpus / f"seed-{mode}-r").write_bytes(bytes([mode]) + rng.randbytes(256))
     Path(args.crash_dir).mkdir(parents=True, exist_ok=True)
+    # --minimize-into DIR: libFuzzer's merge, the fewest inputs of the corpus that keep its
+    # coverage (what benchmarks/corpus/<target> holds), no fuzzing.
+    merge = [str(Path(args.minimize_into)), "-merge=1"] if args.minimize_into else []
+    if merge:
+        Path(args.minimize_into).mkdir(parents=True, exist_ok=True)
+    if args.inner is not None:  # a process libFuzzer started (the merge runs the inputs in one)
+        atheris.Setup(
+            [_rerun_command(target, work, args)] + args.inner, lambda data: one_case(target, work, data)
+        )
+        atheris.Fuzz()
+        return 0
     argv = [
-        sys.argv[0],
+        _rerun_command(target, work, args),
+        *merge[:1],
         str(corpus),
+        *merge[1:],
         f"-runs={args.cases}",
         f"-timeout={int(max(1, args.time_limit))}",
         f"-rss_limit_mb={args.memory_mb}",
@@ -792,6 +839,10 @@ def main(argv=None) -> int:
     parser.add_argument("--corpus", help="default: a temporary directory per target")
     parser.add_argument("--crash-dir", default="fuzz_files_findings")
     parser.add_argument("--replay", metavar="DIR", help="run each input of DIR once, no fuzzing")
+    parser.add_argument(
+        "--minimize-into", metavar="DIR", help="atheris: copy the corpus' smallest covering subset into DIR"
+    )
+    parser.add_argument("--inner", nargs=argparse.REMAINDER, help=argparse.SUPPRESS)  # libFuzzer's
     args = parser.parse_args(argv)
     target = TARGETS[args.target]
     args.corpus = args.corpus or str(Path(tempfile.gettempdir()) / f"ucika_fuzz_{target.name}_corpus")
@@ -803,9 +854,9 @@ def main(argv=None) -> int:
         import warnings
 
         warnings.simplefilter("ignore")  # a library's warnings are not findings
-        if target.warm is not None:
-            target.warm(work / "case")
         if args.replay:
+            if target.warm is not None:
+                target.warm(work / "case")
             return replay(target, work / "case", Path(args.replay))
         engine = args.engine
         if engine is None:
@@ -823,7 +874,11 @@ def main(argv=None) -> int:
             with atheris.instrument_imports(include=list(target.instrument)):
                 for module in target.instrument:
                     importlib.import_module(module)
+            if target.warm is not None:  # after the instrumented imports
+                target.warm(work / "case")
             return run_atheris(target, work / "case", args)
+        if target.warm is not None:
+            target.warm(work / "case")
         limit = args.memory_mb << 20
         resource.setrlimit(resource.RLIMIT_AS, (limit, limit))
         return run_random(target, work / "case", args)
