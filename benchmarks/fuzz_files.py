@@ -155,7 +155,7 @@ def _grammar_params(inp: Input) -> bytes:
         for k in range(1, 1 + inp.u8() % 9):
             lines.append(f"    b{k}: &b{k} [" + ", ".join([f"*b{k - 1}"] * 10) + "]")
     if inp.u8() < 8:  # many entries
-        lines += [f"    p{k}: {k}" for k in range(inp.u16() * 4)]
+        lines += [f"    p{k}: {k}" for k in range(inp.u16() % 20_000)]  # past the 256 KiB bound
     text = "\n".join(lines) + "\n"
     encoding = inp.u8() % 16
     if encoding == 0:

@@ -121,6 +121,21 @@ FUZZER_FINDINGS = {
         "dlc",
         {"fps": 50, "scale": 0.001},
     ),
+    # A markers file whose '# fps:' header has no value (an IndexError).
+    "markers, empty fps header": (
+        "m.txt",
+        b"# fps:\n" + b"".join(b"%d,%d,%d,%d\n" % (10 + i, 20, i, 20) for i in range(50)),
+        "markers",
+        {"head": 0, "tail": 1, "scale": 0.001},
+    ),
+    # A scale header the pattern half matched ('e', '-'): a ValueError of float().
+    "tracking, scale header 'e m/px'": (
+        "t.csv",
+        b"# scale: e m/px\ntime,head_x,head_y,tail_x,tail_y\n"
+        + b"".join(b"%g,%d,0,%d,0\n" % (i / 50, 300 + i, i) for i in range(60)),
+        "tracking",
+        {},
+    ),
 }
 
 

@@ -596,9 +596,12 @@ def _scale_from_header(table: _Table, scale: float | None) -> float | None:
     if text is None:
         return None
     match = re.match(r"^\s*([-+0-9.eE]+)\s*(\S*)\s*$", text)
-    if not match:
-        raise TankDataError(f"{table.path}: cannot read '# scale: {text}' (expected e.g. '0.001 m/px')")
-    value = float(match.group(1))
+    try:
+        value = float(match.group(1)) if match else None
+    except ValueError:  # the pattern matched something like 'e' or '--'
+        value = None
+    if value is None:
+        raise TankDataError(f"{table.path}: cannot read '# scale: {show(text)}' (expected e.g. '0.001 m/px')")
     unit = (match.group(2) or "m/px").lower()
     per = {"m/px": 1.0, "cm/px": 1e-2, "mm/px": 1e-3}
     if unit not in per:
@@ -1212,7 +1215,12 @@ def read_markers(
     if marker_names is not None and len(set(marker_names)) != len(marker_names):
         marker_names = None  # names that repeat cannot name a marker; indices still can
     if fps is None and "fps" in header:
-        fps = _float(header["fps"].split()[0], path)
+        words = header["fps"].split()
+        if not words:
+            raise TankDataError(
+                f"{path}: the header '# fps:' has no value; give the frame rate with --fps HZ"
+            )
+        fps = _float(words[0], path)
     if fps is None:
         raise TankDataError(
             f"{path}: a markers file has no time column: give the frame rate with --fps HZ (fps= in the API)"
