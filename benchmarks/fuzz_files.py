@@ -315,10 +315,13 @@ def _grammar_table(inp: Input) -> bytes:
     dlc = "scorer" in head or "frame_idx" in head
     for r in range(rows):
         if inp.left() and inp.u8() < 48:
-            cells = [inp.choice(_CELLS) for _ in range(width)]
+            cells = [inp.choice(_CELLS) for _ in range(min(width, 64))] * max(1, width // 64)
         else:
             base = [f"{r * step:.9g}"] if not dlc else [str(r)]
-            cells = base + [f"{100 + 10 * k + r * 0.5:.2f}" for k in range(width - 1)]
+            if width > 64:  # a wide row (refused for its width): not worth a number per cell
+                cells = base + [f"{100 + r * 0.5:.2f}"] * (width - 1)
+            else:
+                cells = base + [f"{100 + 10 * k + r * 0.5:.2f}" for k in range(width - 1)]
         lines.append(delimiter.join(cells))
     if inp.u8() < 8:
         lines.append("x" * (inp.u16() * 4))  # a cell of up to 256 KiB
