@@ -772,7 +772,17 @@ def smooth_series(
         padlen = 3 * max(len(a), len(b))
         if values.size <= padlen:
             raise TankDataError(f"track of {values.size} samples is too short to filter")
-        return filtfilt(b, a, values)
+        try:
+            out = filtfilt(b, a, values)
+        except (np.linalg.LinAlgError, ValueError):
+            out = None  # a cut-off many decades below the rate: the filter is singular
+        if out is None or not np.all(np.isfinite(out)):
+            raise TankDataError(
+                f"cut-off {cutoff_hz:g} Hz is too far below the sampling rate {rate:g} Hz for the "
+                "Butterworth filter (is the time column in seconds?); resample with rate=, or "
+                "use --smooth savgol"
+            )
+        return out
     raise TankDataError(f"unknown smoothing method '{method}' (savgol, butter or none)")
 
 
