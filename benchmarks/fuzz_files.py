@@ -773,6 +773,8 @@ def run_random(target: Target, work: Path, args) -> int:
             print(f"case {k}: {type(err).__name__}: {str(err)[:300]}", file=sys.stderr)
             return 1
         signal.setitimer(signal.ITIMER_REAL, 0)
+        if (k + 1) % 1000 == 0:  # progress (atheris prints libFuzzer's own)
+            print(f"fuzz_files {target.name}: {k + 1}/{args.cases} cases", file=sys.stderr, flush=True)
     print(
         f"fuzz_files {target.name}: {args.cases} cases (random, seed {args.seed}) in "
         f"{time.monotonic() - start:.1f} s, no finding"
