@@ -212,7 +212,7 @@ class MotorDriver(Node):
         self.rejected = 0
         self.clamped = 0
         self.messages_sent = 0
-        self.outruns = 0  # first trajectories fish_sim's clock passed before it took them
+        self.outruns = 0  # first trajectories fish_sim ran past before taking them (F29)
         self._warned: dict[str, float] = {}
 
         # tail_actuation as bytes (messages.SerializedTrajectories: no Python object per point,
@@ -350,8 +350,7 @@ class MotorDriver(Node):
     def _outrun(self) -> None:
         """The clock passed everything we sent: fish_sim never took our trajectory (once it
         has one, it waits at its end). Free-running at rest, it ran past our start before
-        the message came (a driver started after fish_sim). Start again, twice as far ahead
-        each time, up to MAX_START_LEAD_NS."""
+        the message came (docs/faults.md F29). Start again, twice as far ahead each time."""
         self.outruns += 1
         lead = min(max(self.start_lead_ns, self.grid_ns) << min(self.outruns, 40), MAX_START_LEAD_NS)
         self._warn(
