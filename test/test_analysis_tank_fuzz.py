@@ -145,6 +145,15 @@ FUZZER_FINDINGS = {
         "tracking",
         {"scale": 0.001, "smooth": "butter"},
     ),
+    # Finite numbers whose position overflows (1e308 and -1e308: their midpoint is -inf): the
+    # Trajectory's own check escaped as a TrajectoryError.
+    "tracking, positions that overflow": (
+        "big.csv",
+        b"time,head_x,head_y,tail_x,tail_y\n"
+        + b"".join(b"%g,%g,1e308,%g,-1e308\n" % (i / 50, 300 + i, 100 + i) for i in range(60)),
+        "tracking",
+        {"scale": 1.0, "smooth": "none"},
+    ),
 }
 
 

@@ -37,7 +37,7 @@ import numpy as np
 
 from .assignments import split_assignments
 from .errors import AnalysisError, TankDataError
-from .trajectory import ODOM_FRAME, Trajectory
+from .trajectory import ODOM_FRAME, Trajectory, TrajectoryError
 
 __all__ = [
     "TankDataError",
@@ -1656,4 +1656,12 @@ def load_tank(path: str | Path, format: str = "auto", **kwargs: Any) -> Trajecto
         reader = read_deeplabcut if format == "dlc" else read_sleap
     else:
         reader = {"pose": read_tank_csv, "tracking": read_tracking_export, "markers": read_markers}[format]
-    return reader(path, **kwargs)
+    # An overflow or an invalid operation ends in a value that is not finite, which the
+    # Trajectory refuses: one line, without numpy's warnings about it as more lines.
+    try:
+        with np.errstate(all="ignore"):
+            return reader(path, **kwargs)
+    except TrajectoryError as err:
+        raise TankDataError(
+            f"{path}: {err}: the file's numbers overflow once converted (check them, --scale and --units)"
+        ) from None
