@@ -752,6 +752,10 @@ def smooth_series(
     values = np.asarray(values, float)
     if method in (None, "none", ""):
         return values
+    if not np.all(np.isfinite(values)):  # numbers that overflowed once converted
+        raise TankDataError(
+            "the track has values that are not finite once converted: numbers too large to smooth"
+        )
     if method == "savgol":
         from scipy.signal import savgol_filter
 
