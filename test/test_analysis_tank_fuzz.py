@@ -1,6 +1,8 @@
 """Random and mutated tank files: every reader ends in a result or a TankDataError, never
 another exception (property tests; hypothesis shrinks a failure to a small file)."""
 
+import warnings
+
 import numpy as np
 import pytest
 from hypothesis import HealthCheck, example, given, settings
@@ -108,3 +110,60 @@ def test_the_seeds_read(tmp_path):
     for name in ("dlc.csv", "sleap.csv"):
         (tmp_path / name).write_bytes(SEED_FILES[name])
         assert load_tank(tmp_path / name, **OPTIONS[2]).t.size > 100, name
+
+
+# Found by the coverage-guided fuzzer (benchmarks/fuzz_files.py tank); each was a traceback.
+FUZZER_FINDINGS = {
+    # The DeepLabCut header rows and no newline after them: no data row (a ValueError).
+    "dlc header, no newline": (
+        "dlc.csv",
+        b"scorer,s,s,s,s,s,s\nbodyparts,a,a,a,b,b,b\ncoords,x,y,likelihood,x,y,likelihood",
+        "dlc",
+        {"fps": 50, "scale": 0.001},
+    ),
+    # A markers file whose '# fps:' header has no value (an IndexError).
+    "markers, empty fps header": (
+        "m.txt",
+        b"# fps:\n" + b"".join(b"%d,%d,%d,%d\n" % (10 + i, 20, i, 20) for i in range(50)),
+        "markers",
+        {"head": 0, "tail": 1, "scale": 0.001},
+    ),
+    # A scale header the pattern half matched ('e', '-'): a ValueError of float().
+    "tracking, scale header 'e m/px'": (
+        "t.csv",
+        b"# scale: e m/px\ntime,head_x,head_y,tail_x,tail_y\n"
+        + b"".join(b"%g,%d,0,%d,0\n" % (i / 50, 300 + i, i) for i in range(60)),
+        "tracking",
+        {},
+    ),
+    # Frames a nanosecond apart, Butterworth at 5 Hz: a cut-off 1e-8 of Nyquist, a singular
+    # filter state (numpy's LinAlgError).
+    "tracking, butter far below the frame rate": (
+        "ns.csv",
+        b"time,head_x,head_y,tail_x,tail_y\n"
+        + b"".join(b"%g,%g,110,%g,130\n" % (i * 1e-9, 300 + 0.5 * i, 100 + 0.5 * i) for i in range(60)),
+        "tracking",
+        {"scale": 0.001, "smooth": "butter"},
+    ),
+    # Finite numbers whose position overflows (1e308 and -1e308: their midpoint is -inf): the
+    # Trajectory's own check escaped as a TrajectoryError.
+    "tracking, positions that overflow": (
+        "big.csv",
+        b"time,head_x,head_y,tail_x,tail_y\n"
+        + b"".join(b"%g,%g,1e308,%g,-1e308\n" % (i / 50, 300 + i, 100 + i) for i in range(60)),
+        "tracking",
+        {"scale": 1.0, "smooth": "none"},
+    ),
+}
+
+
+@pytest.mark.parametrize("name", sorted(FUZZER_FINDINGS))
+def test_fuzzer_findings_are_one_line(tmp_path, name):
+    file_name, data, fmt, options = FUZZER_FINDINGS[name]
+    path = tmp_path / file_name
+    path.write_bytes(data)
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")  # a warning would be a second line on stderr
+        with pytest.raises(AnalysisError) as err:
+            load_tank(path, format=fmt, **options)
+    assert str(err.value) and "\n" not in str(err.value)

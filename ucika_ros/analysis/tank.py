@@ -28,6 +28,7 @@ from __future__ import annotations
 import csv
 import math
 import re
+import warnings as warnings_module
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, Mapping
@@ -36,7 +37,7 @@ import numpy as np
 
 from .assignments import split_assignments
 from .errors import AnalysisError, TankDataError
-from .trajectory import ODOM_FRAME, Trajectory
+from .trajectory import ODOM_FRAME, Trajectory, TrajectoryError
 
 __all__ = [
     "TankDataError",
@@ -321,7 +322,11 @@ def _parse_numbers(
     skip = first_line - 1
     start = 0
     for _ in range(skip):
-        start = raw.index(b"\n", start) + 1
+        newline = raw.find(b"\n", start)
+        if newline < 0:  # the file ends within its header rows: no data row
+            start = len(raw)
+            break
+        start = newline + 1
     end = len(raw)
     while end > start and raw[end - 1] in b"\n \t":
         end -= 1
@@ -343,17 +348,20 @@ def _parse_numbers(
     values = None
     for attempt in range(2):
         try:
-            # latin-1 never fails: the numbers are ASCII, other columns are not parsed.
-            values = np.loadtxt(
-                io.BytesIO(text),
-                delimiter=delimiter,
-                comments="#",
-                usecols=usecols,
-                skiprows=skip,
-                ndmin=2,
-                dtype=float,
-                encoding="latin-1",
-            )
+            # latin-1 never fails: the numbers are ASCII, other columns are not parsed. No
+            # data row is told below in one line, not by numpy's warning as well.
+            with warnings_module.catch_warnings():
+                warnings_module.filterwarnings("ignore", "loadtxt: input contained no data", UserWarning)
+                values = np.loadtxt(
+                    io.BytesIO(text),
+                    delimiter=delimiter,
+                    comments="#",
+                    usecols=usecols,
+                    skiprows=skip,
+                    ndmin=2,
+                    dtype=float,
+                    encoding="latin-1",
+                )
             break
         except ValueError:
             if attempt or delimiter is None:
@@ -588,9 +596,12 @@ def _scale_from_header(table: _Table, scale: float | None) -> float | None:
     if text is None:
         return None
     match = re.match(r"^\s*([-+0-9.eE]+)\s*(\S*)\s*$", text)
-    if not match:
-        raise TankDataError(f"{table.path}: cannot read '# scale: {text}' (expected e.g. '0.001 m/px')")
-    value = float(match.group(1))
+    try:
+        value = float(match.group(1)) if match else None
+    except ValueError:  # the pattern matched something like 'e' or '--'
+        value = None
+    if value is None:
+        raise TankDataError(f"{table.path}: cannot read '# scale: {show(text)}' (expected e.g. '0.001 m/px')")
     unit = (match.group(2) or "m/px").lower()
     per = {"m/px": 1.0, "cm/px": 1e-2, "mm/px": 1e-3}
     if unit not in per:
@@ -741,6 +752,10 @@ def smooth_series(
     values = np.asarray(values, float)
     if method in (None, "none", ""):
         return values
+    if not np.all(np.isfinite(values)):  # numbers that overflowed once converted
+        raise TankDataError(
+            "the track has values that are not finite once converted: numbers too large to smooth"
+        )
     if method == "savgol":
         from scipy.signal import savgol_filter
 
@@ -761,7 +776,17 @@ def smooth_series(
         padlen = 3 * max(len(a), len(b))
         if values.size <= padlen:
             raise TankDataError(f"track of {values.size} samples is too short to filter")
-        return filtfilt(b, a, values)
+        try:
+            out = filtfilt(b, a, values)
+        except (np.linalg.LinAlgError, ValueError):
+            out = None  # a cut-off many decades below the rate: the filter is singular
+        if out is None or not np.all(np.isfinite(out)):
+            raise TankDataError(
+                f"cut-off {cutoff_hz:g} Hz is too far below the sampling rate {rate:g} Hz for the "
+                "Butterworth filter (is the time column in seconds?); resample with rate=, or "
+                "use --smooth savgol"
+            )
+        return out
     raise TankDataError(f"unknown smoothing method '{method}' (savgol, butter or none)")
 
 
@@ -1204,7 +1229,12 @@ def read_markers(
     if marker_names is not None and len(set(marker_names)) != len(marker_names):
         marker_names = None  # names that repeat cannot name a marker; indices still can
     if fps is None and "fps" in header:
-        fps = _float(header["fps"].split()[0], path)
+        words = header["fps"].split()
+        if not words:
+            raise TankDataError(
+                f"{path}: the header '# fps:' has no value; give the frame rate with --fps HZ"
+            )
+        fps = _float(words[0], path)
     if fps is None:
         raise TankDataError(
             f"{path}: a markers file has no time column: give the frame rate with --fps HZ (fps= in the API)"
@@ -1630,4 +1660,12 @@ def load_tank(path: str | Path, format: str = "auto", **kwargs: Any) -> Trajecto
         reader = read_deeplabcut if format == "dlc" else read_sleap
     else:
         reader = {"pose": read_tank_csv, "tracking": read_tracking_export, "markers": read_markers}[format]
-    return reader(path, **kwargs)
+    # An overflow or an invalid operation ends in a value that is not finite, which the
+    # Trajectory refuses: one line, without numpy's warnings about it as more lines.
+    try:
+        with np.errstate(all="ignore"):
+            return reader(path, **kwargs)
+    except TrajectoryError as err:
+        raise TankDataError(
+            f"{path}: {err}: the file's numbers overflow once converted (check them, --scale and --units)"
+        ) from None
