@@ -27,7 +27,7 @@ from __future__ import annotations
 import math
 import xml.etree.ElementTree as ET
 from dataclasses import dataclass
-from typing import Callable, Mapping
+from typing import Callable, Iterator, Mapping
 
 __all__ = [
     "UrdfJoint",
@@ -153,13 +153,10 @@ def _stamped(stamp_ns: int, parent: str, child: str, xyz: Vector, q: Quaternion)
     }
 
 
-def moving_joints(
-    joints: list[UrdfJoint], positions: Mapping[str, float]
-) -> list[tuple[str, str, Vector, Quaternion]]:
-    """(parent, child, xyz, rotation) of every moving joint at ``positions`` (joint name ->
-    angle [rad]; mimic joints follow their leader): the joint's origin followed by the
-    rotation about its axis. A moving joint without a position is a KeyError."""
-    out = []
+def _moving_joint_angles(joints: list[UrdfJoint], positions: Mapping, convert: Callable) -> Iterator:
+    """(joint, angle) of every moving joint, the angle ``convert(positions[name])`` (mimic
+    joints: their leader's, times the multiplier, plus the offset); a joint type other than
+    fixed, revolute or continuous is a ValueError."""
     for j in joints:
         if j.kind == "fixed":
             continue
@@ -167,9 +164,19 @@ def moving_joints(
             raise ValueError(f"joint '{j.name}': type {j.kind!r} is not supported")
         if j.mimic is not None:
             leader, multiplier, offset = j.mimic
-            angle = multiplier * positions[leader] + offset
+            yield j, multiplier * convert(positions[leader]) + offset
         else:
-            angle = positions[j.name]
+            yield j, convert(positions[j.name])
+
+
+def moving_joints(
+    joints: list[UrdfJoint], positions: Mapping[str, float]
+) -> list[tuple[str, str, Vector, Quaternion]]:
+    """(parent, child, xyz, rotation) of every moving joint at ``positions`` (joint name ->
+    angle [rad]; mimic joints follow their leader): the joint's origin followed by the
+    rotation about its axis. A moving joint without a position is a KeyError."""
+    out = []
+    for j, angle in _moving_joint_angles(joints, positions, lambda value: value):
         n = math.sqrt(sum(a * a for a in j.axis))
         s = math.sin(angle / 2) / n
         q = quaternion_multiply(
@@ -234,16 +241,8 @@ def joint_columns(joints: list[UrdfJoint], positions: Mapping[str, "object"]) ->
     import numpy as np
 
     out = []
-    for j in joints:
-        if j.kind == "fixed":
-            continue
-        if j.kind not in ("revolute", "continuous"):
-            raise ValueError(f"joint '{j.name}': type {j.kind!r} is not supported")
-        if j.mimic is not None:
-            leader, multiplier, offset = j.mimic
-            angle = multiplier * np.asarray(positions[leader], dtype=float).ravel() + offset
-        else:
-            angle = np.asarray(positions[j.name], dtype=float).ravel()
+    as_array = lambda value: np.asarray(value, dtype=float).ravel()  # noqa: E731
+    for j, angle in _moving_joint_angles(joints, positions, as_array):
         n = math.sqrt(sum(a * a for a in j.axis))
         half = (0.5 * angle).tolist()  # math's sin and cos: the bits ``transforms`` gives
         s = np.fromiter(map(math.sin, half), float, len(half)) / n
