@@ -1347,32 +1347,28 @@ def fit_batch(
     lower = np.array([b[0] for b in bnds])
     upper = np.array([b[1] for b in bnds])
     scale = np.maximum(np.abs(start), 1e-12)
-    x_from, nfev = start, 0
-    for _round in range(SETTLE_ROUNDS):
-        lengths = [p.duration for p in problems]
-        sol = least_squares(
+
+    def solve(x0):
+        return least_squares(
             joint.evaluate,
-            x_from,
+            x0,
             bounds=(lower, upper),
             x_scale=scale,
             diff_step=diff_step,
             max_nfev=max_nfev,
             method="trf",
         )
+
+    x_from, nfev = start, 0
+    for _round in range(SETTLE_ROUNDS):
+        lengths = [p.duration for p in problems]
+        sol = solve(x_from)
         nfev += int(sol.nfev)
         if reweight:
             # Second pass: each trial's series weighted by its own residual RMS.
             changed = [_reweight(p, sol.x, sigma) for p in problems]
             if any(changed):
-                sol = least_squares(
-                    joint.evaluate,
-                    sol.x,
-                    bounds=(lower, upper),
-                    x_scale=scale,
-                    diff_step=diff_step,
-                    max_nfev=max_nfev,
-                    method="trf",
-                )
+                sol = solve(sol.x)
                 nfev += int(sol.nfev)
         key = tuple(float(v) for v in sol.x)
         joint.evaluate(sol.x)

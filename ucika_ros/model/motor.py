@@ -505,18 +505,17 @@ class PhaseActuation:
 
     def prune(self, before: float) -> None:
         """Forget segments that ended at or before ``before``."""
-        drop = 0
-        while drop + 1 < len(self.starts) and self.starts[drop + 1] <= before:
-            drop += 1
-        if drop:
-            del self.starts[:drop], self.phases[:drop], self.omegas[:drop]
-            self._arrays = None
-        drop = 0
-        while drop + 1 < len(self.bias_starts) and self.bias_starts[drop + 1] <= before:
-            drop += 1
-        if drop:
-            del self.bias_starts[:drop], self.biases[:drop], self.bias_rates[:drop]
-            self._arrays = None
+        for starts, *values in (
+            (self.starts, self.phases, self.omegas),
+            (self.bias_starts, self.biases, self.bias_rates),
+        ):
+            drop = 0
+            while drop + 1 < len(starts) and starts[drop + 1] <= before:
+                drop += 1
+            if drop:
+                for column in (starts, *values):
+                    del column[:drop]
+                self._arrays = None
 
     def clear(self) -> None:
         self.starts, self.phases, self.omegas = [], [], []

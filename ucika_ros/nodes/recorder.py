@@ -507,16 +507,7 @@ class Recorder(Node):
                 self._flush_early(log_ns)
         else:
             log_ns = time.time_ns()
-        publish_ns = None
-        if info is not None:
-            source = (
-                info.get("source_timestamp")
-                if isinstance(info, dict)
-                else getattr(info, "source_timestamp", None)
-            )
-            if isinstance(source, int) and source > 0:
-                publish_ns = source
-        self._emit(topic, type_name, data, log_ns if log_ns > 0 else 0, publish_ns)
+        self._write_at(topic, type_name, data, info, log_ns)
 
     def _emit(self, topic: str, type_name: str, data: bytes, log_ns: int, publish_ns: int | None) -> None:
         try:
@@ -631,6 +622,8 @@ class Recorder(Node):
             self._write_at(topic, type_name, data, info, log_ns)
 
     def _write_at(self, topic: str, type_name: str, data: bytes, info: Any, log_ns: int) -> None:
+        """Write at ``log_ns`` (0 if negative), with the publisher's source timestamp where
+        the message info has one."""
         publish_ns = None
         source = (
             info.get("source_timestamp")
