@@ -33,9 +33,16 @@ class Terminated(BaseException):
     BaseException, as KeyboardInterrupt: no ``except Exception`` of the command swallows it."""
 
 
+#: Set when SIGTERM arrived: Terminated raised inside a callback that C++ (pybind11) called
+#: comes back as another error, which is the termination all the same.
+_SIGTERM_SEEN = False
+
+
 def _on_sigterm(signum, frame) -> None:
     import signal
 
+    global _SIGTERM_SEEN
+    _SIGTERM_SEEN = True
     signal.signal(signal.SIGTERM, signal.SIG_DFL)  # a second SIGTERM ends the process at once
     raise Terminated()
 
@@ -101,6 +108,9 @@ def main(argv: list[str] | None = None) -> int:
     try:
         return int(args.func(args) or 0)
     except (UserError, ParameterError) as err:
+        if _SIGTERM_SEEN:  # the error the termination became on its way out of rclpy
+            print(f"ucika {args.command}: terminated (SIGTERM); what was written is closed", file=sys.stderr)
+            return 128 + 15
         print(f"ucika {args.command}: error: {one_line(err)}", file=sys.stderr)
         return 2
     except KeyboardInterrupt:
