@@ -53,6 +53,21 @@ def _walk(tree: Any, path: str) -> tuple[Any, Any]:
     raise ValueError(f"{path!r}: empty path")
 
 
+def _runs(slots: Sequence[tuple[int, str]]) -> list[tuple[int, struct.Struct, int, int]]:
+    """(offset, Struct, first, stop) of each run of fields that follow one another in the
+    bytes (a stamp's sec and nanosec, a quaternion): one ``pack_into`` per run, fields
+    ``first:stop``. ``slots``: (offset, byte order + struct code) per field."""
+    runs: list[list] = []
+    for k, (at, fmt) in enumerate(slots):
+        last = runs[-1] if runs else None
+        if last is not None and last[0] + struct.calcsize(last[1]) == at and last[1][0] == fmt[0]:
+            last[1] += fmt[1:]
+            last[3] = k + 1
+        else:
+            runs.append([at, fmt, k, k + 1])
+    return [(at, struct.Struct(fmt), first, stop) for at, fmt, first, stop in runs]
+
+
 class FixedCdr:
     """Messages of type ``type_name`` equal to ``template`` but at ``fields``.
 
@@ -100,12 +115,12 @@ class FixedCdr:
         if len(values) != len(self._slots):
             raise ValueError(f"{self.type_name}: {len(self._slots)} values needed, {len(values)} given")
         if self._one is None:
-            self._one = (self._template.tobytes(), self._formats)
-        template, slots = self._one
+            self._one = (self._template.tobytes(), _runs(self._formats))
+        template, runs = self._one
         out = bytearray(template)
         try:
-            for (at, fmt), value in zip(slots, values):
-                struct.pack_into(fmt, out, at, value)
+            for at, layout, first, stop in runs:
+                layout.pack_into(out, at, *values[first:stop])
         except struct.error as err:
             raise ValueError(f"{self.type_name}: {err}") from None
         return bytes(out)

@@ -113,9 +113,45 @@ class CdrReader:
         return value
 
 
+#: The pose fields /tf needs, as they follow child_frame_id (aligned to 8): position x, y,
+#: (z, orientation x, y skipped), orientation z, w.
+_POSE_XY_ZW = {True: struct.Struct("<dd24xdd"), False: struct.Struct(">dd24xdd")}
+#: header.stamp (int32 sec, uint32 nanosec) and frame_id's length, at the message's start.
+_STAMP_LENGTH = {True: struct.Struct("<iII"), False: struct.Struct(">iII")}
+_U32 = {True: _LITTLE[0], False: _BIG[0]}
+#: float64[n] formats by (byte order, n): a JointState's positions in one unpack.
+_FLOATS: dict[tuple[bool, int], struct.Struct] = {}
+
+
 def odometry_pose(data: bytes) -> tuple[int, str, float, float, float, float]:
     """(stamp [ns], child_frame_id, x, y, orientation z, w) of a serialized nav_msgs/Odometry,
-    read without decoding the rest (its covariances); CdrError if the bytes cannot hold it."""
+    read without decoding the rest (its covariances); CdrError if the bytes cannot hold it.
+
+    The strings' lengths are read, then the pose in one unpack: what the field-by-field
+    reading (``CdrReader``) gives, which any bytes it does not accept fall back to, for
+    its error."""
+    try:
+        little = bool(data[1] & 1)
+        sec, nsec, n = _STAMP_LENGTH[little].unpack_from(data, HEADER)
+        size = len(data)
+        if nsec < _NS_PER_S and n <= size:
+            pos = HEADER + 12 + n  # child_frame_id's length, aligned to 4
+            pos += -(pos - HEADER) % 4
+            (m,) = _U32[little].unpack_from(data, pos)
+            start = pos + 4
+            pos = start + m  # the pose, aligned to 8
+            pos += -(pos - HEADER) % 8
+            if m <= size and pos + 56 <= size:
+                x, y, qz, qw = _POSE_XY_ZW[little].unpack_from(data, pos)
+                child = data[start : start + max(m - 1, 0)].decode("utf-8", errors="replace")
+                return sec * _NS_PER_S + nsec, child, x, y, qz, qw
+    except (struct.error, IndexError):
+        pass
+    return _odometry_pose_fields(data)  # raises the CdrError that says where
+
+
+def _odometry_pose_fields(data: bytes) -> tuple[int, str, float, float, float, float]:
+    """odometry_pose, field by field."""
     reader = CdrReader(data)
     stamp = reader.time_ns()
     reader.string()  # header.frame_id
@@ -152,9 +188,62 @@ def joint_state_positions(data: bytes) -> tuple[int, tuple[float, ...]]:
     return stamp, tuple(reader.float64() for _ in range(reader.length()))
 
 
-def joint_positions(data: bytes) -> tuple[int, dict[str, float]]:
+def joint_positions(data: bytes, names: dict | None = None) -> tuple[int, dict[str, float]]:
     """(stamp [ns], joint name -> position) of a serialized sensor_msgs/JointState;
-    CdrError if the bytes cannot hold it."""
+    CdrError if the bytes cannot hold it.
+
+    The names' lengths are read, then the positions in one unpack. ``names``, a dict the
+    caller keeps, caches the names decoded per run of name bytes (a publisher sends the
+    same names every time). Any bytes this does not accept go to the field-by-field
+    reading (``CdrReader``), for its error."""
+    try:
+        little = bool(data[1] & 1)
+        sec, nsec, n = _STAMP_LENGTH[little].unpack_from(data, HEADER)
+        size = len(data)
+        if nsec < _NS_PER_S and n <= size:
+            u32 = _U32[little]
+            pos = HEADER + 12 + n
+            pos += -(pos - HEADER) % 4
+            first = pos
+            (count,) = u32.unpack_from(data, pos)
+            pos += 4
+            lengths = []
+            if count <= size:
+                for _ in range(count):
+                    pos += -(pos - HEADER) % 4
+                    (m,) = u32.unpack_from(data, pos)
+                    if m > size:
+                        break
+                    lengths.append((pos + 4, m))
+                    pos += 4 + m
+                else:
+                    pos += -(pos - HEADER) % 4
+                    (k,) = u32.unpack_from(data, pos)
+                    last = pos
+                    pos += 4
+                    pos += -(pos - HEADER) % 8 if k else 0
+                    if k <= size and pos + 8 * k <= size:
+                        key = data[first:last]
+                        known = names.get(key) if names is not None else None
+                        if known is None:
+                            known = tuple(
+                                data[at : at + max(m - 1, 0)].decode("utf-8", errors="replace")
+                                for at, m in lengths
+                            )
+                            if names is not None and len(names) < 64:
+                                names[key] = known
+                        floats = _FLOATS.get((little, k))
+                        if floats is None:
+                            floats = _FLOATS[little, k] = struct.Struct(("<" if little else ">") + f"{k}d")
+                        positions = floats.unpack_from(data, pos)
+                        return sec * _NS_PER_S + nsec, dict(zip(known, positions))
+    except (struct.error, IndexError):
+        pass
+    return _joint_positions_fields(data)  # raises the CdrError that says where
+
+
+def _joint_positions_fields(data: bytes) -> tuple[int, dict[str, float]]:
+    """joint_positions, field by field."""
     reader = CdrReader(data)
     stamp = reader.time_ns()
     reader.string()  # header.frame_id
