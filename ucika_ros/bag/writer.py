@@ -25,6 +25,7 @@ from __future__ import annotations
 
 import errno
 import os
+import struct
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any, Mapping
@@ -227,6 +228,8 @@ RECORD_HEAD = np.dtype(
     ]
 )
 _MESSAGE_OPCODE = 0x05
+#: RECORD_HEAD as a struct, for the few records of a live writer's burst (write_batch).
+_RECORD_HEAD_STRUCT = struct.Struct("<BQHIQQ")
 _HEAD_CHECKED: bool | None = None  # RECORD_HEAD is what Message.write gives (None: not yet checked)
 
 
@@ -328,6 +331,69 @@ class _ChunkFeed:
             if builder.count > self.chunk_size:
                 self.finish_chunk()
                 done(first)
+
+    def add_messages(
+        self, channels: list[int], data: list, log_times: list[int], publish_times: list[int]
+    ) -> int:
+        """Append the messages (``data[k]`` on mcap channel ``channels[k]`` at ``log_times[k]``,
+        published at ``publish_times[k]``, sequence 0) as ``add_message`` would, one after
+        another: what a live writer's burst needs, in plain Python (a few messages: numpy's
+        per-call cost would be more than the records). The records go to the chunk in one
+        write per chunk. Returns the count of messages done when an OSError is raised
+        (``err.done``); otherwise all are."""
+        builder = self.builder
+        stats = self.statistics
+        indices = builder.message_indices
+        chunk_size = self.chunk_size
+        pack = _RECORD_HEAD_STRUCT.pack
+        head = _RECORD_HEAD_STRUCT.size
+        counts: dict[int, int] = {}
+        parts: list = []
+        count = builder.count
+        first = 0
+        m = len(channels)
+        for k in range(m):
+            channel, item, log = channels[k], data[k], log_times[k]
+            index = indices.get(channel)
+            if index is None:
+                index = indices[channel] = MessageIndex(channel_id=channel, records=[])
+            index.records.append((log, count))
+            counts[channel] = counts.get(channel, 0) + 1
+            parts.append(pack(_MESSAGE_OPCODE, head - 9 + len(item), channel, 0, log, publish_times[k]))
+            parts.append(item)
+            count += head + len(item)
+            if count > chunk_size or k == m - 1:
+                # the statistics and the chunk's times of messages first..k, as add_message
+                # leaves them (its running min and max)
+                low, high = min(log_times[first : k + 1]), max(log_times[first : k + 1])
+                if builder.num_messages == 0:
+                    builder.message_start_time = low
+                else:
+                    builder.message_start_time = min(builder.message_start_time, low)
+                builder.message_end_time = max(builder.message_end_time, high)
+                builder.num_messages += k + 1 - first
+                if stats.message_count == 0:
+                    stats.message_start_time = low
+                else:
+                    stats.message_start_time = min(stats.message_start_time, low)
+                stats.message_end_time = max(stats.message_end_time, high)
+                stats.message_count += k + 1 - first
+                for channel, n in counts.items():
+                    stats.channel_message_counts[channel] += n
+                counts.clear()
+                builder.record_writer.write(b"".join(parts))
+                parts.clear()
+                first = k + 1
+                if count > chunk_size:
+                    try:
+                        self.finish_chunk()
+                    except OSError as err:
+                        err.done = k + 1
+                        raise
+                    builder = self.builder
+                    indices = builder.message_indices
+                    count = builder.count
+        return m
 
     def _index(self, builder, channels: np.ndarray, times: np.ndarray, offsets: np.ndarray) -> None:
         n = len(channels)
@@ -662,6 +728,54 @@ class BagWriter:
             self._abort(err)
         self._count(handles)
         self.message_count += done
+        if self.start_ns is None or low < self.start_ns:
+            self.start_ns = low
+        if self.end_ns is None or high > self.end_ns:
+            self.end_ns = high
+
+    def write_batch(
+        self, handles: list[int], data: list, log_times: list[int], publish_times: list[int]
+    ) -> None:
+        """Append messages in the given order: message k (CDR bytes) on the topic of
+        ``handles[k]`` (from :meth:`channel`) at log time ``log_times[k]``, publish time
+        ``publish_times[k]`` [ns, ints]. The file is the one :meth:`write` writes for each in
+        turn (the same records, indexes, statistics and chunks); the chunk in progress
+        takes the records in one piece (a live recorder's burst)."""
+        if self.closed:
+            raise BagError(f"bag '{self.path}' is closed")
+        m = len(handles)
+        if not (m == len(data) == len(log_times) == len(publish_times)):
+            raise ValueError("as many handles, messages, log and publish times are needed")
+        if m == 0:
+            return
+        low, high = min(log_times), max(log_times)
+        if type(low) is not int or type(high) is not int:  # noqa: E721 - ints only: no silent rounding
+            raise BagError("log times must be integers [ns]")
+        if low < 0:
+            raise BagError(
+                f"topic '{self._handles[handles[log_times.index(low)]].name}': negative log time {low} ns"
+            )
+        entries = self._handles
+        channels = [entries[h].channel_id for h in handles]
+        feed = self._feed
+        done = 0
+        try:
+            if feed is not None:
+                feed.add_messages(channels, data, log_times, publish_times)
+            else:
+                add = self._writer.add_message
+                for channel, d, t, p in zip(channels, data, log_times, publish_times):
+                    add(channel, t, d, p)
+                    done += 1
+        except OSError as err:
+            done = getattr(err, "done", done)
+            for h in handles[:done]:
+                entries[h].count += 1
+            self.message_count += done
+            self._abort(err)
+        for h in handles:
+            entries[h].count += 1
+        self.message_count += m
         if self.start_ns is None or low < self.start_ns:
             self.start_ns = low
         if self.end_ns is None or high > self.end_ns:
