@@ -475,45 +475,115 @@ class RecorderLag:
         return ticks_published - self._count(self.topic) - self._baseline > self.lag
 
 
-def _wait_for_recorder(executor, recorder, timeout: float = 10.0) -> None:
-    """Spin until the recorder subscribes to every wanted topic that has a publisher."""
+def _wait_for_recorder(executor, recorder, timeout: float = 10.0, match_timeout: float = 2.0) -> None:
+    """Spin until the recorder subscribes to every wanted topic that has a publisher, and,
+    for those a node of this executor publishes, until its subscription has matched them
+    all (a volatile publisher's first messages reach it), at most ``match_timeout`` s
+    beyond the subscriptions. The recorder looks for topics at every turn
+    (``Recorder.discover``), not at its discovery timer's."""
     deadline = time.monotonic() + timeout
+    wanted = set(getattr(recorder, "wanted", ()))
+    everything = bool(getattr(recorder, "all_topics", False))
+    local: dict[str, int] = {}  # topic -> publishers of this executor's nodes on it
+    for node in executor.get_nodes():
+        for pub in node.publishers:
+            if everything or pub.topic_name in wanted:
+                local[pub.topic_name] = local.get(pub.topic_name, 0) + 1
+    look = getattr(recorder, "discover", None)
+    subscribed_at = None
     while time.monotonic() < deadline:
+        if look is not None:
+            look()
+        subs = getattr(recorder, "subs", {})
+        done = set(subs) | set(getattr(recorder, "failed", {}))
         existing = {name for name, _ in recorder.get_topic_names_and_types()}
-        wanted = set(getattr(recorder, "wanted", existing)) & existing
-        if wanted and wanted <= set(getattr(recorder, "subs", {})) | set(getattr(recorder, "failed", {})):
-            return
-        executor.spin_once(timeout_sec=0.05)
+        present = set(getattr(recorder, "wanted", existing)) & existing
+        if present and present <= done and set(local) <= done:
+            if subscribed_at is None:
+                subscribed_at = time.monotonic()
+            matched = all(
+                topic not in subs or subs[topic].get_publisher_count() >= n for topic, n in local.items()
+            )
+            if matched or time.monotonic() - subscribed_at >= match_timeout:
+                return
+        executor.spin_once(timeout_sec=0.01)
     raise RuntimeError(f"the recorder did not subscribe to the graph's topics within {timeout} s")
+
+
+def _ticks_recorded(executor, recorder, hold=None, ticks: int | None = None):
+    """A test of whether the recorder holds every message of the last tick of each fish_sim
+    of ``executor`` on the topics it records (None: some cannot be told, so only quiet
+    time can): each stamped topic (and /clock) up to the tick's stamp (a publisher's
+    messages come in order), each other tick topic (markers) as many as its fish's odom,
+    and ``hold``'s topic (a RecorderLag) all ``ticks`` fish_sim published since the
+    recorder subscribed."""
+    stamps = getattr(recorder, "latest_stamps", None)
+    subs = getattr(recorder, "subs", None)
+    if stamps is None or subs is None:
+        return None
+    count = recorder.writer.topic_count
+    stamped: list[tuple[str, int]] = []  # (topic, the last tick's stamp)
+    counted: list[tuple[str, str]] = []  # (topic, the topic it has as many messages as)
+    tracked = stamps()
+    for sim in (n for n in executor.get_nodes() if isinstance(n, FishSim)):
+        engine = sim.engine
+        if not engine.finished or engine.failure is not None:
+            return None
+        odom = sim.pubs.get("odom")
+        for pub in sim.pubs.values():
+            topic = pub.topic_name
+            if topic not in subs:
+                continue  # not recorded: nothing to wait for
+            if topic in tracked:
+                stamped.append((topic, engine.t_ns))
+            elif odom is not None and odom.topic_name in tracked:
+                counted.append((topic, odom.topic_name))
+            else:
+                return None
+    if not stamped:
+        return None
+    expected = None
+    if hold is not None and ticks is not None and hold.baseline is not None:
+        expected = ticks - hold.baseline
+
+    def recorded() -> bool:
+        latest = stamps()
+        return (
+            all(latest.get(topic) is not None and latest[topic] >= t_ns for topic, t_ns in stamped)
+            and all(count(topic) >= count(like) for topic, like in counted)
+            and (expected is None or count(hold.topic) >= expected)
+        )
+
+    return recorded
 
 
 def _drain(
     executor, recorder, quiet: float = 0.3, timeout: float = 30.0, hold=None, ticks: int | None = None
 ) -> None:
-    """Spin until the recorder has written everything in its queues: no new message for
-    ``quiet`` s; once it holds every one of the ``ticks`` fish_sim published on the topic
-    ``hold`` (a RecorderLag) counts, for ``DRAINED_QUIET`` s (the last tick's other topics
-    come with it)."""
+    """Spin until the recorder has written everything in its queues: once it holds every
+    message of fish_sim's last tick on the topics it records (``_ticks_recorded``), when
+    no new message came for ``DRAINED_QUIET`` s (what the driver and diagnostics send
+    with it); else when none came for ``quiet`` s."""
     deadline = time.monotonic() + timeout
     last, since = -1, time.monotonic()
-    expected = None
-    if hold is not None and ticks is not None and hold.baseline is not None:
-        expected = ticks - hold.baseline
+    recorded = _ticks_recorded(executor, recorder, hold, ticks)
     while time.monotonic() < deadline:
         count = recorder.writer.message_count
+        now = time.monotonic()
         if count != last:
-            last, since = count, time.monotonic()
+            last, since = count, now
         else:
             wait = quiet
-            if expected is not None and recorder.writer.topic_count(hold.topic) >= expected:
+            if recorded is not None and recorded():
                 wait = min(quiet, DRAINED_QUIET)
-            if time.monotonic() - since >= wait:
+            if now - since >= wait:
                 return
-        executor.spin_once(timeout_sec=0.01)
+        executor.spin_once(timeout_sec=0.005)
 
 
-#: _drain's quiet time once the recorder has written fish_sim's last tick [s].
-DRAINED_QUIET = 0.1
+#: _drain's quiet time once the recorder holds fish_sim's last tick [s]: DDS delivers
+#: within a process in well under a millisecond.
+DRAINED_QUIET = 0.02
 
 
 def _make_recorder(context, bag, params_file, profile=None, log_time="header", namespaces=("",)):

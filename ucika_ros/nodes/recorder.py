@@ -4,7 +4,8 @@
 * ``topics`` (string array): what to record; relative names resolve in the node's namespace.
   Default: fish_sim's and motor_driver's topics (docs/CONTRACTS.md). ``all_topics`` records
   every topic seen.
-* Topics are subscribed as they appear (checked every ``discovery_period`` s), raw (the CDR
+* Topics are subscribed as they appear (checked as soon as the node spins, then every
+  ``discovery_period`` s; one log line per look names the topics it subscribed), raw (the CDR
   bytes as DDS delivers them) and with a QoS compatible with every publisher
   (reliable/transient_local only when all offer it, as rosbag2 adapts); the publishers'
   offered profiles are stored in the bag. Depth 1000 per topic: a recorder that
@@ -43,6 +44,9 @@
   ``profile`` parameter, else the recorder's): the params file's ``profile`` line and
   ``custom_data`` ``ucika_ros.parameters_profile``; ``ucika_ros.parameters_source`` says
   where the set came from.
+* Each callback's messages (the burst it takes from its queue, the /tf derived from them)
+  go to the bag in one ``BagWriter.write_batch``: the same records, in the same order, as
+  writing each as it comes.
 * Chunks are flushed every ``flush_period`` wall seconds (0: only when full), so a killed
   recorder loses at most that much; ``ucika bag repair`` completes such a bag.
 """
@@ -64,6 +68,7 @@ from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
 from ucika_ros.bag.errors import BagError
 from ucika_ros.bag.gaps import GAPS_PREFIX, STAMPED_TYPES, GridGaps, cdr_stamp_ns
 from ucika_ros.bag.writer import DEFAULT_CHUNK_SIZE, BagWriter, QosProfile
+from ucika_ros.bridge.cdr import joint_positions, odometry_pose
 from ucika_ros.bridge.ros_parameters import (
     declare_model_parameters,
     make_validator,
@@ -71,6 +76,7 @@ from ucika_ros.bridge.ros_parameters import (
     node_descriptor,
     parameters_from_node,
 )
+from ucika_ros.bridge.tf import moving_joints
 from ucika_ros.model.parameters import PARAMETER_SPECS, PROFILE_NAMES, PROFILE_PARAMETER, ParameterError
 from ucika_ros.nodes.drain import take_waiting
 from ucika_ros.nodes.errors import one_line
@@ -222,6 +228,7 @@ class Recorder(Node):
             custom_data={"ucika_ros.source": "recorder node"},
         )
         self.subs: dict[str, Any] = {}
+        self._recorded_types: dict[str, str] = {}  # topic -> the type it is recorded with
         self._clock_handle = self.get_clock().handle
         self._sim_time = bool(self.get_parameter("use_sim_time").value)
         self.log_time = str(self.get_parameter("log_time").value)
@@ -238,9 +245,15 @@ class Recorder(Node):
         self._tf_sources: dict[str, str] = {}  # topic -> "odom" | "joints" | "description"
         self._tf_fish: dict[str, dict] = {}  # namespace -> prefix, joints, pending joint_states
         self._tf_topics: set[str] = set()  # /tf, /tf_static once declared
+        self._tf_fish_of: dict[str, dict] = {}  # topic -> its fish (of _tf_fish)
+        # What a callback writes, written in one piece at its end (_commit): the writer's
+        # handle, CDR bytes, log and publish time of each message, in order.
+        self._pending: tuple[list, list, list, list] = ([], [], [], [])
+        self._handles: dict[tuple[str, str], int] = {}  # (topic, type) -> the writer's handle
         self._early: list[tuple] = []  # (topic, type, data, publish ns) before the first /clock
         self._early_dropped = 0
         self._clock_seen = False
+        self._clock_stamps: dict[str, int | None] = {}  # /clock topic -> the newest time recorded
         self.add_on_set_parameters_callback(self._follow_use_sim_time)
         self.failed: dict[str, str] = {}
         self.error: str | None = None
@@ -252,10 +265,13 @@ class Recorder(Node):
         self._last_flush = time.monotonic()
         self._flush_period = float(self.get_parameter("flush_period").value)
         period = float(self.get_parameter("discovery_period").value)
-        # The first look is the timer's (right after the startup line, not before it). Wall
-        # time: under use_sim_time the ROS clock stands still until /clock comes.
+        # The first look as soon as the node is spun (a guard condition triggered now: after
+        # the startup line, not in the constructor), then the timer's. Wall time: under
+        # use_sim_time the ROS clock stands still until /clock comes.
         steady = Clock(clock_type=ClockType.STEADY_TIME)
-        self.create_timer(max(period, 0.01), self._discover, clock=steady)
+        self.create_timer(max(period, 0.01), self.discover, clock=steady)
+        self._first_look = self.create_guard_condition(self._look_first)
+        self._first_look.trigger()
         self.contract = {self._resolve(t): kind for t, kind in CONTRACT_TYPES.items()}
         self.gaps: dict[str, GridGaps] = {}
         self._type_notes: dict[str, tuple] = {}
@@ -377,24 +393,39 @@ class Recorder(Node):
             self.get_logger().error(f"cannot store the parameter set: {err}")
 
     # ------------------------------------------------------------------ topics
-    def _discover(self) -> None:
+    def _look_first(self) -> None:
+        if self._first_look is not None:
+            self.destroy_guard_condition(self._first_look)  # once: the timer looks after it
+            self._first_look = None
+            self.discover()
+
+    def discover(self) -> bool:
+        """Look for new topics now (what the ``discovery_period`` timer does) and subscribe
+        to the wanted ones that have a publisher, one log line naming them. True when no
+        wanted topic that has a publisher is left unsubscribed (recorded or refused)."""
         if self.writer.closed:
-            return
+            return False
         self._fetch_parameters()
-        for name, types in self.get_topic_names_and_types():
+        graph = self.get_topic_names_and_types()
+        added, waiting = [], False
+        for name, types in graph:
             if name in self.subs or name in self.failed:
+                if name in self.subs and len(types) > 1:
+                    self._choose_type(name, list(types))  # warn about a late stray publisher
                 continue
             if not self.all_topics and name not in self.wanted:
                 continue
             chosen = self._choose_type(name, list(types))
-            if chosen is not None:
-                self._subscribe(name, chosen)
-        for name, types in self.get_topic_names_and_types():
-            if name in self.subs and len(types) > 1:
-                self._choose_type(name, list(types))  # warn about a late stray publisher
+            if chosen is None:
+                waiting = True
+            elif self._subscribe(name, chosen):
+                added.append(f"'{name}' ({chosen})")
+        if added:
+            self.get_logger().info(f"recording {len(added)} topics: " + ", ".join(added))
         if self._flush_period > 0 and time.monotonic() - self._last_flush >= self._flush_period:
             self._last_flush = time.monotonic()
             self._guard(self.writer.flush)
+        return not waiting
 
     def _choose_type(self, topic: str, types: list[str]) -> str | None:
         """The type to record ``topic`` with: its contract type, else the only (or first) one;
@@ -430,13 +461,14 @@ class Recorder(Node):
             for info in self.get_publishers_info_by_topic(topic)
         ]
 
-    def _subscribe(self, topic: str, type_name: str) -> None:
+    def _subscribe(self, topic: str, type_name: str) -> bool:
+        """Subscribe to ``topic`` (True), or say why not (a warning; False)."""
         try:
             cls = message_class(type_name)
         except (ImportError, AttributeError, ValueError) as err:
             self.failed[topic] = f"type {type_name} not importable: {err}"
             self.get_logger().warn(f"not recording '{topic}': {self.failed[topic]}")
-            return
+            return False
         publishers = self._offered_qos(topic)
         offered = [p for p, kind in publishers if kind == type_name] or [p for p, _ in publishers]
         try:
@@ -444,7 +476,7 @@ class Recorder(Node):
         except BagError as err:
             self.failed[topic] = str(err)
             self.get_logger().warn(f"not recording '{topic}': {err}")
-            return
+            return False
         qos = QoSProfile(depth=QUEUE_DEPTH)
         if offered and all(p.reliability == "reliable" for p in offered):
             qos.reliability = ReliabilityPolicy.RELIABLE
@@ -466,20 +498,24 @@ class Recorder(Node):
             if kind is not None:
                 self._tf_sources[topic] = kind
         callback = functools.partial(self._on_message, topic, type_name, self.gaps.get(topic))
+        self._recorded_types[topic] = type_name
         self.subs[topic] = self.create_subscription(cls, topic, callback, qos, raw=True)
-        self.get_logger().info(f"recording '{topic}' ({type_name})")
+        return True
 
     #: Messages already queued on a topic that one callback writes (bounded callback time).
     DRAIN_LIMIT = 200
 
     def _on_message(self, topic: str, type_name: str, gaps: GridGaps | None, data: bytes, info: Any) -> None:
-        self._write(topic, type_name, gaps, data, info)
-        # And whatever else is already queued on the topic: one executor wait per burst of
-        # a fast publisher, not one per message (nodes/drain.py).
-        sub = self.subs.get(topic)
-        if sub is not None:
-            for data, info in take_waiting(sub, self.DRAIN_LIMIT):
-                self._write(topic, type_name, gaps, data, info)
+        try:
+            self._write(topic, type_name, gaps, data, info)
+            # And whatever else is already queued on the topic: one executor wait per burst
+            # of a fast publisher, not one per message (nodes/drain.py).
+            sub = self.subs.get(topic)
+            if sub is not None:
+                for data, info in take_waiting(sub, self.DRAIN_LIMIT):
+                    self._write(topic, type_name, gaps, data, info)
+        finally:
+            self._commit()  # the burst (and its /tf) in one write
 
     def _write(self, topic: str, type_name: str, gaps: GridGaps | None, data: bytes, info: Any) -> None:
         # The hot path of a recording: kept to the bare steps (benchmarks/bench_bag_write.py).
@@ -488,6 +524,8 @@ class Recorder(Node):
             return
         if gaps is not None:
             gaps.add(cdr_stamp_ns(data))
+        elif type_name == CLOCK_TYPE:
+            self._clock_stamps[topic] = cdr_stamp_ns(data)
         # Not Clock.now(): it builds a validated Time object, ~2.4 us of a ~4 us callback.
         # Under use_sim_time the clock's handle (it follows /clock as Clock.now() does);
         # otherwise the ROS clock is the system clock, time.time_ns().
@@ -511,9 +549,37 @@ class Recorder(Node):
 
     def _emit(self, topic: str, type_name: str, data: bytes, log_ns: int, publish_ns: int | None) -> None:
         try:
-            self.writer.write(topic, type_name, data, log_ns, publish_ns)
+            self._queue(topic, type_name, data, log_ns, log_ns if publish_ns is None else publish_ns)
             if self._tf_sources and topic in self._tf_sources:
                 self._derive_tf(topic, self._tf_sources[topic], data, log_ns)
+        except BagError as err:
+            self._note_error(err)
+
+    def _queue(self, topic: str, type_name: str, data: bytes, log_ns: int, publish_ns: int) -> None:
+        """Add a message to what the callback writes at its end (``_commit``): the bag's
+        records come out as ``BagWriter.write`` of each in turn writes them."""
+        handle = self._handles.get((topic, type_name))
+        if handle is None:
+            # A topic declared now writes its channel record into the chunk in progress:
+            # the messages before it go first, as they came.
+            self._commit()
+            handle = self._handles[topic, type_name] = self.writer.channel(topic, type_name)
+        handles, data_list, log_times, publish_times = self._pending
+        handles.append(handle)
+        data_list.append(data)
+        log_times.append(log_ns)
+        publish_times.append(publish_ns)
+
+    def _commit(self) -> None:
+        """Write what the callback queued, in one ``BagWriter.write_batch``."""
+        pending = self._pending
+        if not pending[0]:
+            return
+        self._pending = ([], [], [], [])
+        if self.writer.closed:
+            return
+        try:
+            self.writer.write_batch(*pending)
         except BagError as err:
             self._note_error(err)
 
@@ -528,6 +594,7 @@ class Recorder(Node):
                 "joints": None,
                 "pending": [],
                 "layouts": {},
+                "names": {},  # joint_positions' names, per run of name bytes
             }
         return fish
 
@@ -552,44 +619,47 @@ class Recorder(Node):
 
     def _derive_tf(self, topic: str, kind: str, data: bytes, log_ns: int) -> None:
         """/tf (and, once per fish, /tf_static) from a recorded message (module docstring):
-        the fields read from the CDR bytes (bridge/cdr.py), the TFMessage packed into a fixed
-        layout (bag/cdr.py), about 0.1 ms a message."""
-        from ucika_ros.bag.codec import encode
-        from ucika_ros.bridge.cdr import joint_positions, odometry_pose
-        from ucika_ros.bridge.tf import moving_joints, static_transforms, urdf_joints
-
-        fish = self._fish(topic)
+        the fields read from the CDR bytes in one unpack (bridge/cdr.py), the TFMessage
+        packed into a fixed layout (bag/cdr.py)."""
+        fish = self._tf_fish_of.get(topic)
+        if fish is None:
+            fish = self._tf_fish_of[topic] = self._fish(topic)
         try:
+            if kind == "odom":
+                stamp, child, x, y, qz, qw = odometry_pose(data)
+                sec, nsec = divmod(stamp, 1_000_000_000)
+                if fish["prefix"] is None:
+                    from ucika_ros.bag.codec import encode
+                    from ucika_ros.bridge.tf import static_transforms
+
+                    fish["prefix"] = child[: -len("base_link")] if child.endswith("base_link") else ""
+                    static = static_transforms(self._urdf_joints(fish), stamp, fish["prefix"])
+                    self._write_tf("/tf_static", encode(TF_TYPE, {"transforms": static}), log_ns)
+                layout = fish["layouts"].get("odom") or self._layout(fish, "odom")
+                self._write_tf("/tf", layout.pack_one((sec, nsec, x, y, qz, qw)), log_ns)
+                if fish["pending"]:
+                    pending, fish["pending"] = fish["pending"], []
+                    for args in pending:
+                        self._derive_tf(*args)
+                return
             if kind == "description":
                 from rclpy.serialization import deserialize_message
+
+                from ucika_ros.bridge.tf import urdf_joints
 
                 text = deserialize_message(data, message_class(CONTRACT_TYPES["robot_description"])).data
                 fish["joints"] = urdf_joints(text)
                 fish["layouts"].pop("joints", None)
                 return
-            if kind == "odom":
-                stamp, child, x, y, qz, qw = odometry_pose(data)
-                sec, nsec = divmod(stamp, 1_000_000_000)
-                if fish["prefix"] is None:
-                    fish["prefix"] = child[: -len("base_link")] if child.endswith("base_link") else ""
-                    static = static_transforms(self._urdf_joints(fish), stamp, fish["prefix"])
-                    self._write_tf("/tf_static", encode(TF_TYPE, {"transforms": static}), log_ns)
-                self._write_tf("/tf", self._layout(fish, "odom").pack_one((sec, nsec, x, y, qz, qw)), log_ns)
-                pending, fish["pending"] = fish["pending"], []
-                for args in pending:
-                    self._derive_tf(*args)
-                return
             if fish["prefix"] is None:  # the fish's frames are not known yet: after its odom
                 if len(fish["pending"]) < TF_PENDING_LIMIT:
                     fish["pending"].append((topic, kind, data, log_ns))
                 return
-            stamp, positions = joint_positions(data)
+            stamp, positions = joint_positions(data, fish["names"])
             sec, nsec = divmod(stamp, 1_000_000_000)
-            moving = moving_joints(self._urdf_joints(fish), positions)
-            values = []
-            for *_, q in moving:
-                values += [sec, nsec, *q]
-            packed = self._layout(fish, "joints", moving).pack_one(values)
+            moving = moving_joints(fish["joints"] or self._urdf_joints(fish), positions)
+            layout = fish["layouts"].get("joints") or self._layout(fish, "joints", moving)
+            packed = layout.pack_one([v for *_, q in moving for v in (sec, nsec, *q)])
         except Exception as err:  # noqa: BLE001 - malformed CDR, a bad URDF, an unknown joint
             self.get_logger().warning(f"no /tf from '{topic}': {one_line(err)}", throttle_duration_sec=5.0)
             return
@@ -601,8 +671,9 @@ class Recorder(Node):
             from ucika_ros.bridge.tf import TF_QOS, TF_STATIC_QOS
 
             qos = TF_STATIC_QOS if topic == "/tf_static" else TF_QOS
+            self._commit()  # (its channel record follows the messages before it)
             self.writer.add_topic(topic, TF_TYPE, QosProfile(**qos))
-        self.writer.write(topic, TF_TYPE, data, log_ns)
+        self._queue(topic, TF_TYPE, data, log_ns, log_ns)
 
     def _hold(self, topic: str, type_name: str, data: bytes, info: Any) -> None:
         """A message received before the first /clock: kept for that clock's time."""
@@ -641,6 +712,16 @@ class Recorder(Node):
             if param.name == "use_sim_time":
                 self._sim_time = bool(param.value)
         return SetParametersResult(successful=True)
+
+    def latest_stamps(self) -> dict[str, int | None]:
+        """The newest stamp recorded on each recorded topic whose messages open with one
+        (the stamped types' header, /clock's time) [ns]; None before its first. A
+        publisher's messages on a topic come in order: its stamp says which are in."""
+        out = {topic: g.last for topic, g in self.gaps.items()}
+        for topic, type_name in self._recorded_types.items():
+            if type_name == CLOCK_TYPE:
+                out[topic] = self._clock_stamps.get(topic)
+        return out
 
     def missing_ticks(self) -> dict[str, int]:
         """Ticks missing from the publish grid so far, per stamped topic that has a grid."""
@@ -690,6 +771,7 @@ class Recorder(Node):
         if not self._params_done:
             self._store_own_parameters()
         self._flush_early(0)  # no /clock came at all: they have no other time
+        self._commit()
         for topic, g in self.gaps.items():
             self.writer.set_custom_data(GAPS_PREFIX + topic, g.summary())
         try:
