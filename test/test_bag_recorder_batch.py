@@ -3,9 +3,9 @@
 * ``BagWriter.write_batch`` gives the file ``BagWriter.write`` gives for the same messages
   in the same order, byte for byte, for any split into batches and any chunk size (with
   the mcap writer's chunk builder and without it);
-* odometry_pose and joint_positions (one unpack of the fields after the strings) read what
-  the field-by-field reading reads, on random messages in either byte order and on random
-  damage to them (or both refuse them);
+* odometry_pose, odometry_state, joint_positions and joint_state_positions (one unpack of
+  the fields after the strings) read what the field-by-field reading reads, on random
+  messages in either byte order and on random damage to them (or both refuse them);
 * a real ``run_graph`` run's recorder, its inputs replayed through the per-message path
   (each message written as it comes, /tf derived field by field: the recorder before its
   write path went in bulk), gives the same MCAP file byte for byte; the live bag holds
@@ -175,18 +175,22 @@ def test_the_one_unpack_readers_read_what_the_field_by_field_reading_reads(littl
         )
         assert odom[1] & 1 == little
         assert cdr.odometry_pose(odom) == cdr._odometry_pose_fields(odom)
+        assert cdr.odometry_state(odom) == cdr._odometry_state_fields(odom)
         assert cdr.joint_positions(joints) == cdr._joint_positions_fields(joints)
         assert cdr.joint_positions(joints, names) == cdr._joint_positions_fields(joints)
+        assert cdr.joint_state_positions(joints) == cdr._joint_state_positions_fields(joints)
         for _ in range(5):
-            _same(cdr.odometry_pose, cdr._odometry_pose_fields, _damaged(rng, odom))
-            _same(cdr.joint_positions, cdr._joint_positions_fields, _damaged(rng, joints))
-            _same(cdr.joint_positions, cdr._joint_positions_fields, _damaged(rng, joints), names)
+            bad_odom, bad_joints = _damaged(rng, odom), _damaged(rng, joints)
+            _same(cdr.odometry_pose, cdr._odometry_pose_fields, bad_odom)
+            _same(cdr.odometry_state, cdr._odometry_state_fields, bad_odom)
+            _same(cdr.joint_positions, cdr._joint_positions_fields, bad_joints)
+            _same(cdr.joint_positions, cdr._joint_positions_fields, bad_joints, names)
+            _same(cdr.joint_state_positions, cdr._joint_state_positions_fields, bad_joints)
     assert names  # the names were cached (and the cached ones read right, above)
     for short in (b"", b"\0", b"\0\1\0"):
-        with pytest.raises(cdr.CdrError):
-            cdr.odometry_pose(short)
-        with pytest.raises(cdr.CdrError):
-            cdr.joint_positions(short)
+        for read in (cdr.odometry_pose, cdr.odometry_state, cdr.joint_positions, cdr.joint_state_positions):
+            with pytest.raises(cdr.CdrError):
+                read(short)
 
 
 def test_fixed_cdr_pack_one_packs_what_each_field_packed_alone():

@@ -132,19 +132,13 @@ def odometry_pose(data: bytes) -> tuple[int, str, float, float, float, float]:
     its error."""
     try:
         little = bool(data[1] & 1)
-        sec, nsec, n = _STAMP_LENGTH[little].unpack_from(data, HEADER)
-        size = len(data)
-        if nsec < _NS_PER_S and n <= size:
-            pos = HEADER + 12 + n  # child_frame_id's length, aligned to 4
-            pos += -(pos - HEADER) % 4
-            (m,) = _U32[little].unpack_from(data, pos)
-            start = pos + 4
-            pos = start + m  # the pose, aligned to 8
-            pos += -(pos - HEADER) % 8
-            if m <= size and pos + 56 <= size:
-                x, y, qz, qw = _POSE_XY_ZW[little].unpack_from(data, pos)
-                child = data[start : start + max(m - 1, 0)].decode("utf-8", errors="replace")
-                return sec * _NS_PER_S + nsec, child, x, y, qz, qw
+        at = _odometry_pose_at(data, little)
+        if at is not None and at[2] + 56 <= len(data):
+            stamp, start, pos = at
+            x, y, qz, qw = _POSE_XY_ZW[little].unpack_from(data, pos)
+            (m,) = _U32[little].unpack_from(data, start - 4)
+            child = data[start : start + max(m - 1, 0)].decode("utf-8", errors="replace")
+            return stamp, child, x, y, qz, qw
     except (struct.error, IndexError):
         pass
     return _odometry_pose_fields(data)  # raises the CdrError that says where
@@ -161,10 +155,46 @@ def _odometry_pose_fields(data: bytes) -> tuple[int, str, float, float, float, f
     return stamp, child, x, y, qz, qw
 
 
+#: What the graph's monitor keeps of the pose and twist, from the pose on: position x, y,
+#: orientation z, w, (pose.covariance skipped) twist linear x, y, angular z.
+_POSE_TWIST = {True: struct.Struct("<dd24xdd288xdd24xd"), False: struct.Struct(">dd24xdd288xdd24xd")}
+
+
+def _odometry_pose_at(data: bytes, little: bool) -> tuple[int, int, int] | None:
+    """(stamp [ns], child_frame_id's offset, the pose's offset) of a serialized Odometry,
+    None where the field-by-field reading must say what is wrong (the pose's bytes are
+    the caller's to check)."""
+    sec, nsec, n = _STAMP_LENGTH[little].unpack_from(data, HEADER)
+    size = len(data)
+    if nsec >= _NS_PER_S or n > size:
+        return None
+    pos = HEADER + 12 + n  # child_frame_id's length, aligned to 4
+    pos += -(pos - HEADER) % 4
+    (m,) = _U32[little].unpack_from(data, pos)
+    if m > size:
+        return None
+    start = pos + 4
+    pos = start + m  # the pose, aligned to 8
+    pos += -(pos - HEADER) % 8
+    return sec * _NS_PER_S + nsec, start, pos
+
+
 def odometry_state(data: bytes) -> tuple[int, float, float, float, float, float, float, float]:
     """(stamp [ns], x, y, orientation z, w, twist linear x, y, angular z) of a serialized
     nav_msgs/Odometry (what the graph's monitor keeps), its covariances skipped; CdrError
-    if the bytes cannot hold it."""
+    if the bytes cannot hold it. One unpack after the strings, as odometry_pose."""
+    try:
+        little = bool(data[1] & 1)
+        at = _odometry_pose_at(data, little)
+        if at is not None and at[2] + _POSE_TWIST[little].size <= len(data):
+            return (at[0], *_POSE_TWIST[little].unpack_from(data, at[2]))
+    except (struct.error, IndexError):
+        pass
+    return _odometry_state_fields(data)  # raises the CdrError that says where
+
+
+def _odometry_state_fields(data: bytes) -> tuple[int, float, float, float, float, float, float, float]:
+    """odometry_state, field by field."""
     reader = CdrReader(data)
     stamp = reader.time_ns()
     reader.string()  # header.frame_id
@@ -177,9 +207,65 @@ def odometry_state(data: bytes) -> tuple[int, float, float, float, float, float,
     return stamp, x, y, qz, qw, vx, vy, wz
 
 
+def _joint_state_at(data: bytes, little: bool):
+    """(stamp [ns], the name sequence's offset, the position count's offset, [(offset,
+    length) of each name], the positions' offset, their count) of a serialized JointState,
+    None where the field-by-field reading must say what is wrong."""
+    sec, nsec, n = _STAMP_LENGTH[little].unpack_from(data, HEADER)
+    size = len(data)
+    if nsec >= _NS_PER_S or n > size:
+        return None
+    u32 = _U32[little]
+    pos = HEADER + 12 + n
+    pos += -(pos - HEADER) % 4
+    first = pos
+    (count,) = u32.unpack_from(data, pos)
+    if count > size:
+        return None
+    pos += 4
+    lengths = []
+    for _ in range(count):
+        pos += -(pos - HEADER) % 4
+        (m,) = u32.unpack_from(data, pos)
+        if m > size:
+            return None
+        lengths.append((pos + 4, m))
+        pos += 4 + m
+    pos += -(pos - HEADER) % 4
+    (k,) = u32.unpack_from(data, pos)
+    last = pos
+    pos += 4
+    if k:
+        pos += -(pos - HEADER) % 8
+    if k > size or pos + 8 * k > size:
+        return None
+    return sec * _NS_PER_S + nsec, first, last, lengths, pos, k
+
+
+def _floats(little: bool, k: int) -> struct.Struct:
+    layout = _FLOATS.get((little, k))
+    if layout is None:
+        layout = _FLOATS[little, k] = struct.Struct(("<" if little else ">") + f"{k}d")
+    return layout
+
+
 def joint_state_positions(data: bytes) -> tuple[int, tuple[float, ...]]:
     """(stamp [ns], positions in the message's order) of a serialized sensor_msgs/JointState;
-    CdrError if the bytes cannot hold it."""
+    CdrError if the bytes cannot hold it. The names' lengths are read, then the positions
+    in one unpack."""
+    try:
+        little = bool(data[1] & 1)
+        at = _joint_state_at(data, little)
+        if at is not None:
+            stamp, _, _, _, pos, k = at
+            return stamp, _floats(little, k).unpack_from(data, pos)
+    except (struct.error, IndexError):
+        pass
+    return _joint_state_positions_fields(data)  # raises the CdrError that says where
+
+
+def _joint_state_positions_fields(data: bytes) -> tuple[int, tuple[float, ...]]:
+    """joint_state_positions, field by field."""
     reader = CdrReader(data)
     stamp = reader.time_ns()
     reader.string()  # header.frame_id
@@ -198,45 +284,19 @@ def joint_positions(data: bytes, names: dict | None = None) -> tuple[int, dict[s
     reading (``CdrReader``), for its error."""
     try:
         little = bool(data[1] & 1)
-        sec, nsec, n = _STAMP_LENGTH[little].unpack_from(data, HEADER)
-        size = len(data)
-        if nsec < _NS_PER_S and n <= size:
-            u32 = _U32[little]
-            pos = HEADER + 12 + n
-            pos += -(pos - HEADER) % 4
-            first = pos
-            (count,) = u32.unpack_from(data, pos)
-            pos += 4
-            lengths = []
-            if count <= size:
-                for _ in range(count):
-                    pos += -(pos - HEADER) % 4
-                    (m,) = u32.unpack_from(data, pos)
-                    if m > size:
-                        break
-                    lengths.append((pos + 4, m))
-                    pos += 4 + m
-                else:
-                    pos += -(pos - HEADER) % 4
-                    (k,) = u32.unpack_from(data, pos)
-                    last = pos
-                    pos += 4
-                    pos += -(pos - HEADER) % 8 if k else 0
-                    if k <= size and pos + 8 * k <= size:
-                        key = data[first:last]
-                        known = names.get(key) if names is not None else None
-                        if known is None:
-                            known = tuple(
-                                data[at : at + max(m - 1, 0)].decode("utf-8", errors="replace")
-                                for at, m in lengths
-                            )
-                            if names is not None and len(names) < 64:
-                                names[key] = known
-                        floats = _FLOATS.get((little, k))
-                        if floats is None:
-                            floats = _FLOATS[little, k] = struct.Struct(("<" if little else ">") + f"{k}d")
-                        positions = floats.unpack_from(data, pos)
-                        return sec * _NS_PER_S + nsec, dict(zip(known, positions))
+        at = _joint_state_at(data, little)
+        if at is not None:
+            stamp, first, last, lengths, pos, k = at
+            key = data[first:last]
+            known = names.get(key) if names is not None else None
+            if known is None:
+                known = tuple(
+                    data[start : start + max(m - 1, 0)].decode("utf-8", errors="replace")
+                    for start, m in lengths
+                )
+                if names is not None and len(names) < 64:
+                    names[key] = known
+            return stamp, dict(zip(known, _floats(little, k).unpack_from(data, pos)))
     except (struct.error, IndexError):
         pass
     return _joint_positions_fields(data)  # raises the CdrError that says where
