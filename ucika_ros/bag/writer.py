@@ -24,6 +24,7 @@ the records go through ``add_message`` one by one.
 from __future__ import annotations
 
 import errno
+import functools
 import os
 import struct
 from dataclasses import dataclass
@@ -138,7 +139,20 @@ def qos_to_dicts(profiles: QosProfile | list[QosProfile] | None) -> list[dict[st
 
 def qos_string(profiles: QosProfile | list[QosProfile] | None) -> str:
     """The channel metadata value: rosbag2's ``serialize_rclcpp_qos_vector`` (YAML text)."""
-    return yaml.safe_dump(qos_to_dicts(profiles), sort_keys=False, default_flow_style=False).rstrip("\n")
+    if isinstance(profiles, list):
+        profiles = tuple(profiles)
+    try:
+        return _qos_text(profiles)
+    except TypeError:  # unhashable: not cached
+        return _qos_text.__wrapped__(profiles)
+
+
+@functools.lru_cache(maxsize=256)
+def _qos_text(profiles: QosProfile | tuple[QosProfile, ...] | None) -> str:
+    # (cached: a graph's topics share a few profiles, and PyYAML's emitter costs ~1-4 ms a
+    # topic at a recorder's start)
+    listed = list(profiles) if isinstance(profiles, tuple) else profiles
+    return yaml.safe_dump(qos_to_dicts(listed), sort_keys=False, default_flow_style=False).rstrip("\n")
 
 
 class _IndentedDumper(yaml.SafeDumper):
