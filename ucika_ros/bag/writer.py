@@ -348,66 +348,74 @@ class _ChunkFeed:
 
     def add_messages(
         self, channels: list[int], data: list, log_times: list[int], publish_times: list[int]
-    ) -> int:
+    ) -> None:
         """Append the messages (``data[k]`` on mcap channel ``channels[k]`` at ``log_times[k]``,
         published at ``publish_times[k]``, sequence 0) as ``add_message`` would, one after
         another: what a live writer's burst needs, in plain Python (a few messages: numpy's
         per-call cost would be more than the records). The records go to the chunk in one
-        write per chunk. Returns the count of messages done when an OSError is raised
-        (``err.done``); otherwise all are."""
+        write per chunk. An OSError raised says how many messages were done (``err.done``)."""
         builder = self.builder
         stats = self.statistics
         indices = builder.message_indices
+        by_channel = stats.channel_message_counts
         chunk_size = self.chunk_size
         pack = _RECORD_HEAD_STRUCT.pack
         head = _RECORD_HEAD_STRUCT.size
-        counts: dict[int, int] = {}
         parts: list = []
         count = builder.count
-        first = 0
-        m = len(channels)
-        for k in range(m):
-            channel, item, log = channels[k], data[k], log_times[k]
+        # add_message's running times and counts, kept in locals and stored once
+        n_chunk, chunk_start, chunk_end = (
+            builder.num_messages,
+            builder.message_start_time,
+            builder.message_end_time,
+        )
+        n_all, all_start, all_end = stats.message_count, stats.message_start_time, stats.message_end_time
+        k = 0
+        for channel, item, log, publish in zip(channels, data, log_times, publish_times):
+            k += 1
             index = indices.get(channel)
             if index is None:
-                index = indices[channel] = MessageIndex(channel_id=channel, records=[])
+                # (written in one piece when the chunk ends: MessageIndex writes pair by pair)
+                index = indices[channel] = _BlockIndex(channel_id=channel, records=[])
             index.records.append((log, count))
-            counts[channel] = counts.get(channel, 0) + 1
-            parts.append(pack(_MESSAGE_OPCODE, head - 9 + len(item), channel, 0, log, publish_times[k]))
+            by_channel[channel] += 1
+            if n_chunk == 0 or log < chunk_start:
+                chunk_start = log
+            if log > chunk_end:
+                chunk_end = log
+            if n_all == 0 or log < all_start:
+                all_start = log
+            if log > all_end:
+                all_end = log
+            n_chunk += 1
+            n_all += 1
+            parts.append(pack(_MESSAGE_OPCODE, head - 9 + len(item), channel, 0, log, publish))
             parts.append(item)
             count += head + len(item)
-            if count > chunk_size or k == m - 1:
-                # the statistics and the chunk's times of messages first..k, as add_message
-                # leaves them (its running min and max)
-                low, high = min(log_times[first : k + 1]), max(log_times[first : k + 1])
-                if builder.num_messages == 0:
-                    builder.message_start_time = low
-                else:
-                    builder.message_start_time = min(builder.message_start_time, low)
-                builder.message_end_time = max(builder.message_end_time, high)
-                builder.num_messages += k + 1 - first
-                if stats.message_count == 0:
-                    stats.message_start_time = low
-                else:
-                    stats.message_start_time = min(stats.message_start_time, low)
-                stats.message_end_time = max(stats.message_end_time, high)
-                stats.message_count += k + 1 - first
-                for channel, n in counts.items():
-                    stats.channel_message_counts[channel] += n
-                counts.clear()
+            if count > chunk_size:  # add_message ends the chunk after the message that fills it
+                builder.num_messages, builder.message_start_time = n_chunk, chunk_start
+                builder.message_end_time = chunk_end
+                stats.message_count, stats.message_start_time, stats.message_end_time = (
+                    n_all,
+                    all_start,
+                    all_end,
+                )
                 builder.record_writer.write(b"".join(parts))
                 parts.clear()
-                first = k + 1
-                if count > chunk_size:
-                    try:
-                        self.finish_chunk()
-                    except OSError as err:
-                        err.done = k + 1
-                        raise
-                    builder = self.builder
-                    indices = builder.message_indices
-                    count = builder.count
-        return m
+                try:
+                    self.finish_chunk()
+                except OSError as err:
+                    err.done = k
+                    raise
+                builder = self.builder
+                indices = builder.message_indices
+                count = builder.count
+                n_chunk, chunk_start, chunk_end = 0, 0, 0
+        if parts:
+            builder.num_messages, builder.message_start_time = n_chunk, chunk_start
+            builder.message_end_time = chunk_end
+            stats.message_count, stats.message_start_time, stats.message_end_time = n_all, all_start, all_end
+            builder.record_writer.write(b"".join(parts))
 
     def _index(self, builder, channels: np.ndarray, times: np.ndarray, offsets: np.ndarray) -> None:
         n = len(channels)
