@@ -57,6 +57,7 @@ import datetime as _dt
 import functools
 import importlib
 import importlib.util
+import threading
 import time
 from typing import Any
 
@@ -199,6 +200,18 @@ NODE_PARAMETERS = (
 QUEUE_DEPTH = 1000
 
 
+def _read_definitions(type_names) -> None:
+    """``type_info`` of each type (cached), in a thread of its own: its file reads release
+    the GIL. A type that cannot be read is left to ``add_topic``, which says so."""
+    from ucika_ros.bag.typedefs import type_info
+
+    for name in type_names:
+        try:
+            type_info(name)
+        except Exception:  # noqa: BLE001, S112 - reported where it is used
+            continue
+
+
 def message_class(type_name: str):
     """``nav_msgs/msg/Odometry`` -> the rclpy message class (ImportError if not installed)."""
     pkg, kind, name = type_name.split("/")
@@ -227,6 +240,11 @@ class Recorder(Node):
             compression=str(self.get_parameter("compression").value),
             custom_data={"ucika_ros.source": "recorder node"},
         )
+        # The contract types' definitions (tens of files of the ament index, about 0.1 s) are
+        # read while the rest of the graph starts: the first look then finds them cached.
+        threading.Thread(
+            target=_read_definitions, args=(sorted(set(CONTRACT_TYPES.values())),), daemon=True
+        ).start()
         self.subs: dict[str, Any] = {}
         self._recorded_types: dict[str, str] = {}  # topic -> the type it is recorded with
         self._clock_handle = self.get_clock().handle
