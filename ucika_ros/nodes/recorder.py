@@ -540,25 +540,27 @@ class Recorder(Node):
         writer = self.writer
         if writer.closed:
             return
+        # The stamp, read once: for the grid's gaps, the newest stamp and the log time.
+        header = type_name in HEADER_LOG_TYPES
+        stamp = cdr_stamp_ns(data) if header else None
         if gaps is not None:
-            gaps.add(cdr_stamp_ns(data))
-        elif type_name == CLOCK_TYPE:
-            self._clock_stamps[topic] = cdr_stamp_ns(data)
+            gaps.add(stamp if header else cdr_stamp_ns(data))
+        if type_name == CLOCK_TYPE:
+            self._clock_stamps[topic] = stamp
         # Not Clock.now(): it builds a validated Time object, ~2.4 us of a ~4 us callback.
-        # Under use_sim_time the clock's handle (it follows /clock as Clock.now() does);
-        # otherwise the ROS clock is the system clock, time.time_ns().
+        # Under use_sim_time the clock's handle (it follows /clock as Clock.now() does),
+        # asked only when the message is not logged at its stamp; otherwise the ROS clock is
+        # the system clock, time.time_ns().
         if self._sim_time:
-            log_ns = self._clock_handle.get_now().nanoseconds
             if type_name == CLOCK_TYPE:
                 self._clock_seen = True  # (sim time 0 is a time: the run's start)
-            stamped = False
-            if self.log_time == "header" and type_name in HEADER_LOG_TYPES:
-                stamp = cdr_stamp_ns(data)
-                if stamp is not None and stamp >= 0:  # (0: a stamp, sim time's start)
-                    log_ns, stamped = stamp, True
-            if log_ns <= 0 and not stamped and not self._clock_seen:
-                self._hold(topic, type_name, data, info)  # before the first /clock
-                return
+            if header and stamp is not None and stamp >= 0 and self.log_time == "header":
+                log_ns = stamp  # (0: a stamp, sim time's start)
+            else:
+                log_ns = self._clock_handle.get_now().nanoseconds
+                if log_ns <= 0 and not self._clock_seen:
+                    self._hold(topic, type_name, data, info)  # before the first /clock
+                    return
             if self._early:
                 self._flush_early(log_ns)
         else:
