@@ -216,6 +216,35 @@ def test_fixed_cdr_pack_one_packs_what_each_field_packed_alone():
             layout.pack_one([2**40] + values[1:])
 
 
+def test_joint_rotations_and_joints_packer_give_what_moving_joints_and_pack_one_give():
+    from ucika_ros.bag.transforms import joints_packer, tf_layout
+    from ucika_ros.bridge.tf import joint_rotations, moving_joints, urdf_joints
+    from ucika_ros.bridge.urdf import robot_description
+    from ucika_ros.model.parameters import Parameters
+
+    joints = urdf_joints(robot_description(Parameters.defaults()))
+    assert any(j.mimic for j in joints)  # (mimic joints follow their leader: checked too)
+    rotations = joint_rotations(joints)
+    rng = random.Random(5)
+    pack = None
+    for _ in range(500):
+        positions = {j.name: rng.uniform(-7.0, 7.0) for j in joints}
+        moving = moving_joints(joints, positions)
+        assert rotations(positions) == moving
+        layout = tf_layout(moving, "fish2/", odom=False)
+        pack = pack or joints_packer(layout)
+        sec, nsec = rng.randrange(2**31), rng.randrange(10**9)
+        assert pack(sec, nsec, [q for *_, q in moving]) == layout.pack_one(
+            [v for *_, q in moving for v in (sec, nsec, *q)]
+        )
+    with pytest.raises(KeyError):
+        rotations({})
+    with pytest.raises(ValueError):
+        pack(2**31, 0, [q for *_, q in moving])
+    with pytest.raises(ValueError):
+        pack(0, 0, [q for *_, q in moving][1:])
+
+
 # ---------------------------------------------------------------------- a live run, replayed
 pytest.importorskip("rclpy")
 

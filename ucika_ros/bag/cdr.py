@@ -114,9 +114,7 @@ class FixedCdr:
         not fit its field."""
         if len(values) != len(self._slots):
             raise ValueError(f"{self.type_name}: {len(self._slots)} values needed, {len(values)} given")
-        if self._one is None:
-            self._one = (self._template.tobytes(), _runs(self._formats))
-        template, runs = self._one
+        template, runs = self.runs()
         out = bytearray(template)
         try:
             for at, layout, first, stop in runs:
@@ -124,6 +122,14 @@ class FixedCdr:
         except struct.error as err:
             raise ValueError(f"{self.type_name}: {err}") from None
         return bytes(out)
+
+    def runs(self) -> tuple[bytes, list[tuple[int, struct.Struct, int, int]]]:
+        """(the template's bytes, [(offset, Struct, first, stop)]): what ``pack_one`` packs,
+        a Struct per run of adjacent fields (fields ``first:stop``), for a writer that packs
+        one message's runs itself."""
+        if self._one is None:
+            self._one = (self._template.tobytes(), _runs(self._formats))
+        return self._one
 
     def pack(self, columns: Sequence[np.ndarray]) -> np.ndarray:
         """(n, size) uint8: row i the message with ``columns[k][i]`` in field k. Integer

@@ -3,12 +3,12 @@
 ``tf_layout(moving, prefix, odom)`` is a tf2_msgs/TFMessage whose frames are fixed (a fish's
 odom -> base_link and its URDF's moving joints, bridge/tf.py) as a ``bag.cdr.FixedCdr``:
 the offline writer packs a run's ticks with ``pack``, the recorder one message with
-``pack_one``.
+``pack_one``, or, for the joints, the function ``joints_packer`` makes of it.
 """
 
 from __future__ import annotations
 
-__all__ = ["TF_TYPE", "tf_layout"]
+__all__ = ["TF_TYPE", "tf_layout", "joints_packer"]
 
 TF_TYPE = "tf2_msgs/msg/TFMessage"
 #: odom -> base_link's frames (bridge/messages.py's WORLD_FRAME, BODY_FRAME)
@@ -42,3 +42,33 @@ def tf_layout(moving, prefix: str = "", odom: bool = True):
             parts = tuple(f"rotation.{a}" for a in "xyzw")
         fields += [(f"transforms[{k}].transform.{p}", "float64") for p in parts]
     return FixedCdr(TF_TYPE, {"transforms": template}, fields)
+
+
+def joints_packer(layout):
+    """``pack(sec, nsec, rotations) -> bytes`` for a ``tf_layout`` of moving joints (without
+    odom): ``layout.pack_one`` of sec, nsec and each rotation's x, y, z, w in turn, packed a
+    transform's stamp and rotation at a time, without the values' list. ValueError for a
+    value that does not fit its field, as pack_one."""
+    import struct
+
+    template, runs = layout.runs()
+    pairs = list(zip(runs[0::2], runs[1::2]))
+    if len(runs) % 2 or any(
+        (s[2], s[3], r[2], r[3]) != (6 * k, 6 * k + 2, 6 * k + 2, 6 * k + 6) for k, (s, r) in enumerate(pairs)
+    ):  # not the layout tf_layout makes: field by field
+        return lambda sec, nsec, rotations: layout.pack_one([v for q in rotations for v in (sec, nsec, *q)])
+    places = [(s[0], s[1].pack_into, r[0], r[1].pack_into) for s, r in pairs]
+
+    def pack(sec: int, nsec: int, rotations) -> bytes:
+        if len(rotations) != len(places):
+            raise ValueError(f"{TF_TYPE}: {6 * len(places)} values needed, {6 * len(rotations)} given")
+        out = bytearray(template)
+        try:
+            for (at_stamp, stamp_into, at_rotation, rotation_into), q in zip(places, rotations):
+                stamp_into(out, at_stamp, sec, nsec)
+                rotation_into(out, at_rotation, *q)
+        except struct.error as err:
+            raise ValueError(f"{TF_TYPE}: {err}") from None
+        return bytes(out)
+
+    return pack

@@ -37,6 +37,7 @@ __all__ = [
     "static_transforms",
     "joint_columns",
     "moving_joints",
+    "joint_rotations",
     "frame_prefix",
     "place_links",
     "quaternion_rotate",
@@ -184,6 +185,45 @@ def moving_joints(
         )
         out.append((j.parent, j.child, j.xyz, q))
     return out
+
+
+def joint_rotations(joints: list[UrdfJoint]) -> Callable[[Mapping[str, float]], list]:
+    """``moving_joints`` of ``joints`` as a function of the positions, what does not change
+    from call to call (which joints move, their axes' norms) worked out once: the same
+    numbers, computed the same way, and the same errors (a live writer's per-message /tf)."""
+    if any(j.kind not in ("fixed", "revolute", "continuous") for j in joints):
+        return lambda positions: moving_joints(joints, positions)  # (its ValueError)
+    plan = [
+        (
+            j.name,
+            j.mimic,
+            *j.axis,
+            math.sqrt(sum(a * a for a in j.axis)),
+            j.rotation,
+            j.parent,
+            j.child,
+            j.xyz,
+        )
+        for j in joints
+        if j.kind != "fixed"
+    ]
+    sin, cos = math.sin, math.cos
+
+    def rotations(positions: Mapping[str, float]) -> list:
+        out = []
+        for name, mimic, ax, ay, az, n, rotation, parent, child, xyz in plan:
+            if mimic is not None:
+                leader, multiplier, offset = mimic
+                angle = multiplier * positions[leader] + offset
+            else:
+                angle = positions[name]
+            s = sin(angle / 2) / n
+            out.append(
+                (parent, child, xyz, quaternion_multiply(rotation, (ax * s, ay * s, az * s, cos(angle / 2))))
+            )
+        return out
+
+    return rotations
 
 
 def transforms(

@@ -68,6 +68,7 @@ from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
 
 from ucika_ros.bag.errors import BagError
 from ucika_ros.bag.gaps import GAPS_PREFIX, STAMPED_TYPES, GridGaps, cdr_stamp_ns
+from ucika_ros.bag.transforms import joints_packer
 from ucika_ros.bag.writer import DEFAULT_CHUNK_SIZE, BagWriter, QosProfile
 from ucika_ros.bridge.cdr import joint_positions, odometry_pose
 from ucika_ros.bridge.ros_parameters import (
@@ -77,7 +78,7 @@ from ucika_ros.bridge.ros_parameters import (
     node_descriptor,
     parameters_from_node,
 )
-from ucika_ros.bridge.tf import moving_joints
+from ucika_ros.bridge.tf import joint_rotations
 from ucika_ros.model.parameters import PARAMETER_SPECS, PROFILE_NAMES, PROFILE_PARAMETER, ParameterError
 from ucika_ros.nodes.drain import take_waiting
 from ucika_ros.nodes.errors import one_line
@@ -615,6 +616,8 @@ class Recorder(Node):
                 "pending": [],
                 "layouts": {},
                 "names": {},  # joint_positions' names, per run of name bytes
+                "rotations": None,  # bridge.tf.joint_rotations of the joints
+                "pack_joints": None,  # bag.transforms.joints_packer of the joints' layout
             }
         return fish
 
@@ -670,6 +673,7 @@ class Recorder(Node):
                 text = deserialize_message(data, message_class(CONTRACT_TYPES["robot_description"])).data
                 fish["joints"] = urdf_joints(text)
                 fish["layouts"].pop("joints", None)
+                fish["rotations"] = fish["pack_joints"] = None
                 return
             if fish["prefix"] is None:  # the fish's frames are not known yet: after its odom
                 if len(fish["pending"]) < TF_PENDING_LIMIT:
@@ -677,9 +681,14 @@ class Recorder(Node):
                 return
             stamp, positions = joint_positions(data, fish["names"])
             sec, nsec = divmod(stamp, 1_000_000_000)
-            moving = moving_joints(fish["joints"] or self._urdf_joints(fish), positions)
-            layout = fish["layouts"].get("joints") or self._layout(fish, "joints", moving)
-            packed = layout.pack_one([v for *_, q in moving for v in (sec, nsec, *q)])
+            rotations = fish["rotations"]
+            if rotations is None:
+                rotations = fish["rotations"] = joint_rotations(self._urdf_joints(fish))
+            moving = rotations(positions)
+            pack = fish["pack_joints"]
+            if pack is None:
+                pack = fish["pack_joints"] = joints_packer(self._layout(fish, "joints", moving))
+            packed = pack(sec, nsec, [q for *_, q in moving])
         except Exception as err:  # noqa: BLE001 - malformed CDR, a bad URDF, an unknown joint
             self.get_logger().warning(f"no /tf from '{topic}': {one_line(err)}", throttle_duration_sec=5.0)
             return
