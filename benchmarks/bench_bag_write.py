@@ -10,8 +10,10 @@ QoS and type hashes, parameters (metadata record, attachment), per-topic counts,
 summary and metadata.yaml. "Recorder" is the recorder node's own write path: its raw
 subscription callback (``Recorder._on_message``: the node's clock, the message info's
 source timestamp, BagWriter) called with each message and an info dict as rclpy hands them
-over, without DDS in the timing (a real Recorder node on a loopback-only context). "Plain" is mcap.writer.Writer
-with a schema and channel per topic and nothing else. Times are the best of --repeat runs.
+over, without DDS in the timing (a real Recorder node on a loopback-only context);
+"recorder, ticks" the same with a callback per publish tick (its six messages taken in one
+callback and written in one piece, as the recorder takes what is queued: nodes/drain.py).
+"Plain" is mcap.writer.Writer with a schema and channel per topic and nothing else. Times are the best of --repeat runs.
 Target (issue "Bags"): ours costs no more than 1.5x the plain writer.
 """
 
@@ -115,7 +117,7 @@ def write_plain(path: Path, messages) -> None:
         writer.finish()
 
 
-def write_recorder(path: Path, messages, context) -> None:
+def write_recorder(path: Path, messages, context, per_tick: bool = False) -> None:
     from rclpy.parameter import Parameter
 
     from ucika_ros.nodes.recorder import make_recorder
@@ -134,15 +136,27 @@ def write_recorder(path: Path, messages, context) -> None:
         from ucika_ros.bag.gaps import STAMPED_TYPES, GridGaps
 
         gaps = {topic: GridGaps() for topic, type_name in TOPICS if type_name in STAMPED_TYPES}
-        for topic, type_name, data, t_ns in messages:
+        infos = [
             # what rclpy hands a raw subscription callback with two free arguments
-            info = {
+            {
                 "source_timestamp": t_ns + 1,
                 "received_timestamp": t_ns + 2,
                 "publication_sequence_number": 0,
                 "reception_sequence_number": 0,
             }
-            on_message(topic, type_name, gaps.get(topic), data, info)
+            for _, _, _, t_ns in messages
+        ]
+        if not per_tick:
+            for (topic, type_name, data, _), info in zip(messages, infos):
+                on_message(topic, type_name, gaps.get(topic), data, info)
+        else:  # a callback's work for a tick's messages: each written, then the burst in one piece
+            write, commit = node._write, node._commit
+            for k in range(0, len(messages), len(TOPICS)):
+                for (topic, type_name, data, _), info in zip(
+                    messages[k : k + len(TOPICS)], infos[k : k + len(TOPICS)]
+                ):
+                    write(topic, type_name, gaps.get(topic), data, info)
+                commit()
     finally:
         node.destroy_node()  # closes the bag (summary, metadata.yaml)
 
@@ -196,6 +210,11 @@ def main(argv=None) -> int:
         last["recorder"] = tmp / f"rec{counter['n']}"
         write_recorder(last["recorder"], messages, context)
 
+    def recorder_ticks():
+        counter["n"] += 1
+        type_info.cache_clear()
+        write_recorder(tmp / f"rec{counter['n']}", messages, context, per_tick=True)
+
     try:
         plain()  # warm up imports and zstd
         ours()
@@ -203,6 +222,7 @@ def main(argv=None) -> int:
         t_plain = best_time(plain, args.repeat)
         t_ours = best_time(ours, args.repeat)
         t_rec = best_time(recorder, args.repeat)
+        t_ticks = best_time(recorder_ticks, args.repeat)
         size_ours = (last["ours"] / f"{last['ours'].name}_0.mcap").stat().st_size
         size_plain = last["plain"].stat().st_size
     finally:
@@ -225,6 +245,7 @@ def main(argv=None) -> int:
         f"file {size_ours / 1024:.0f} KiB (+ metadata.yaml)"
     )
     print(f"recorder callback : {t_rec * 1e3:8.1f} ms  {n / t_rec:10.0f} msg/s")
+    print(f"recorder, ticks   : {t_ticks * 1e3:8.1f} ms  {n / t_ticks:10.0f} msg/s  (a callback per tick)")
     print(f"ratio ours/plain  : {ratio:.3f}x")
     print(
         f"ratio recorder/plain: {ratio_rec:.3f}x  (target <= 1.5x: {'met' if ratio_rec <= 1.5 else 'NOT met'})"
@@ -242,6 +263,8 @@ def main(argv=None) -> int:
                     "recorder_s": t_rec,
                     "recorder_msgs_per_s": n / t_rec,
                     "recorder_ratio": ratio_rec,
+                    "recorder_ticks_s": t_ticks,
+                    "recorder_ticks_msgs_per_s": n / t_ticks,
                     "target_ratio": 1.5,
                 },
                 indent=2,
