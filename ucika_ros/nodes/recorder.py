@@ -278,6 +278,7 @@ class Recorder(Node):
         self.error: str | None = None
         self._params_done = False
         self._param_client = None
+        self._param_clients: list = []  # the service clients _param_client made
         self._param_future = None
         self._fetched: dict | None = None  # the values fetched, while their profile is asked for
         self._param_source = str(self.get_parameter("parameters_from").value)
@@ -331,11 +332,19 @@ class Recorder(Node):
     # ------------------------------------------------------------------ parameters
     def _fetch_parameters(self) -> None:
         if self._params_done or not self._param_source:
+            if self._param_clients:
+                # Stored: its six service clients would be in every executor wait for the
+                # rest of the run (about 0.3 s of CPU in a 40 s `ucika run`).
+                for client in self._param_clients:
+                    self.destroy_client(client)
+                self._param_clients = []
             return
         if self._param_client is None:
             from rclpy.parameter_client import AsyncParameterClient
 
+            before = set(self.clients)
             self._param_client = AsyncParameterClient(self, self._param_source)
+            self._param_clients = [c for c in self.clients if c not in before]
         if self._param_future is None:
             if not self._param_client.services_are_ready():
                 return
