@@ -524,3 +524,53 @@ def test_the_first_look_is_when_the_recorder_spins(ros_context, ros_executor, sp
     finally:
         ros_executor.remove_node(rec)
         rec.destroy_node()
+
+
+def test_tf_of_random_state_messages_is_the_field_by_field_derivation(ros_context, tmp_path):
+    """Random odom and joint_states (any frames, stamps, positions; joints in any order,
+    extra ones) through the recorder and through the per-message path give the same bag."""
+    from nav_msgs.msg import Odometry
+    from rclpy.serialization import serialize_message
+    from sensor_msgs.msg import JointState
+
+    from ucika_ros.bridge.tf import urdf_joints
+    from ucika_ros.bridge.urdf import robot_description
+    from ucika_ros.model.parameters import Parameters
+    from ucika_ros.nodes.recorder import Recorder
+
+    names = [j.name for j in urdf_joints(robot_description(Parameters.defaults())) if j.kind != "fixed"]
+    rng = random.Random(21)
+    groups = []
+    for fish in ("", "fish1/", "fish2/"):
+        ns = "/" + fish.rstrip("/") if fish else ""
+        group = []
+        for k in range(150):
+            stamp = rng.randrange(0, 2**31 * 10**9, 1000)
+            if k % 2:
+                js = JointState(name=rng.sample(names, len(names)) + ["extra"] * rng.randrange(2))
+                js.position = [rng.uniform(-3.5, 3.5) for _ in js.name]
+                js.header.stamp.sec, js.header.stamp.nanosec = divmod(stamp, 10**9)
+                js.header.frame_id = "x" * rng.randrange(5)
+                topic, type_name, data = (
+                    f"{ns}/joint_states",
+                    "sensor_msgs/msg/JointState",
+                    serialize_message(js),
+                )
+            else:
+                odom = Odometry(child_frame_id=fish + "base_link")
+                odom.header.frame_id = fish + "odom"
+                odom.header.stamp.sec, odom.header.stamp.nanosec = divmod(stamp, 10**9)
+                p, q = odom.pose.pose.position, odom.pose.pose.orientation
+                p.x, p.y, q.z, q.w = (rng.uniform(-50, 50) for _ in range(4))
+                topic, type_name, data = f"{ns}/odom", "nav_msgs/msg/Odometry", serialize_message(odom)
+            group.append((topic, type_name, data, stamp, stamp + rng.randrange(1, 10**6)))
+            if rng.random() < 0.3:
+                groups.append(group)
+                group = []
+        groups.append(group)
+    calls = [g for g in groups if g]
+    bulk = _replay(ros_context, Recorder, tmp_path / "bulk" / "random", calls, batched=True)
+    one = _replay(ros_context, _reference_recorder_class(), tmp_path / "one" / "random", calls, batched=False)
+    records = _records(bulk)
+    assert sum(1 for topic, *_ in records if topic == "/tf") == sum(len(g) for g in calls)
+    assert bulk.read_bytes() == one.read_bytes()
