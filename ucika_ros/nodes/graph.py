@@ -527,10 +527,11 @@ def _ticks_recorded(executor, recorder, hold=None, ticks: int | None = None):
     tracked = stamps()
     for sim in (n for n in executor.get_nodes() if isinstance(n, FishSim)):
         engine = sim.engine
-        if not engine.finished or engine.failure is not None:
+        publishers = getattr(sim, "pubs", None)  # its tick topics' publishers
+        if not isinstance(publishers, dict) or not engine.finished or engine.failure is not None:
             return None
-        odom = sim.pubs.get("odom")
-        for pub in sim.pubs.values():
+        odom = publishers.get("odom")
+        for pub in publishers.values():
             topic = pub.topic_name
             if topic not in subs:
                 continue  # not recorded: nothing to wait for
