@@ -19,7 +19,10 @@ Rows (best of --repeat each, baseline and measurement alternating):
 * help: ``ucika --help`` as a process, against ``python -c pass`` (the interpreter's own
   start). Target: < 0.25 s.
 * run: ``ucika run --duration 40`` as a process (recording, as a user runs it), against the
-  graph's own wall time that it prints. Target: < 2.0 s on an idle machine.
+  graph's own wall time that it prints, and against the floor of any such process
+  (``FLOOR``: the interpreter, rclpy and the model imported, the compiled stepping code
+  loaded, one node made and destroyed; nothing simulated). Target: < 2.0 s on an idle
+  machine.
 
 ``--baseline-tree DIR`` (another commit's files, e.g. from ``git archive``) measures every
 row on this tree and on DIR, each in a process of its own, row by row alternating, and
@@ -235,6 +238,21 @@ def _bag160(tmp: Path) -> Path:
     return path
 
 
+#: What every ``ucika run`` does before its graph can take a step, and nothing else: the
+#: floor of that process on this machine (row "run").
+FLOOR = """
+import rclpy
+from rclpy.context import Context
+from rclpy.node import Node
+from ucika_ros.model.simulate import warm_up_stepping
+warm_up_stepping()
+context = Context()
+rclpy.init(context=context)
+Node("floor", context=context).destroy_node()
+rclpy.try_shutdown(context=context)
+"""
+
+
 def row_help(tmp: Path, repeat: int) -> dict:
     ucika = [sys.executable, "-m", "ucika_ros.cli"]
     script = shutil.which("ucika")
@@ -248,8 +266,9 @@ def row_help(tmp: Path, repeat: int) -> dict:
 
 
 def row_run(tmp: Path, repeat: int) -> dict:
-    best, graph = float("inf"), float("inf")
+    best, graph, floor = float("inf"), float("inf"), float("inf")
     for k in range(repeat):
+        floor = min(floor, _wall([sys.executable, "-c", FLOOR], tmp)[0])
         wall, out = _wall(
             [
                 sys.executable,
@@ -267,7 +286,7 @@ def row_run(tmp: Path, repeat: int) -> dict:
         match = re.search(r"^wall time\s+([0-9.]+)", out, re.M)
         if wall < best:
             best, graph = wall, float(match.group(1)) if match else float("nan")
-    return {"run_s": best, "run_graph_s": graph}
+    return {"run_s": best, "run_graph_s": graph, "run_floor_s": floor}
 
 
 def machine() -> str:
@@ -351,8 +370,9 @@ def table(r: dict) -> str:
             (
                 "`ucika run --duration 40`",
                 f"{r['run_s']:.2f} s",
-                f"{r['run_graph_s']:.2f} s the graph itself",
-                f"+{r['run_s'] - r['run_graph_s']:.2f} s",
+                f"{r['run_graph_s']:.2f} s the graph itself; {r['run_floor_s']:.2f} s the floor "
+                "(imports, compiled code loaded, one node)",
+                f"+{r['run_s'] - r['run_graph_s']:.2f} s; {r['run_s'] / r['run_floor_s']:.2f}x the floor",
                 "< 2.0 s (idle machine)",
                 r["run_s"] < 2.0,
             )
