@@ -72,3 +72,55 @@ def test_the_command_list_and_the_bag_tools_help_skip_the_parameter_specs(words)
     )
     assert out.returncode == 0, out.stderr
     assert json.loads(out.stdout.strip().splitlines()[-1])["loaded"] == []
+
+
+# ------------------------------------------------------------------ the end of the process
+EXIT_PROBE = """
+import atexit, sys
+atexit.register(lambda: print("TEARDOWN RAN", flush=True))
+from ucika_ros.cli.main import main
+sys.exit(main())
+"""
+
+
+def _program(tmp_path, ros_domain_id, *words: str) -> subprocess.CompletedProcess:
+    import os
+    from pathlib import Path
+
+    env = dict(os.environ)
+    env["FASTRTPS_DEFAULT_PROFILES_FILE"] = str(
+        Path(__file__).resolve().parents[1] / "config" / "fastdds_loopback.xml"
+    )
+    env["ROS_DOMAIN_ID"] = str(ros_domain_id)
+    return subprocess.run(
+        [sys.executable, "-c", EXIT_PROBE, *words],
+        capture_output=True,
+        text=True,
+        timeout=300,
+        env=env,
+        cwd=str(tmp_path),
+    )
+
+
+@pytest.mark.ros
+def test_ucika_run_ends_without_the_interpreters_teardown_and_loses_no_output(tmp_path, ros_domain_id):
+    """`ucika run` (EXIT_WITHOUT_TEARDOWN) ends the process once it has returned: no atexit
+    handler runs (the interpreter's teardown and Fast DDS's factory destructor, 0.15 s, are
+    skipped), yet everything it printed arrives (stdout is a pipe here: block-buffered)
+    with its exit status, and the bag it wrote is complete."""
+    out = _program(tmp_path, ros_domain_id, "run", "--duration", "1", "--bag", "b", "--no-progress")
+    assert out.returncode == 0, out.stderr
+    assert "TEARDOWN RAN" not in out.stdout
+    assert "real-time factor" in out.stdout and "bag: b" in out.stdout.splitlines()[-1]
+    assert (tmp_path / "b" / "metadata.yaml").is_file()
+    # a user's error still gives its status, and its message, without the teardown
+    bad = _program(tmp_path, ros_domain_id, "run", "--duration", "-1", "--no-bag")
+    assert bad.returncode == 2 and "--duration" in bad.stderr and "TEARDOWN RAN" not in bad.stdout
+
+
+def test_other_commands_end_with_the_interpreters_teardown(tmp_path, ros_domain_id):
+    """Only a command that declares EXIT_WITHOUT_TEARDOWN skips it: the others (which may
+    leave temporary files or pools to the interpreter's exit) run the atexit handlers."""
+    out = _program(tmp_path, ros_domain_id, "bag", "info", "no_such_bag")
+    assert out.returncode == 2 and "no_such_bag" in out.stderr and "TEARDOWN RAN" in out.stdout
+    assert [n for n in SUBCOMMANDS if getattr(command_module(n), "EXIT_WITHOUT_TEARDOWN", False)] == ["run"]

@@ -67,6 +67,13 @@ def main(argv: list[str] | None = None) -> int:
     argv = sys.argv[1:] if argv is None else list(argv)
     parser = build_parser(argv)
     args = parser.parse_args(argv)
+    code = _run(args, as_program)
+    if as_program and getattr(command_module(args.command), "EXIT_WITHOUT_TEARDOWN", False):
+        _exit_without_teardown(code)
+    return code
+
+
+def _run(args: argparse.Namespace, as_program: bool) -> int:
     previous = termination.install()
     try:
         return int(args.func(args) or 0)
@@ -98,6 +105,22 @@ def main(argv: list[str] | None = None) -> int:
             import gc
 
             gc.freeze()
+
+
+def _exit_without_teardown(code: int) -> None:
+    """End the process now, with ``code``, once a command that declares
+    ``EXIT_WITHOUT_TEARDOWN`` has returned (it closed what it wrote and shut rclpy down,
+    which also ends rcl's logging). What is left to the interpreter's exit is freeing
+    memory and Fast DDS's participant factory, whose destructor sleeps 100 ms whatever there
+    is to do (Fast DDS 2.14): 0.15 s of every such process."""
+    import os
+
+    for stream in (sys.stdout, sys.stderr):
+        try:
+            stream.flush()
+        except (OSError, ValueError):  # a closed or broken stream: nothing more to write
+            pass
+    os._exit(code)
 
 
 if __name__ == "__main__":

@@ -18,6 +18,9 @@ from ucika_ros.cli.parallel_options import add_progress_argument
 
 #: The line ``ucika --help`` shows for this command (read without building its parser).
 HELP = "run fish_sim and motor_driver as ROS 2 nodes in one process"
+#: The program ends without the interpreter's teardown once ``run`` has returned
+#: (cli/main.py): run_graph has closed the bag and shut rclpy down by then.
+EXIT_WITHOUT_TEARDOWN = True
 
 
 def add_parser(subparsers) -> argparse.ArgumentParser:
