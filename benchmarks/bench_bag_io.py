@@ -239,8 +239,10 @@ def _bag160(tmp: Path) -> Path:
 
 
 #: What every ``ucika run`` does before its graph can take a step, and nothing else: the
-#: floor of that process on this machine (row "run").
+#: floor of that process on this machine (row "run"). It ends as ``ucika run`` does, without
+#: the interpreter's teardown (cli/main.py).
 FLOOR = """
+import os
 import rclpy
 from rclpy.context import Context
 from rclpy.node import Node
@@ -250,6 +252,7 @@ context = Context()
 rclpy.init(context=context)
 Node("floor", context=context).destroy_node()
 rclpy.try_shutdown(context=context)
+os._exit(0)
 """
 
 
