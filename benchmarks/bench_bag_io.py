@@ -16,6 +16,8 @@ Rows (best of --repeat each, baseline and measurement alternating):
 * decoded: ``Bag.decoded`` (what compare and fit read) of /odom, /joint_states and
   /fin_angle of that bag, against rosbags' ``AnyReader`` reading and deserialising the same
   topics. Target: <= 1.0x.
+* played: what the player reads (every topic of that bag, raw, in log-time order), against
+  rosbags' ``AnyReader`` reading the same messages raw. Target: <= 1.0x.
 * help: ``ucika --help`` as a process, against ``python -c pass`` (the interpreter's own
   start). Target: < 0.25 s.
 * run: ``ucika run --duration 40`` as a process (recording, as a user runs it), against the
@@ -195,6 +197,34 @@ def row_export(tmp: Path, repeat: int) -> dict:
     return {"export_rows": rows, "export_s": ours, "rosbags_s": theirs, "export_ratio": ours / theirs}
 
 
+def row_played(tmp: Path, repeat: int) -> dict:
+    """What the player reads (``Bag.messages`` of every topic: raw bytes in log-time order,
+    nodes/player.py) of a 160 s bag, against rosbags' ``AnyReader.messages`` of the same
+    topics (raw bytes, log-time order, nothing deserialised)."""
+    from rosbags.highlevel import AnyReader
+
+    from ucika_ros.bag import open_bag
+
+    path = _bag160(tmp)
+    ours, theirs, count = float("inf"), float("inf"), 0
+    for _ in range(repeat):
+        t0 = time.perf_counter()
+        bag = open_bag(path)
+        count = sum(len(m.data) > 0 for m in bag.messages(list(bag.topics)))
+        ours = min(ours, time.perf_counter() - t0)
+        t0 = time.perf_counter()
+        with AnyReader([path]) as reader:
+            n = sum(len(raw) > 0 for _, _, raw in reader.messages())
+        theirs = min(theirs, time.perf_counter() - t0)
+        assert n == count, (n, count)
+    return {
+        "played_messages": count,
+        "played_s": ours,
+        "played_rosbags_s": theirs,
+        "played_ratio": ours / theirs,
+    }
+
+
 DECODED_TOPICS = ("/odom", "/joint_states", "/fin_angle")
 
 
@@ -357,6 +387,17 @@ def table(r: dict) -> str:
                 r["decoded_ratio"] <= 1.0,
             )
         )
+    if "played_s" in r:
+        rows.append(
+            (
+                f"the player's reading, every topic, {r['played_messages']} messages",
+                f"{r['played_s']:.2f} s",
+                f"{r['played_rosbags_s']:.2f} s rosbags read (raw)",
+                f"{r['played_ratio']:.2f}x",
+                "<= 1.0x",
+                r["played_ratio"] <= 1.0,
+            )
+        )
     if "help_s" in r:
         rows.append(
             (
@@ -390,7 +431,7 @@ def table(r: dict) -> str:
     return head + "\n" + body
 
 
-ROWS = ("help", "simulate", "simulate160", "export", "decoded", "write", "run")
+ROWS = ("help", "simulate", "simulate160", "export", "decoded", "played", "write", "run")
 #: Per row, the figure compared with the baseline tree (--baseline-tree) and whether more is better.
 HEADLINE = {
     "help": ("help_s", False),
@@ -398,6 +439,7 @@ HEADLINE = {
     "simulate160": ("simulate160_bag_s", False),
     "export": ("export_s", False),
     "decoded": ("decoded_s", False),
+    "played": ("played_s", False),
     "write": ("write_msg_per_s", True),
     "run": ("run_s", False),
 }
@@ -420,6 +462,8 @@ def run_rows(wanted: set, args) -> dict:
                 results.update(row_export(tmp, args.repeat))
             elif row == "decoded":
                 results.update(row_decoded(tmp, args.repeat))
+            elif row == "played":
+                results.update(row_played(tmp, args.repeat))
             elif row == "write":
                 results.update(row_write(tmp, min(args.repeat, 2), args.messages))
             elif row == "run":
