@@ -173,27 +173,38 @@ def row_write(tmp: Path, repeat: int, messages: int) -> dict:
     }
 
 
-def row_export(tmp: Path, repeat: int) -> dict:
+def _against_rosbags(repeat: int, ours, path: Path, topics=None, deserialise: bool = True):
+    """Best of ``repeat`` of ``ours()`` (it returns its message count) and of rosbags'
+    ``AnyReader`` reading the same messages of ``path`` (``topics``, None: all), each
+    deserialised or not, alternating: (our seconds, rosbags' seconds, the count)."""
     from rosbags.highlevel import AnyReader
 
+    best_ours, best_theirs, count = float("inf"), float("inf"), 0
+    for _ in range(repeat):
+        t0 = time.perf_counter()
+        count = ours()
+        best_ours = min(best_ours, time.perf_counter() - t0)
+        t0 = time.perf_counter()
+        with AnyReader([path]) as reader:
+            connections = [c for c in reader.connections if topics is None or c.topic in topics]
+            n = 0
+            for connection, _, raw in reader.messages(connections=connections):
+                if deserialise:
+                    reader.deserialize(raw, connection.msgtype)
+                n += 1
+        best_theirs = min(best_theirs, time.perf_counter() - t0)
+        assert n == count, (n, count)
+    return best_ours, best_theirs, count
+
+
+def row_export(tmp: Path, repeat: int) -> dict:
     from ucika_ros.bag import open_bag
     from ucika_ros.bag.export import export_csv
 
     path = _bag160(tmp)
-    ours, theirs, rows = float("inf"), float("inf"), 0
-    for _ in range(repeat):
-        t0 = time.perf_counter()
-        rows = export_csv(open_bag(path), "/odom", tmp / "odom.csv")
-        ours = min(ours, time.perf_counter() - t0)
-        t0 = time.perf_counter()
-        with AnyReader([path]) as reader:
-            connections = [c for c in reader.connections if c.topic == "/odom"]
-            n = 0
-            for connection, _, raw in reader.messages(connections=connections):
-                reader.deserialize(raw, connection.msgtype)
-                n += 1
-        theirs = min(theirs, time.perf_counter() - t0)
-        assert n == rows
+    ours, theirs, rows = _against_rosbags(
+        repeat, lambda: export_csv(open_bag(path), "/odom", tmp / "odom.csv"), path, ("/odom",)
+    )
     return {"export_rows": rows, "export_s": ours, "rosbags_s": theirs, "export_ratio": ours / theirs}
 
 
@@ -201,22 +212,15 @@ def row_played(tmp: Path, repeat: int) -> dict:
     """What the player reads (``Bag.messages`` of every topic: raw bytes in log-time order,
     nodes/player.py) of a 160 s bag, against rosbags' ``AnyReader.messages`` of the same
     topics (raw bytes, log-time order, nothing deserialised)."""
-    from rosbags.highlevel import AnyReader
-
     from ucika_ros.bag import open_bag
 
     path = _bag160(tmp)
-    ours, theirs, count = float("inf"), float("inf"), 0
-    for _ in range(repeat):
-        t0 = time.perf_counter()
+
+    def play() -> int:
         bag = open_bag(path)
-        count = sum(len(m.data) > 0 for m in bag.messages(list(bag.topics)))
-        ours = min(ours, time.perf_counter() - t0)
-        t0 = time.perf_counter()
-        with AnyReader([path]) as reader:
-            n = sum(len(raw) > 0 for _, _, raw in reader.messages())
-        theirs = min(theirs, time.perf_counter() - t0)
-        assert n == count, (n, count)
+        return sum(len(m.data) > 0 for m in bag.messages(list(bag.topics)))
+
+    ours, theirs, count = _against_rosbags(repeat, play, path, deserialise=False)
     return {
         "played_messages": count,
         "played_s": ours,
@@ -231,25 +235,12 @@ DECODED_TOPICS = ("/odom", "/joint_states", "/fin_angle")
 def row_decoded(tmp: Path, repeat: int) -> dict:
     """Bag.decoded of the state topics of a 160 s bag (what compare and fit read) against
     rosbags' AnyReader reading and deserialising the same topics."""
-    from rosbags.highlevel import AnyReader
-
     from ucika_ros.bag import open_bag
 
     path = _bag160(tmp)
-    ours, theirs, count = float("inf"), float("inf"), 0
-    for _ in range(repeat):
-        t0 = time.perf_counter()
-        count = sum(1 for _ in open_bag(path).decoded(DECODED_TOPICS))
-        ours = min(ours, time.perf_counter() - t0)
-        t0 = time.perf_counter()
-        with AnyReader([path]) as reader:
-            connections = [c for c in reader.connections if c.topic in DECODED_TOPICS]
-            n = 0
-            for connection, _, raw in reader.messages(connections=connections):
-                reader.deserialize(raw, connection.msgtype)
-                n += 1
-        theirs = min(theirs, time.perf_counter() - t0)
-        assert n == count, (n, count)
+    ours, theirs, count = _against_rosbags(
+        repeat, lambda: sum(1 for _ in open_bag(path).decoded(DECODED_TOPICS)), path, DECODED_TOPICS
+    )
     return {
         "decoded_messages": count,
         "decoded_s": ours,
