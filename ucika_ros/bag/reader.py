@@ -904,14 +904,12 @@ class Bag:
             topics = [topics] if isinstance(topics, str) else list(topics)
             wanted = {self.topic(t).name for t in topics}
         for f in self.files:
+            types: dict[int, str] = {}  # channel id -> type name, looked up once per channel
             for channel, msg in f.iter_raw(wanted):
-                yield BagMessage(
-                    channel.topic,
-                    f.type_of(channel.id) or self.topics[channel.topic].type,
-                    msg.data,
-                    msg.log_time,
-                    msg.publish_time,
-                )
+                type_name = types.get(channel.id)
+                if type_name is None:
+                    type_name = types[channel.id] = f.type_of(channel.id) or self.topics[channel.topic].type
+                yield BagMessage(channel.topic, type_name, msg.data, msg.log_time, msg.publish_time)
 
     def decoder(self, topic: str):
         """A function CDR bytes -> message object (attribute access, field order kept)."""
