@@ -6,18 +6,24 @@ CDR (XCDR1, OMG DDS-XTypes 1.3, 7.4.1): primitives aligned to their size counted
 end of the header, a string as a uint32 length (including its NUL) and its bytes, a
 sequence as a uint32 count and its elements. ``serialized.FixedLayout`` needs none of it
 (it finds the numbers in what the middleware's serializer wrote); fish_sim reads the point
-count of a tail_actuation here before deciding whether to decode it, the recorder and
+count of a tail_actuation here before deciding whether to read it, and then the whole
+trajectory (:func:`joint_trajectory`, what rclpy's decoding gives without a Python object
+per point), the recorder and
 ``ucika bag info`` read the header stamp of each state message here (bag/gaps.py), and the
 recorder the pose of odom and the angles of joint_states it writes /tf from.
 """
 
 from __future__ import annotations
 
+import functools
 import struct
+from typing import NamedTuple
 
 __all__ = [
     "CdrError",
     "CdrReader",
+    "Trajectory",
+    "joint_trajectory",
     "trajectory_point_count",
     "odometry_pose",
     "odometry_state",
@@ -176,3 +182,125 @@ def trajectory_point_count(data: bytes) -> int | None:
         return reader.uint32()
     except CdrError:
         return None
+
+
+class Trajectory(NamedTuple):
+    """What fish_sim takes of a trajectory_msgs/JointTrajectory (the header's frame_id and
+    each point's effort are not kept)."""
+
+    #: header.stamp [ns]
+    stamp_ns: int
+    joint_names: list[str]
+    #: (positions, velocities, accelerations, time_from_start [ns]) of each point, each
+    #: sequence a tuple of floats of the message's length.
+    points: list[tuple[tuple[float, ...], tuple[float, ...], tuple[float, ...], int]]
+
+
+#: The smallest point: four sequence counts and time_from_start (int32 sec, uint32 nanosec).
+_SMALLEST_POINT = 4 * 4 + 8
+#: The usual point (one position, velocity and acceleration, no effort), starting at a
+#: payload offset of 4 (mod 8) and 0 (mod 8): uint32 counts, float64s aligned to 8, the
+#: Duration's two 4-byte numbers. Both end at 4 (mod 8), so every point after the first
+#: one starts there: a run of usual points is ``_POINT_AT_4`` repeated.
+_POINT_AT_4 = "I d I 4x d I 4x d I i I"
+_POINT_AT_0 = "I 4x d I 4x d I 4x d I i I"
+#: Values per usual point (the counts, the three float64s, sec and nanosec).
+_POINT_VALUES = 9
+#: Most usual points one unpack reads (its struct is cached by count).
+_RUN = 64
+
+
+@functools.lru_cache(maxsize=4 * _RUN)
+def _points_struct(order: str, at_0: bool, count: int) -> struct.Struct:
+    """``count`` usual points in byte order ``order``, the first at 0 (mod 8) if ``at_0``
+    else at 4: one unpack for all of them."""
+    return struct.Struct(order + (_POINT_AT_0 + _POINT_AT_4 * (count - 1) if at_0 else _POINT_AT_4 * count))
+
+
+@functools.lru_cache(maxsize=64)
+def _doubles(order: str, count: int) -> struct.Struct:
+    return struct.Struct(f"{order}{count}d")
+
+
+def _usual_points(values: tuple, count: int) -> list | None:
+    """The points of ``values`` (``count`` usual points' numbers, _POINT_VALUES each), or
+    None if one of them is not usual (other sequence lengths, an impossible nanosec)."""
+    k = _POINT_VALUES
+    if (
+        values[0::k].count(1) != count
+        or values[2::k].count(1) != count
+        or values[4::k].count(1) != count
+        or values[6::k].count(0) != count
+        or any(nanosec >= _NS_PER_S for nanosec in values[8::k])
+    ):
+        return None
+    return [
+        ((p,), (v,), (a,), sec * _NS_PER_S + nanosec)
+        for p, v, a, sec, nanosec in zip(values[1::k], values[3::k], values[5::k], values[7::k], values[8::k])
+    ]
+
+
+def _name(raw: bytes) -> str:
+    """A string's text as rclpy gives it: to its first NUL, UTF-8 with replacement."""
+    return raw.split(b"\0", 1)[0].decode("utf-8", errors="replace")
+
+
+def joint_trajectory(data: bytes) -> Trajectory | None:
+    """The stamp, joint names and points of a serialized trajectory_msgs/JointTrajectory,
+    the numbers rclpy's ``deserialize_message`` gives (float64s bit for bit); None if the
+    bytes are not plain CDR (let rclpy decode them). CdrError if they end before the
+    message does, or hold an impossible length or nanosec. Bytes past the message (a
+    serializer's padding to 4) are ignored, as rclpy ignores them.
+
+    Usual points (one position, velocity and acceleration, no effort: what motor_driver
+    sends) are read in runs of up to 64, one ``struct`` unpack per run; from the first
+    other point on, one unpack per sequence."""
+    reader = CdrReader(data)
+    if data[0] != 0 or not reader.plain:
+        return None
+    stamp = reader.time_ns()
+    reader.string()  # header.frame_id
+    names = []
+    for _ in range(reader.length()):
+        n = reader.length()
+        start = reader.pos
+        reader.skip(n)
+        names.append(_name(data[start : start + n]))
+    count = reader.length()
+    if count * _SMALLEST_POINT > len(data) - reader.pos:
+        raise CdrError(f"{count} points cannot lie in the {len(data) - reader.pos} bytes left")
+    order = "<" if data[1] & 1 else ">"
+    points: list = []
+    usual: list | None = []
+    while len(points) < count:
+        if usual is not None:  # a run of usual points from here, until one is not
+            at = reader.pos + (-(reader.pos - HEADER) % 4)
+            run = min(count - len(points), _RUN)
+            layout = _points_struct(order, (at - HEADER) % 8 == 0, run)
+            usual = None
+            if at + layout.size <= len(data):
+                usual = _usual_points(layout.unpack_from(data, at), run)
+            if usual is not None:
+                points += usual
+                reader.pos = at + layout.size
+                continue
+        points.append(_point(reader, order))
+    return Trajectory(stamp, names, points)
+
+
+def _point(reader: CdrReader, order: str) -> tuple:
+    """One JointTrajectoryPoint, any sequence lengths: one unpack per sequence."""
+    sequences = []
+    for _ in range(4):  # positions, velocities, accelerations, effort
+        n = reader.uint32()
+        if n:
+            reader.pos += -(reader.pos - HEADER) % 8
+            if reader.pos + 8 * n > len(reader.data):
+                raise CdrError(
+                    f"{n} float64s at offset {reader.pos} run past the end ({len(reader.data)} bytes)"
+                )
+            sequences.append(_doubles(order, n).unpack_from(reader.data, reader.pos))
+            reader.pos += 8 * n
+        else:
+            sequences.append(())
+    return sequences[0], sequences[1], sequences[2], reader.time_ns()
