@@ -400,3 +400,92 @@ def test_live_tf_places_every_link_with_the_frame_prefix(ros_context):
         assert placed["fish3/caudal_fin"][0][:2] == pytest.approx(tuple(f), abs=1e-9)
     finally:
         sim.destroy_node()
+
+
+def test_tail_actuation_from_bytes_and_from_objects_ends_in_the_same_engine_state(ros_context):
+    """fish_sim reads tail_actuation's bytes itself (bridge/cdr.py) and takes a message object
+    through the same checks: fed the same bytes either way (accepted, continued, refused for
+    each reason), both engines hold the same points, bit for bit, and said the same."""
+    import random
+    import struct
+
+    from rclpy.serialization import deserialize_message, serialize_message
+    from test_faults_flood import count_logs
+    from trajectory_msgs.msg import JointTrajectoryPoint
+
+    def changed(msg, change):
+        msg = deserialize_message(serialize_message(msg), JointTrajectory)
+        change(msg)
+        return msg
+
+    def unusual(msg):
+        rng = random.Random(3)
+        msg.points = [
+            JointTrajectoryPoint(
+                positions=[0.01] * rng.randrange(0, 3),
+                velocities=[0.0] * rng.randrange(0, 3),
+                accelerations=[0.0],
+                effort=[1.0] * rng.randrange(0, 3),
+                time_from_start=p.time_from_start,
+            )
+            for p in msg.points
+        ]
+
+    def point(msg, index, **fields):
+        for name, value in fields.items():
+            setattr(msg.points[index], name, value)
+
+    steps = [
+        (_trajectory(0, NS // 2), 20),
+        (_trajectory(NS // 4, NS, omega=7.0), 30),  # continues it, from before its end
+        (changed(_trajectory(NS // 2, 2 * NS), lambda m: setattr(m, "joint_names", ["other"])), 0),
+        (changed(_trajectory(NS // 2, 2 * NS), lambda m: point(m, 3, positions=[math.nan])), 0),
+        (changed(_trajectory(NS // 2, 2 * NS), lambda m: point(m, 5, velocities=[math.inf])), 0),
+        (changed(_trajectory(NS // 2, 2 * NS), lambda m: point(m, 2, positions=[4.0])), 0),  # range
+        (changed(_trajectory(NS // 2, 2 * NS), unusual), 0),
+        (
+            changed(
+                _trajectory(NS // 2, 2 * NS),
+                lambda m: point(m, 4, time_from_start=m.points[3].time_from_start),
+            ),
+            0,
+        ),
+        (_trajectory(3 * NS, 4 * NS), 0),  # a gap
+        (_trajectory(0, NS // 10), 0),  # stale
+        (_trajectory(NS // 20, 2 * NS), 0),  # rewrites the past
+        (changed(_trajectory(NS // 2, 2 * NS), lambda m: setattr(m, "points", [])), 0),
+        (_trajectory(NS, 2 * NS, step=1_000_000), 40),
+    ]
+    from_bytes, from_objects = (_sim(ros_context, real_time_factor=1.0) for _ in range(2))  # not spun
+    try:
+        logs = [count_logs(from_bytes), count_logs(from_objects)]
+
+        def state(sim):
+            buffer = sim.engine.buffer
+            samples = [struct.pack("<3d", *s) for s in buffer.samples]
+            return (
+                sim.engine.t_ns,
+                list(buffer.times),
+                samples,
+                buffer.rest_before_start,
+                sim.engine.driver_seen,
+            )
+
+        said = []
+        for msg, advance in steps:
+            before = len(logs[0].calls["warning"])
+            data = serialize_message(msg)
+            for sim in (from_bytes, from_objects):
+                sim._warned.clear()  # every refusal said
+            from_bytes.on_actuation_data(data)
+            from_objects.on_actuation(deserialize_message(data, JointTrajectory))
+            assert state(from_bytes) == state(from_objects)
+            assert logs[0].calls == logs[1].calls
+            said.append(len(logs[0].calls["warning"]) > before)
+            for sim in (from_bytes, from_objects):
+                assert sim.engine.advance(advance) == advance
+        assert said == [False] * 2 + [True] * 9 + [False] * 2, logs[0].calls  # each refusal was said
+        assert len(from_bytes.engine.buffer.times) > 100 and from_bytes.engine.t_ns > 0
+    finally:
+        from_bytes.destroy_node()
+        from_objects.destroy_node()

@@ -27,6 +27,7 @@ from sensor_msgs.msg import JointState
 from trajectory_msgs.msg import JointTrajectory, JointTrajectoryPoint
 from visualization_msgs.msg import Marker, MarkerArray
 
+from ucika_ros.bridge.cdr import Trajectory
 from ucika_ros.engine import NS_PER_S as _NS
 from ucika_ros.model.power import PowerSample
 
@@ -55,6 +56,8 @@ __all__ = [
     "diagnostic_status",
     "diagnostics",
     "joint_trajectory",
+    "trajectory_points",
+    "SerializedTrajectories",
     "sim_messages",
     "model_tick",
     "make_tick_values",
@@ -427,6 +430,24 @@ def joint_trajectory(
         )
     msg.points = points
     return msg
+
+
+def trajectory_points(msg: JointTrajectory) -> Trajectory:
+    """(stamp [ns], joint names, points) of a JointTrajectory object, as ``cdr.joint_trajectory``
+    reads them from its serialized bytes: fish_sim takes either through the same checks."""
+    return Trajectory(
+        stamp_to_ns(msg.header.stamp),
+        list(msg.joint_names),
+        [
+            (
+                tuple(p.positions),
+                tuple(p.velocities),
+                tuple(p.accelerations),
+                duration_to_ns(p.time_from_start),
+            )
+            for p in msg.points
+        ],
+    )
 
 
 class SerializedTrajectories:

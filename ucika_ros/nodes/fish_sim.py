@@ -25,6 +25,7 @@ from nav_msgs.msg import Odometry
 from rclpy.clock import Clock, ClockType
 from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
+from rclpy.serialization import deserialize_message
 from rosgraph_msgs.msg import Clock as ClockMsg
 from sensor_msgs.msg import JointState
 from std_msgs.msg import String
@@ -33,7 +34,7 @@ from trajectory_msgs.msg import JointTrajectory
 from visualization_msgs.msg import MarkerArray
 
 from ucika_ros.bridge import messages
-from ucika_ros.bridge.cdr import trajectory_point_count
+from ucika_ros.bridge.cdr import Trajectory, joint_trajectory, trajectory_point_count
 from ucika_ros.bridge.power_window import PowerWindow
 from ucika_ros.bridge.ros_parameters import declare_model_parameters, make_validator, parameters_from_node
 from ucika_ros.bridge.urdf import robot_description
@@ -292,31 +293,32 @@ class FishSim(Node):
         return True
 
     def on_actuation_data(self, data: bytes) -> None:
-        """tail_actuation as serialized bytes: refused when too big, else decoded."""
+        """tail_actuation as serialized bytes: refused when too big, else read (bridge/cdr.py)."""
         if self._too_big(trajectory_point_count(data), len(data)):
             return
-        from rclpy.serialization import deserialize_message
-
         try:
-            msg = deserialize_message(data, JointTrajectory)
-        except Exception as err:  # noqa: BLE001 - rclpy's error types vary: malformed CDR
+            trajectory = joint_trajectory(data)
+            if trajectory is None:  # not plain CDR: rclpy decodes it
+                trajectory = messages.trajectory_points(deserialize_message(data, JointTrajectory))
+        except Exception as err:  # noqa: BLE001 - CdrError, or rclpy's (its types vary): malformed CDR
             self._warn("cdr", f"ignoring tail_actuation that cannot be decoded ({type(err).__name__})")
             return
-        self.on_actuation(msg)
+        self.take_actuation(trajectory)
 
     def on_actuation(self, msg: JointTrajectory) -> None:
-        if self._too_big(len(msg.points)):
+        self.take_actuation(messages.trajectory_points(msg))
+
+    def take_actuation(self, trajectory: Trajectory) -> None:
+        """A tail_actuation, from its bytes or its object: checked, then given to the engine."""
+        stamp_ns, joint_names, points = trajectory
+        if self._too_big(len(points)):
             return
-        if list(msg.joint_names) != [messages.TAIL_JOINT]:
-            self._warn("joints", f"ignoring tail_actuation for joints {list(msg.joint_names)}")
+        if joint_names != [messages.TAIL_JOINT]:
+            self._warn("joints", f"ignoring tail_actuation for joints {joint_names}")
             return
-        points = (
-            (p.positions, p.velocities, p.accelerations, messages.duration_to_ns(p.time_from_start))
-            for p in msg.points
-        )
         engine = self.engine
         try:
-            warning = engine.add_actuation(messages.stamp_to_ns(msg.header.stamp), points)
+            warning = engine.add_actuation(stamp_ns, points)
         except ActuationRejected as err:
             self._warn(err.reason, str(err))
             return
