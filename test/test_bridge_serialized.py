@@ -205,3 +205,105 @@ def test_a_sentinel_copied_into_padding_does_not_shorten_the_message(monkeypatch
     # per byte: 0.4 s for a trajectory of 45 points, at random start-ups before)
     monkeypatch.setattr(serialized, "_decoded_length", lambda *a: pytest.fail("searched from the end"))
     assert serialized._message_length(planted, type(msg), [pattern]) == true_end
+
+
+# ============================================================ trajectories of any point count
+def _hand_written_trajectory(stamp_ns: int, offsets_ns, samples, joint: str) -> tuple[bytes, list[bool]]:
+    """JointTrajectory bytes written by the CDR rules (little endian, alignment from the end of
+    the encapsulation header), and which of them are padding (the serializer's are not
+    initialised, so only the other bytes can be compared)."""
+    import struct
+
+    out, padding = bytearray(b"\x00\x01\x00\x00"), [False] * 4
+
+    def put(fmt: str, *values, align: int = 4) -> None:
+        gap = -(len(out) - 4) % align
+        out.extend(b"\x00" * gap)
+        padding.extend([True] * gap)
+        packed = struct.pack("<" + fmt, *values)
+        out.extend(packed)
+        padding.extend([False] * len(packed))
+
+    def text(value: str) -> None:
+        put("I", len(value) + 1)
+        out.extend(value.encode() + b"\x00")
+        padding.extend([False] * (len(value) + 1))
+
+    put("iI", stamp_ns // 10**9, stamp_ns % 10**9)
+    text("")  # frame_id
+    put("I", 1)
+    text(joint)
+    put("I", len(samples))
+    for offset, sample in zip(offsets_ns, samples):
+        for value in sample:  # positions, velocities, accelerations: one each
+            put("I", 1)
+            put("d", value, align=8)
+        put("I", 0)  # effort
+        put("iI", offset // 10**9, offset % 10**9)
+    return bytes(out), padding
+
+
+def _random_trajectory_values(rng: random.Random, n: int):
+    stamp = rng.randrange(0, 2**31 - 1) * 10**9 + rng.randrange(10**9)
+    times = sorted(stamp + rng.randrange(0, 10**10) for _ in range(n))
+    samples = [(rng.uniform(-0.2, 0.2), rng.uniform(-3, 3), rng.uniform(-40, 40)) for _ in range(n)]
+    return stamp, times, samples
+
+
+def test_derived_trajectory_layouts_are_the_serializers_bytes_for_1_to_64_points():
+    """The layouts derived from the 3 points' (SerializedTrajectories) write, for n = 1..64
+    points, the bytes rclpy serialises for the same message, and those of the layout located
+    for n points by the serializer itself (the way before), every byte but padding; rclpy
+    and rosbags (strict about the length) decode them to the same message."""
+    from trajectory_msgs.msg import JointTrajectory
+
+    derived = messages.SerializedTrajectories()
+    located = messages.SerializedTrajectories()
+    located._pattern = None  # every count located on its own
+    rng = random.Random(21)
+    for n in range(1, 65):
+        stamp, times, samples = _random_trajectory_values(rng, n)
+        new, old = derived(stamp, times, samples), located(stamp, times, samples)
+        assert derived._pattern and isinstance(new, bytes) and isinstance(old, bytes)
+        want = messages.joint_trajectory(stamp, times, samples)
+        rclpy_bytes = bytes(serialize_message(want))
+        hand, padding = _hand_written_trajectory(
+            stamp, [t - stamp for t in times], samples, messages.TAIL_JOINT
+        )
+        assert len(new) == len(old) == len(hand) <= len(rclpy_bytes), n
+        for k, is_padding in enumerate(padding):
+            if not is_padding:
+                assert new[k] == old[k] == rclpy_bytes[k] == hand[k], (n, k)
+        assert deserialize_message(new, JointTrajectory) == deserialize_message(rclpy_bytes, JointTrajectory)
+        decoded = ROSBAGS.deserialize_cdr(new, "trajectory_msgs/msg/JointTrajectory")
+        assert [p.velocities[0] for p in decoded.points] == [s[1] for s in samples]
+
+
+@pytest.mark.parametrize("n", [1, 2, 4, 9, 17, 40, 64])
+def test_derived_trajectory_layouts_have_the_located_places(n):
+    """Point k >= 1 lies at a fixed stride after point 1: the places derived for n points are
+    those the sentinels find in the serializer's bytes of n points."""
+    trajectories = messages.SerializedTrajectories()
+    new, old = trajectories.layout(n), trajectories.located(n)
+    assert trajectories._pattern and new is not None and old is not None
+    assert new.size == old.size and new.fields == old.fields
+    assert sorted(new._located) == sorted(old._located)
+
+
+def test_a_wrong_derivation_is_caught_and_the_count_located_instead():
+    """A pattern that does not hold (here the stride of a point too short, or the count's
+    offset wrong) gives no derived layout: the check reads back other values."""
+    trajectories = messages.SerializedTrajectories()
+    assert trajectories.layout(5) is not None
+    pattern = trajectories._pattern
+    order, head, count_at, chunk, *places = pattern
+    for wrong in (
+        (order, head, count_at, chunk[:-8], *places),
+        (order, head, count_at - 4, chunk, *places),
+        (order, head, count_at, chunk, places[0], places[1], [(at + 8, fmt) for at, fmt in places[2]]),
+    ):
+        trajectories._pattern = wrong
+        assert trajectories._derived(6) is None
+        layout = trajectories.layout(6)  # located instead
+        assert layout is not None and sorted(layout._located) == sorted(trajectories.located(6)._located)
+        trajectories._layouts.clear()

@@ -16,6 +16,7 @@ Stamps are integer nanoseconds of sim time. A non-finite value never goes into a
 from __future__ import annotations
 
 import math
+import struct
 from typing import Any, Iterable, Mapping, NamedTuple, Sequence
 
 from builtin_interfaces.msg import Duration, Time
@@ -27,7 +28,8 @@ from sensor_msgs.msg import JointState
 from trajectory_msgs.msg import JointTrajectory, JointTrajectoryPoint
 from visualization_msgs.msg import Marker, MarkerArray
 
-from ucika_ros.bridge.cdr import Trajectory
+from ucika_ros.bridge.cdr import CdrError, CdrReader, Trajectory
+from ucika_ros.bridge.cdr import joint_trajectory as joint_trajectory_from_bytes
 from ucika_ros.engine import NS_PER_S as _NS
 from ucika_ros.model.power import PowerSample
 
@@ -450,46 +452,154 @@ def trajectory_points(msg: JointTrajectory) -> Trajectory:
     )
 
 
+#: The fields of a trajectory's layout (SerializedTrajectories), per point.
+_POINT_FIELDS = (
+    "positions[0]",
+    "velocities[0]",
+    "accelerations[0]",
+    "time_from_start.sec",
+    "time_from_start.nanosec",
+)
+
+
 class SerializedTrajectories:
     """:func:`joint_trajectory` as serialized bytes (``Publisher.publish`` sends them as
     they are): one ``serialized.FixedLayout`` per point count, the last ``keep`` counts kept.
     The same message, without a Python object per point and its conversion to C. Where no
-    layout is found for a count (another middleware's serializer), the message object."""
+    layout is found for a count (another middleware's serializer), the message object.
+
+    The layout of n points is derived from the one of 3 points, located once by the
+    middleware's serializer (``FixedLayout``, 5-15 ms for each count it were built for):
+    every point after the first has the same bytes (its sequences of one, the empty
+    ``effort``, its time) at a fixed stride, which the 3 points' places must show; each
+    derived layout is checked by reading it back (``cdr.joint_trajectory``). Where the
+    3 points' layout does not have that form, each count is located on its own."""
+
+    #: Points of the layout the others are derived from.
+    BASE_POINTS = 3
 
     def __init__(self, joint: str = TAIL_JOINT, keep: int = 64, max_points: int = 64):
         self.joint = joint
         self.keep = int(keep)
-        self.max_points = int(max_points)  # a layout costs ~0.15 ms per point to build
+        self.max_points = int(max_points)
         self._layouts: dict[int, Any] = {}
+        self._pattern: tuple | None | bool = False  # (see _derive), made on first use
 
     def layout(self, n: int):
-        """The layout of n points (None: none found, or more than max_points), built on first use."""
+        """The layout of n points (None: none found, or more than max_points), made on first use."""
         if not 0 < n <= self.max_points:
             return None
         layout = self._layouts.pop(n, False)
         if layout is False:
-            from .serialized import FixedLayout, LayoutError
-
-            template = joint_trajectory(0, list(range(n)), [(0.0, 0.0, 0.0)] * n, self.joint)
-            fields = ["header.stamp.sec", "header.stamp.nanosec"] + [
-                f"points[{i}].{f}"
-                for i in range(n)
-                for f in (
-                    "positions[0]",
-                    "velocities[0]",
-                    "accelerations[0]",
-                    "time_from_start.sec",
-                    "time_from_start.nanosec",
-                )
-            ]
-            try:
-                layout = FixedLayout(template, fields)
-            except LayoutError:
-                layout = None
+            layout = self._derived(n)
+            if layout is None:
+                layout = self.located(n)
             while len(self._layouts) >= self.keep:
                 self._layouts.pop(next(iter(self._layouts)))  # the least recently used
         self._layouts[n] = layout  # most recently used last
         return layout
+
+    def located(self, n: int):
+        """The layout of n points located by the middleware's serializer (None: not found)."""
+        from .serialized import FixedLayout, LayoutError
+
+        template = joint_trajectory(0, list(range(n)), [(0.0, 0.0, 0.0)] * n, self.joint)
+        fields = ["header.stamp.sec", "header.stamp.nanosec"] + [
+            f"points[{i}].{f}" for i in range(n) for f in _POINT_FIELDS
+        ]
+        try:
+            return FixedLayout(template, fields)
+        except LayoutError:
+            return None
+
+    def _derived(self, n: int):
+        """The layout of n points derived from the base layout (None: no such pattern)."""
+        from .serialized import FixedLayout, LayoutError
+
+        if self._pattern is False:
+            self._pattern = self._derive()
+        if self._pattern is None:
+            return None
+        order, head, count_at, chunk, header_places, first_places, later_places = self._pattern
+        stride = len(chunk)
+        data = head[:count_at] + struct.pack(order + "I", n) + head[count_at + 4 :] + chunk * (n - 1)
+        places = list(header_places) + [(at, fmt, 2 + j) for j, (at, fmt) in enumerate(first_places)]
+        places += [
+            (at + (i - 1) * stride, fmt, 2 + 5 * i + j)
+            for i in range(1, n)
+            for j, (at, fmt) in enumerate(later_places)
+        ]
+        # distinct values, each a possible one (nanosec < 1e9)
+        values = [1, 2]
+        for i in range(n):
+            values += [-(i + 1.25), i + 1.5, i + 1.75, 2 * i + 3, 2 * i + 4]
+        fields = ["header.stamp.sec", "header.stamp.nanosec"] + [
+            f"points[{i}].{f}" for i in range(n) for f in _POINT_FIELDS
+        ]
+
+        def check(packed: bytes) -> None:
+            want = Trajectory(
+                1 * _NS + 2,
+                [self.joint],
+                [((-(i + 1.25),), (i + 1.5,), (i + 1.75,), (2 * i + 3) * _NS + 2 * i + 4) for i in range(n)],
+            )
+            try:
+                read = joint_trajectory_from_bytes(packed)
+            except CdrError as err:
+                raise LayoutError(f"the derived layout of {n} points cannot be read: {err}") from None
+            if read != want:
+                raise LayoutError(f"the derived layout of {n} points does not read back its values")
+
+        try:
+            return FixedLayout.from_places(JointTrajectory, fields, data, order, places, values, check)
+        except LayoutError:
+            return None
+
+    def _derive(self) -> tuple | None:
+        """The pattern of the base layout's bytes: (byte order, the bytes to the end of the
+        first point, the offset of the point count, the bytes of every later point, the
+        header's places, the first point's, the second point's); None if its points do
+        not repeat at a fixed stride."""
+        base = self.located(self.BASE_POINTS)
+        if base is None:
+            return None
+        data, order = bytes(base._buffer), base._order
+        at = {k: (offset, fmt) for offset, fmt, k in base._located}
+        points = [[at[2 + 5 * i + j] for j in range(5)] for i in range(self.BASE_POINTS)]
+        ends = [p[4][0] + struct.calcsize(p[4][1]) for p in points]  # a point ends with its nanosec
+        stride = ends[1] - ends[0]
+        try:
+            reader = CdrReader(data)
+            reader.skip(8)  # header.stamp
+            reader.string()  # header.frame_id
+            for _ in range(reader.length()):
+                reader.string()
+            count = reader.uint32()
+            count_at = reader.pos - 4
+        except CdrError:
+            return None
+        if (
+            count != self.BASE_POINTS
+            or ends[-1] != base.size
+            or stride % 8  # every later point at the same alignment
+            or any(
+                later[0] - earlier[0] != stride
+                for p, q in zip(points[1:], points[2:])
+                for earlier, later in zip(p, q)
+            )
+            or any(f != g for p in points for (_, f), (_, g) in zip(p, points[0]))
+        ):
+            return None
+        header = [(at[0][0], at[0][1], 0), (at[1][0], at[1][1], 1)]
+        return (
+            order,
+            data[: ends[0]],
+            count_at,
+            data[ends[0] : ends[1]],
+            header,
+            [tuple(x) for x in points[0]],
+            [tuple(x) for x in points[1]],
+        )
 
     def __call__(
         self, stamp_ns: int, times_ns: Sequence[int], samples: Sequence[tuple[float, float, float]]

@@ -24,7 +24,7 @@ import operator
 import random
 import re
 import struct
-from typing import Any, Sequence
+from typing import Any, Callable, Sequence
 
 from .sentinels import FORMATS, LayoutError, locate, occurrences, steps
 
@@ -157,13 +157,37 @@ class FixedLayout:
             lambda data, patterns: _message_length(data, self.msg_type, patterns),
         )
         self.size = located.size
-        self._finish(base, located)
+        self._finish(base, located.order, located.places, located.sentinels, located.verify)
 
-    def _finish(self, base: bytes, located) -> None:
-        order = located.order
+    @classmethod
+    def from_places(
+        cls,
+        msg_type: type,
+        fields: Sequence[str],
+        data: bytes,
+        order: str,
+        places: Sequence[tuple[int, str, int]],
+        values: Sequence[Any],
+        check: Callable[[bytes], None],
+    ) -> FixedLayout:
+        """The layout of a message whose bytes ``data`` and fields' places ((offset, struct
+        format character, field number), by offset) are known otherwise (derived from a
+        located layout): ``check(packed)`` must accept ``data`` with ``values`` (distinct
+        values, one per field) packed at those places, or raise LayoutError."""
+        layout = cls.__new__(cls)
+        layout.msg_type, layout.fields, layout.size = msg_type, tuple(fields), len(data)
+        places = sorted(places)
+        for (a, fa, _), (b, _, _) in zip(places, places[1:]):
+            if b < a + struct.calcsize(order + fa):
+                raise LayoutError(f"{msg_type.__name__}: two fields overlap at byte {b}")
+        layout._finish(data, order, places, values, check)
+        return layout
+
+    def _finish(self, base: bytes, order: str, places, values, verify: Callable[[bytes], None]) -> None:
+        """Make the runs that pack() writes, then ``verify`` the bytes with ``values`` packed."""
         # Runs of adjacent fields: one struct.pack_into each.
         runs: list[list] = []
-        for at, fmt, k in located.places:
+        for at, fmt, k in places:
             if runs and runs[-1][0] + struct.calcsize(order + runs[-1][1]) == at:
                 runs[-1][1] += fmt
                 runs[-1][2].append(k)
@@ -178,12 +202,12 @@ class FixedLayout:
         getter = operator.itemgetter(*order_of_values)
         self._ordered = getter if len(order_of_values) > 1 else (lambda values: (getter(values),))
         self._buffer = bytearray(base[: self.size])  # the template's layout is the probe's
-        self._order, self._located, self._views = order, located.places, None
+        self._order, self._located, self._views = order, places, None
         try:
-            packed = self.pack(located.sentinels)
+            packed = self.pack(values)
         except ValueError as err:  # a field past the message's end
             raise LayoutError(f"{self.msg_type.__name__}: {err}") from None
-        located.verify(packed)
+        verify(packed)
 
     def pack(self, values: Sequence[Any]) -> bytes:
         """The serialized message with ``values`` in its fields (ValueError if one does not fit its type)."""
