@@ -231,7 +231,7 @@ def _usual_points(values: tuple, count: int) -> list | None:
         or values[2::k].count(1) != count
         or values[4::k].count(1) != count
         or values[6::k].count(0) != count
-        or any(nanosec >= _NS_PER_S for nanosec in values[8::k])
+        or max(values[8::k]) >= _NS_PER_S
     ):
         return None
     return [
