@@ -303,12 +303,12 @@ class FishSim(Node):
         except Exception as err:  # noqa: BLE001 - CdrError, or rclpy's (its types vary): malformed CDR
             self._warn("cdr", f"ignoring tail_actuation that cannot be decoded ({type(err).__name__})")
             return
-        self.take_actuation(trajectory)
+        self._take_actuation(trajectory)
 
     def on_actuation(self, msg: JointTrajectory) -> None:
-        self.take_actuation(messages.trajectory_points(msg))
+        self._take_actuation(messages.trajectory_points(msg))
 
-    def take_actuation(self, trajectory: Trajectory) -> None:
+    def _take_actuation(self, trajectory: Trajectory) -> None:
         """A tail_actuation, from its bytes or its object: checked, then given to the engine."""
         stamp_ns, joint_names, points = trajectory
         if self._too_big(len(points)):
