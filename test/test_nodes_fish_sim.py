@@ -489,3 +489,53 @@ def test_tail_actuation_from_bytes_and_from_objects_ends_in_the_same_engine_stat
     finally:
         from_bytes.destroy_node()
         from_objects.destroy_node()
+
+
+def test_undecodable_tail_actuation_bytes_are_one_warning_and_other_encodings_go_to_rclpy(
+    ros_context, monkeypatch
+):
+    """Bytes that cannot be read (cut short, an impossible nanosec or length) are refused with
+    the one warning, never an exception out of the callback; a message in another encoding
+    than plain CDR is left to rclpy's decoding."""
+    from rclpy.serialization import deserialize_message, serialize_message
+    from test_faults_flood import count_logs
+
+    import ucika_ros.nodes.fish_sim as fish_sim
+    from ucika_ros.bridge.cdr import joint_trajectory
+
+    sim = _sim(ros_context, real_time_factor=1.0)  # not spun
+    try:
+        log = count_logs(sim)
+        data = bytes(serialize_message(_trajectory(0, NS // 2)))
+        stamp_nanosec = bytearray(data)
+        stamp_nanosec[8:12] = (10**9).to_bytes(4, "little")
+        positions = bytearray(data)  # the first point's, after the point count (at 48)
+        positions[52:56] = (10**6).to_bytes(4, "little")
+        # serialize_message returns bytes past the message, which ends with its 51st point
+        end = 52 + 60 + 50 * 56
+        assert len(joint_trajectory(data[:end]).points) == 51
+        # (bytes cut before the point count are refused for their size, unreadable: _too_big)
+        for bad in (data[:60], data[: end // 2], data[: end - 1], bytes(stamp_nanosec), bytes(positions)):
+            sim._warned.clear()
+            before = len(log.calls["warning"])
+            sim.on_actuation_data(bad)
+            said = log.calls["warning"][before:]
+            assert len(said) == 1 and said[0].startswith("ignoring tail_actuation that cannot be decoded"), (
+                said
+            )
+        assert not sim.engine.driver_seen
+        decoded = []
+
+        def rclpy_decodes(raw, kind):
+            decoded.append(raw)
+            return deserialize_message(raw, kind)
+
+        monkeypatch.setattr(fish_sim, "deserialize_message", rclpy_decodes)
+        sim.on_actuation_data(data)  # plain CDR: read here
+        assert decoded == [] and sim.engine.driver_seen
+        held = list(sim.engine.buffer.times)
+        other = b"\x00\x03" + data[2:]  # a parameter list: rclpy's to decode
+        sim.on_actuation_data(other)
+        assert decoded == [other] and sim.engine.buffer.times == held
+    finally:
+        sim.destroy_node()
