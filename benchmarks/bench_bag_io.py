@@ -16,10 +16,15 @@ Rows (best of --repeat each, baseline and measurement alternating):
 * decoded: ``Bag.decoded`` (what compare and fit read) of /odom, /joint_states and
   /fin_angle of that bag, against rosbags' ``AnyReader`` reading and deserialising the same
   topics. Target: <= 1.0x.
+* played: what the player reads (every topic of that bag, raw, in log-time order), against
+  rosbags' ``AnyReader`` reading the same messages raw. Target: <= 1.0x.
 * help: ``ucika --help`` as a process, against ``python -c pass`` (the interpreter's own
   start). Target: < 0.25 s.
 * run: ``ucika run --duration 40`` as a process (recording, as a user runs it), against the
-  graph's own wall time that it prints. Target: < 2.0 s on an idle machine.
+  graph's own wall time that it prints, and against the floor of any such process
+  (``FLOOR``: the interpreter, rclpy and the model imported, the compiled stepping code
+  loaded, one node made and destroyed; nothing simulated). Target: < 2.0 s on an idle
+  machine.
 
 ``--baseline-tree DIR`` (another commit's files, e.g. from ``git archive``) measures every
 row on this tree and on DIR, each in a process of its own, row by row alternating, and
@@ -168,28 +173,60 @@ def row_write(tmp: Path, repeat: int, messages: int) -> dict:
     }
 
 
-def row_export(tmp: Path, repeat: int) -> dict:
+def _against_rosbags(repeat: int, ours, path: Path, topics=None, deserialise: bool = True):
+    """Best of ``repeat`` of ``ours()`` (it returns its message count) and of rosbags'
+    ``AnyReader`` reading the same messages of ``path`` (``topics``, None: all), each
+    deserialised or not, alternating: (our seconds, rosbags' seconds, the count)."""
     from rosbags.highlevel import AnyReader
 
+    best_ours, best_theirs, count = float("inf"), float("inf"), 0
+    for _ in range(repeat):
+        t0 = time.perf_counter()
+        count = ours()
+        best_ours = min(best_ours, time.perf_counter() - t0)
+        t0 = time.perf_counter()
+        with AnyReader([path]) as reader:
+            connections = [c for c in reader.connections if topics is None or c.topic in topics]
+            n = 0
+            for connection, _, raw in reader.messages(connections=connections):
+                if deserialise:
+                    reader.deserialize(raw, connection.msgtype)
+                n += 1
+        best_theirs = min(best_theirs, time.perf_counter() - t0)
+        assert n == count, (n, count)
+    return best_ours, best_theirs, count
+
+
+def row_export(tmp: Path, repeat: int) -> dict:
     from ucika_ros.bag import open_bag
     from ucika_ros.bag.export import export_csv
 
     path = _bag160(tmp)
-    ours, theirs, rows = float("inf"), float("inf"), 0
-    for _ in range(repeat):
-        t0 = time.perf_counter()
-        rows = export_csv(open_bag(path), "/odom", tmp / "odom.csv")
-        ours = min(ours, time.perf_counter() - t0)
-        t0 = time.perf_counter()
-        with AnyReader([path]) as reader:
-            connections = [c for c in reader.connections if c.topic == "/odom"]
-            n = 0
-            for connection, _, raw in reader.messages(connections=connections):
-                reader.deserialize(raw, connection.msgtype)
-                n += 1
-        theirs = min(theirs, time.perf_counter() - t0)
-        assert n == rows
+    ours, theirs, rows = _against_rosbags(
+        repeat, lambda: export_csv(open_bag(path), "/odom", tmp / "odom.csv"), path, ("/odom",)
+    )
     return {"export_rows": rows, "export_s": ours, "rosbags_s": theirs, "export_ratio": ours / theirs}
+
+
+def row_played(tmp: Path, repeat: int) -> dict:
+    """What the player reads (``Bag.messages`` of every topic: raw bytes in log-time order,
+    nodes/player.py) of a 160 s bag, against rosbags' ``AnyReader.messages`` of the same
+    topics (raw bytes, log-time order, nothing deserialised)."""
+    from ucika_ros.bag import open_bag
+
+    path = _bag160(tmp)
+
+    def play() -> int:
+        bag = open_bag(path)
+        return sum(len(m.data) > 0 for m in bag.messages(list(bag.topics)))
+
+    ours, theirs, count = _against_rosbags(repeat, play, path, deserialise=False)
+    return {
+        "played_messages": count,
+        "played_s": ours,
+        "played_rosbags_s": theirs,
+        "played_ratio": ours / theirs,
+    }
 
 
 DECODED_TOPICS = ("/odom", "/joint_states", "/fin_angle")
@@ -198,25 +235,12 @@ DECODED_TOPICS = ("/odom", "/joint_states", "/fin_angle")
 def row_decoded(tmp: Path, repeat: int) -> dict:
     """Bag.decoded of the state topics of a 160 s bag (what compare and fit read) against
     rosbags' AnyReader reading and deserialising the same topics."""
-    from rosbags.highlevel import AnyReader
-
     from ucika_ros.bag import open_bag
 
     path = _bag160(tmp)
-    ours, theirs, count = float("inf"), float("inf"), 0
-    for _ in range(repeat):
-        t0 = time.perf_counter()
-        count = sum(1 for _ in open_bag(path).decoded(DECODED_TOPICS))
-        ours = min(ours, time.perf_counter() - t0)
-        t0 = time.perf_counter()
-        with AnyReader([path]) as reader:
-            connections = [c for c in reader.connections if c.topic in DECODED_TOPICS]
-            n = 0
-            for connection, _, raw in reader.messages(connections=connections):
-                reader.deserialize(raw, connection.msgtype)
-                n += 1
-        theirs = min(theirs, time.perf_counter() - t0)
-        assert n == count, (n, count)
+    ours, theirs, count = _against_rosbags(
+        repeat, lambda: sum(1 for _ in open_bag(path).decoded(DECODED_TOPICS)), path, DECODED_TOPICS
+    )
     return {
         "decoded_messages": count,
         "decoded_s": ours,
@@ -235,6 +259,24 @@ def _bag160(tmp: Path) -> Path:
     return path
 
 
+#: What every ``ucika run`` does before its graph can take a step, and nothing else: the
+#: floor of that process on this machine (row "run"). It ends as ``ucika run`` does, without
+#: the interpreter's teardown (cli/main.py).
+FLOOR = """
+import os
+import rclpy
+from rclpy.context import Context
+from rclpy.node import Node
+from ucika_ros.model.simulate import warm_up_stepping
+warm_up_stepping()
+context = Context()
+rclpy.init(context=context)
+Node("floor", context=context).destroy_node()
+rclpy.try_shutdown(context=context)
+os._exit(0)
+"""
+
+
 def row_help(tmp: Path, repeat: int) -> dict:
     ucika = [sys.executable, "-m", "ucika_ros.cli"]
     script = shutil.which("ucika")
@@ -248,8 +290,9 @@ def row_help(tmp: Path, repeat: int) -> dict:
 
 
 def row_run(tmp: Path, repeat: int) -> dict:
-    best, graph = float("inf"), float("inf")
+    best, graph, floor = float("inf"), float("inf"), float("inf")
     for k in range(repeat):
+        floor = min(floor, _wall([sys.executable, "-c", FLOOR], tmp)[0])
         wall, out = _wall(
             [
                 sys.executable,
@@ -267,7 +310,7 @@ def row_run(tmp: Path, repeat: int) -> dict:
         match = re.search(r"^wall time\s+([0-9.]+)", out, re.M)
         if wall < best:
             best, graph = wall, float(match.group(1)) if match else float("nan")
-    return {"run_s": best, "run_graph_s": graph}
+    return {"run_s": best, "run_graph_s": graph, "run_floor_s": floor}
 
 
 def machine() -> str:
@@ -335,6 +378,17 @@ def table(r: dict) -> str:
                 r["decoded_ratio"] <= 1.0,
             )
         )
+    if "played_s" in r:
+        rows.append(
+            (
+                f"the player's reading, every topic, {r['played_messages']} messages",
+                f"{r['played_s']:.2f} s",
+                f"{r['played_rosbags_s']:.2f} s rosbags read (raw)",
+                f"{r['played_ratio']:.2f}x",
+                "<= 1.0x",
+                r["played_ratio"] <= 1.0,
+            )
+        )
     if "help_s" in r:
         rows.append(
             (
@@ -351,8 +405,9 @@ def table(r: dict) -> str:
             (
                 "`ucika run --duration 40`",
                 f"{r['run_s']:.2f} s",
-                f"{r['run_graph_s']:.2f} s the graph itself",
-                f"+{r['run_s'] - r['run_graph_s']:.2f} s",
+                f"{r['run_graph_s']:.2f} s the graph itself; {r['run_floor_s']:.2f} s the floor "
+                "(imports, compiled code loaded, one node)",
+                f"+{r['run_s'] - r['run_graph_s']:.2f} s; {r['run_s'] / r['run_floor_s']:.2f}x the floor",
                 "< 2.0 s (idle machine)",
                 r["run_s"] < 2.0,
             )
@@ -367,7 +422,7 @@ def table(r: dict) -> str:
     return head + "\n" + body
 
 
-ROWS = ("help", "simulate", "simulate160", "export", "decoded", "write", "run")
+ROWS = ("help", "simulate", "simulate160", "export", "decoded", "played", "write", "run")
 #: Per row, the figure compared with the baseline tree (--baseline-tree) and whether more is better.
 HEADLINE = {
     "help": ("help_s", False),
@@ -375,6 +430,7 @@ HEADLINE = {
     "simulate160": ("simulate160_bag_s", False),
     "export": ("export_s", False),
     "decoded": ("decoded_s", False),
+    "played": ("played_s", False),
     "write": ("write_msg_per_s", True),
     "run": ("run_s", False),
 }
@@ -397,6 +453,8 @@ def run_rows(wanted: set, args) -> dict:
                 results.update(row_export(tmp, args.repeat))
             elif row == "decoded":
                 results.update(row_decoded(tmp, args.repeat))
+            elif row == "played":
+                results.update(row_played(tmp, args.repeat))
             elif row == "write":
                 results.update(row_write(tmp, min(args.repeat, 2), args.messages))
             elif row == "run":
