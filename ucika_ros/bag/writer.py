@@ -24,7 +24,9 @@ the records go through ``add_message`` one by one.
 from __future__ import annotations
 
 import errno
+import functools
 import os
+import struct
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any, Mapping
@@ -137,7 +139,20 @@ def qos_to_dicts(profiles: QosProfile | list[QosProfile] | None) -> list[dict[st
 
 def qos_string(profiles: QosProfile | list[QosProfile] | None) -> str:
     """The channel metadata value: rosbag2's ``serialize_rclcpp_qos_vector`` (YAML text)."""
-    return yaml.safe_dump(qos_to_dicts(profiles), sort_keys=False, default_flow_style=False).rstrip("\n")
+    if isinstance(profiles, list):
+        profiles = tuple(profiles)
+    try:
+        return _qos_text(profiles)
+    except TypeError:  # unhashable: not cached
+        return _qos_text.__wrapped__(profiles)
+
+
+@functools.lru_cache(maxsize=256)
+def _qos_text(profiles: QosProfile | tuple[QosProfile, ...] | None) -> str:
+    # (cached: a graph's topics share a few profiles, and PyYAML's emitter costs ~1-4 ms a
+    # topic at a recorder's start)
+    listed = list(profiles) if isinstance(profiles, tuple) else profiles
+    return yaml.safe_dump(qos_to_dicts(listed), sort_keys=False, default_flow_style=False).rstrip("\n")
 
 
 class _IndentedDumper(yaml.SafeDumper):
@@ -227,6 +242,8 @@ RECORD_HEAD = np.dtype(
     ]
 )
 _MESSAGE_OPCODE = 0x05
+#: RECORD_HEAD as a struct, for the few records of a live writer's burst (write_batch).
+_RECORD_HEAD_STRUCT = struct.Struct("<BQHIQQ")
 _HEAD_CHECKED: bool | None = None  # RECORD_HEAD is what Message.write gives (None: not yet checked)
 
 
@@ -328,6 +345,77 @@ class _ChunkFeed:
             if builder.count > self.chunk_size:
                 self.finish_chunk()
                 done(first)
+
+    def add_messages(
+        self, channels: list[int], data: list, log_times: list[int], publish_times: list[int]
+    ) -> None:
+        """Append the messages (``data[k]`` on mcap channel ``channels[k]`` at ``log_times[k]``,
+        published at ``publish_times[k]``, sequence 0) as ``add_message`` would, one after
+        another: what a live writer's burst needs, in plain Python (a few messages: numpy's
+        per-call cost would be more than the records). The records go to the chunk in one
+        write per chunk. An OSError raised says how many messages were done (``err.done``)."""
+        builder = self.builder
+        stats = self.statistics
+        indices = builder.message_indices
+        by_channel = stats.channel_message_counts
+        chunk_size = self.chunk_size
+        pack = _RECORD_HEAD_STRUCT.pack
+        head = _RECORD_HEAD_STRUCT.size
+        parts: list = []
+        count = builder.count
+        # add_message's running times and counts, kept in locals and stored once
+        n_chunk, chunk_start, chunk_end = (
+            builder.num_messages,
+            builder.message_start_time,
+            builder.message_end_time,
+        )
+        n_all, all_start, all_end = stats.message_count, stats.message_start_time, stats.message_end_time
+        k = 0
+        for channel, item, log, publish in zip(channels, data, log_times, publish_times):
+            k += 1
+            index = indices.get(channel)
+            if index is None:
+                # (written in one piece when the chunk ends: MessageIndex writes pair by pair)
+                index = indices[channel] = _BlockIndex(channel_id=channel, records=[])
+            index.records.append((log, count))
+            by_channel[channel] += 1
+            if n_chunk == 0 or log < chunk_start:
+                chunk_start = log
+            if log > chunk_end:
+                chunk_end = log
+            if n_all == 0 or log < all_start:
+                all_start = log
+            if log > all_end:
+                all_end = log
+            n_chunk += 1
+            n_all += 1
+            parts.append(pack(_MESSAGE_OPCODE, head - 9 + len(item), channel, 0, log, publish))
+            parts.append(item)
+            count += head + len(item)
+            if count > chunk_size:  # add_message ends the chunk after the message that fills it
+                builder.num_messages, builder.message_start_time = n_chunk, chunk_start
+                builder.message_end_time = chunk_end
+                stats.message_count, stats.message_start_time, stats.message_end_time = (
+                    n_all,
+                    all_start,
+                    all_end,
+                )
+                builder.record_writer.write(b"".join(parts))
+                parts.clear()
+                try:
+                    self.finish_chunk()
+                except OSError as err:
+                    err.done = k
+                    raise
+                builder = self.builder
+                indices = builder.message_indices
+                count = builder.count
+                n_chunk, chunk_start, chunk_end = 0, 0, 0
+        if parts:
+            builder.num_messages, builder.message_start_time = n_chunk, chunk_start
+            builder.message_end_time = chunk_end
+            stats.message_count, stats.message_start_time, stats.message_end_time = n_all, all_start, all_end
+            builder.record_writer.write(b"".join(parts))
 
     def _index(self, builder, channels: np.ndarray, times: np.ndarray, offsets: np.ndarray) -> None:
         n = len(channels)
@@ -662,6 +750,54 @@ class BagWriter:
             self._abort(err)
         self._count(handles)
         self.message_count += done
+        if self.start_ns is None or low < self.start_ns:
+            self.start_ns = low
+        if self.end_ns is None or high > self.end_ns:
+            self.end_ns = high
+
+    def write_batch(
+        self, handles: list[int], data: list, log_times: list[int], publish_times: list[int]
+    ) -> None:
+        """Append messages in the given order: message k (CDR bytes) on the topic of
+        ``handles[k]`` (from :meth:`channel`) at log time ``log_times[k]``, publish time
+        ``publish_times[k]`` [ns, ints]. The file is the one :meth:`write` writes for each in
+        turn (the same records, indexes, statistics and chunks); the chunk in progress
+        takes the records in one piece (a live recorder's burst)."""
+        if self.closed:
+            raise BagError(f"bag '{self.path}' is closed")
+        m = len(handles)
+        if not (m == len(data) == len(log_times) == len(publish_times)):
+            raise ValueError("as many handles, messages, log and publish times are needed")
+        if m == 0:
+            return
+        low, high = min(log_times), max(log_times)
+        if type(low) is not int or type(high) is not int:  # noqa: E721 - ints only: no silent rounding
+            raise BagError("log times must be integers [ns]")
+        if low < 0:
+            raise BagError(
+                f"topic '{self._handles[handles[log_times.index(low)]].name}': negative log time {low} ns"
+            )
+        entries = self._handles
+        channels = [entries[h].channel_id for h in handles]
+        feed = self._feed
+        done = 0
+        try:
+            if feed is not None:
+                feed.add_messages(channels, data, log_times, publish_times)
+            else:
+                add = self._writer.add_message
+                for channel, d, t, p in zip(channels, data, log_times, publish_times):
+                    add(channel, t, d, p)
+                    done += 1
+        except OSError as err:
+            done = getattr(err, "done", done)
+            for h in handles[:done]:
+                entries[h].count += 1
+            self.message_count += done
+            self._abort(err)
+        for h in handles:
+            entries[h].count += 1
+        self.message_count += m
         if self.start_ns is None or low < self.start_ns:
             self.start_ns = low
         if self.end_ns is None or high > self.end_ns:

@@ -119,9 +119,39 @@ class CdrReader:
         return value
 
 
+#: The pose fields /tf needs, as they follow child_frame_id (aligned to 8): position x, y,
+#: (z, orientation x, y skipped), orientation z, w.
+_POSE_XY_ZW = {True: struct.Struct("<dd24xdd"), False: struct.Struct(">dd24xdd")}
+#: header.stamp (int32 sec, uint32 nanosec) and frame_id's length, at the message's start.
+_STAMP_LENGTH = {True: struct.Struct("<iII"), False: struct.Struct(">iII")}
+_U32 = {True: _LITTLE[0], False: _BIG[0]}
+#: float64[n] formats by (byte order, n): a JointState's positions in one unpack.
+_FLOATS: dict[tuple[bool, int], struct.Struct] = {}
+
+
 def odometry_pose(data: bytes) -> tuple[int, str, float, float, float, float]:
     """(stamp [ns], child_frame_id, x, y, orientation z, w) of a serialized nav_msgs/Odometry,
-    read without decoding the rest (its covariances); CdrError if the bytes cannot hold it."""
+    read without decoding the rest (its covariances); CdrError if the bytes cannot hold it.
+
+    The strings' lengths are read, then the pose in one unpack: what the field-by-field
+    reading (``CdrReader``) gives, which any bytes it does not accept fall back to, for
+    its error."""
+    try:
+        little = bool(data[1] & 1)
+        at = _odometry_pose_at(data, little)
+        if at is not None and at[2] + 56 <= len(data):
+            stamp, start, pos = at
+            x, y, qz, qw = _POSE_XY_ZW[little].unpack_from(data, pos)
+            (m,) = _U32[little].unpack_from(data, start - 4)
+            child = data[start : start + max(m - 1, 0)].decode("utf-8", errors="replace")
+            return stamp, child, x, y, qz, qw
+    except (struct.error, IndexError):
+        pass
+    return _odometry_pose_fields(data)  # raises the CdrError that says where
+
+
+def _odometry_pose_fields(data: bytes) -> tuple[int, str, float, float, float, float]:
+    """odometry_pose, field by field."""
     reader = CdrReader(data)
     stamp = reader.time_ns()
     reader.string()  # header.frame_id
@@ -131,10 +161,46 @@ def odometry_pose(data: bytes) -> tuple[int, str, float, float, float, float]:
     return stamp, child, x, y, qz, qw
 
 
+#: What the graph's monitor keeps of the pose and twist, from the pose on: position x, y,
+#: orientation z, w, (pose.covariance skipped) twist linear x, y, angular z.
+_POSE_TWIST = {True: struct.Struct("<dd24xdd288xdd24xd"), False: struct.Struct(">dd24xdd288xdd24xd")}
+
+
+def _odometry_pose_at(data: bytes, little: bool) -> tuple[int, int, int] | None:
+    """(stamp [ns], child_frame_id's offset, the pose's offset) of a serialized Odometry,
+    None where the field-by-field reading must say what is wrong (the pose's bytes are
+    the caller's to check)."""
+    sec, nsec, n = _STAMP_LENGTH[little].unpack_from(data, HEADER)
+    size = len(data)
+    if nsec >= _NS_PER_S or n > size:
+        return None
+    pos = HEADER + 12 + n  # child_frame_id's length, aligned to 4
+    pos += -(pos - HEADER) % 4
+    (m,) = _U32[little].unpack_from(data, pos)
+    if m > size:
+        return None
+    start = pos + 4
+    pos = start + m  # the pose, aligned to 8
+    pos += -(pos - HEADER) % 8
+    return sec * _NS_PER_S + nsec, start, pos
+
+
 def odometry_state(data: bytes) -> tuple[int, float, float, float, float, float, float, float]:
     """(stamp [ns], x, y, orientation z, w, twist linear x, y, angular z) of a serialized
     nav_msgs/Odometry (what the graph's monitor keeps), its covariances skipped; CdrError
-    if the bytes cannot hold it."""
+    if the bytes cannot hold it. One unpack after the strings, as odometry_pose."""
+    try:
+        little = bool(data[1] & 1)
+        at = _odometry_pose_at(data, little)
+        if at is not None and at[2] + _POSE_TWIST[little].size <= len(data):
+            return (at[0], *_POSE_TWIST[little].unpack_from(data, at[2]))
+    except (struct.error, IndexError):
+        pass
+    return _odometry_state_fields(data)  # raises the CdrError that says where
+
+
+def _odometry_state_fields(data: bytes) -> tuple[int, float, float, float, float, float, float, float]:
+    """odometry_state, field by field."""
     reader = CdrReader(data)
     stamp = reader.time_ns()
     reader.string()  # header.frame_id
@@ -147,9 +213,65 @@ def odometry_state(data: bytes) -> tuple[int, float, float, float, float, float,
     return stamp, x, y, qz, qw, vx, vy, wz
 
 
+def _joint_state_at(data: bytes, little: bool):
+    """(stamp [ns], the name sequence's offset, the position count's offset, [(offset,
+    length) of each name], the positions' offset, their count) of a serialized JointState,
+    None where the field-by-field reading must say what is wrong."""
+    sec, nsec, n = _STAMP_LENGTH[little].unpack_from(data, HEADER)
+    size = len(data)
+    if nsec >= _NS_PER_S or n > size:
+        return None
+    u32 = _U32[little]
+    pos = HEADER + 12 + n
+    pos += -(pos - HEADER) % 4
+    first = pos
+    (count,) = u32.unpack_from(data, pos)
+    if count > size:
+        return None
+    pos += 4
+    lengths = []
+    for _ in range(count):
+        pos += -(pos - HEADER) % 4
+        (m,) = u32.unpack_from(data, pos)
+        if m > size:
+            return None
+        lengths.append((pos + 4, m))
+        pos += 4 + m
+    pos += -(pos - HEADER) % 4
+    (k,) = u32.unpack_from(data, pos)
+    last = pos
+    pos += 4
+    if k:
+        pos += -(pos - HEADER) % 8
+    if k > size or pos + 8 * k > size:
+        return None
+    return sec * _NS_PER_S + nsec, first, last, lengths, pos, k
+
+
+def _floats(little: bool, k: int) -> struct.Struct:
+    layout = _FLOATS.get((little, k))
+    if layout is None:
+        layout = _FLOATS[little, k] = struct.Struct(("<" if little else ">") + f"{k}d")
+    return layout
+
+
 def joint_state_positions(data: bytes) -> tuple[int, tuple[float, ...]]:
     """(stamp [ns], positions in the message's order) of a serialized sensor_msgs/JointState;
-    CdrError if the bytes cannot hold it."""
+    CdrError if the bytes cannot hold it. The names' lengths are read, then the positions
+    in one unpack."""
+    try:
+        little = bool(data[1] & 1)
+        at = _joint_state_at(data, little)
+        if at is not None:
+            stamp, _, _, _, pos, k = at
+            return stamp, _floats(little, k).unpack_from(data, pos)
+    except (struct.error, IndexError):
+        pass
+    return _joint_state_positions_fields(data)  # raises the CdrError that says where
+
+
+def _joint_state_positions_fields(data: bytes) -> tuple[int, tuple[float, ...]]:
+    """joint_state_positions, field by field."""
     reader = CdrReader(data)
     stamp = reader.time_ns()
     reader.string()  # header.frame_id
@@ -158,9 +280,36 @@ def joint_state_positions(data: bytes) -> tuple[int, tuple[float, ...]]:
     return stamp, tuple(reader.float64() for _ in range(reader.length()))
 
 
-def joint_positions(data: bytes) -> tuple[int, dict[str, float]]:
+def joint_positions(data: bytes, names: dict | None = None) -> tuple[int, dict[str, float]]:
     """(stamp [ns], joint name -> position) of a serialized sensor_msgs/JointState;
-    CdrError if the bytes cannot hold it."""
+    CdrError if the bytes cannot hold it.
+
+    The names' lengths are read, then the positions in one unpack. ``names``, a dict the
+    caller keeps, caches the names decoded per run of name bytes (a publisher sends the
+    same names every time). Any bytes this does not accept go to the field-by-field
+    reading (``CdrReader``), for its error."""
+    try:
+        little = bool(data[1] & 1)
+        at = _joint_state_at(data, little)
+        if at is not None:
+            stamp, first, last, lengths, pos, k = at
+            key = data[first:last]
+            known = names.get(key) if names is not None else None
+            if known is None:
+                known = tuple(
+                    data[start : start + max(m - 1, 0)].decode("utf-8", errors="replace")
+                    for start, m in lengths
+                )
+                if names is not None and len(names) < 64:
+                    names[key] = known
+            return stamp, dict(zip(known, _floats(little, k).unpack_from(data, pos)))
+    except (struct.error, IndexError):
+        pass
+    return _joint_positions_fields(data)  # raises the CdrError that says where
+
+
+def _joint_positions_fields(data: bytes) -> tuple[int, dict[str, float]]:
+    """joint_positions, field by field."""
     reader = CdrReader(data)
     stamp = reader.time_ns()
     reader.string()  # header.frame_id
