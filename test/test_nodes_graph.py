@@ -155,3 +155,31 @@ def test_ucika_run_records_into_bags_by_default(tmp_path, capsys, monkeypatch):
     assert len(runs) == 1 and runs[0].name.startswith("run_")
     assert (runs[0] / "metadata.yaml").is_file()
     assert f"bag: {Path('bags') / runs[0].name}" in capsys.readouterr().out
+
+
+@pytest.mark.parametrize("duration", [0.51, 0.5123])
+def test_a_run_off_the_publish_grid_ends_at_its_last_tick(tmp_path, ros_domain_id, duration):
+    """A duration off the 20 ms publish grid (0.51 s), or off the 5 ms step (0.5123 s), hung
+    run_graph: it waited for a tick stamped at the duration itself, which never comes. It
+    ends at the last tick before it, with that tick recorded (the drain's count of it)."""
+    bag = tmp_path / "bag"
+    result = run_graph(duration=duration, timeout=60, domain_id=ros_domain_id, bag=bag)
+    assert result.t[-1] == pytest.approx(0.50, abs=1e-12) and len(result.t) == 26
+    from ucika_ros.bag import open_bag
+
+    odom = [m.log_time for m in open_bag(bag).messages("/odom")]
+    assert len(odom) == 26 and odom[-1] == 500_000_000
+    # without the monitor: the final state, at the last step at or before the duration
+    alone = run_graph(duration=duration, timeout=60, domain_id=ros_domain_id, monitor=False)
+    assert alone.t[-1] == pytest.approx(0.51, abs=1e-12)
+
+
+def test_a_run_shorter_than_one_step_is_refused(ros_domain_id, capsys):
+    """Shorter than one integration step, no tick would be published: a clear error, not a
+    run that waits for one."""
+    with pytest.raises(ValueError, match="shorter than one integration step"):
+        run_graph(duration=0.001, timeout=60, domain_id=ros_domain_id)
+    from ucika_ros.cli.main import main
+
+    assert main(["run", "--duration", "0.001", "--no-bag", "--no-progress"]) == 2
+    assert "shorter than one integration step" in capsys.readouterr().err

@@ -199,7 +199,7 @@ def run(args) -> int:
                 progress=progress,
                 check_stop=termination.raise_if_terminated,
             )
-    except RuntimeError as err:
+    except (RuntimeError, ValueError) as err:  # what run_graph refuses or meets: one line
         raise UserError(str(err)) from None
     print(_table(result))
     for other in result.fleet[1:]:

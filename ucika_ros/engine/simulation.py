@@ -156,6 +156,9 @@ class SimEngine:
         self.steps = 0
         self.wait_count = 0  # times the integration had to wait for actuation
         self.ticks_published = 0
+        #: the sim time of the last publish tick [ns] (-1: none yet); a run whose end_ns is
+        #: off the publish grid ends with a tick before end_ns
+        self.last_tick_ns = -1
         self._wait_start = self._wait_clock = 0.0
         self._wait_reported = False
         self._restart()
@@ -386,6 +389,7 @@ class SimEngine:
                 self._fin_validity_changed()
         self.on_tick()
         self.ticks_published += 1
+        self.last_tick_ns = self.t_ns
         while self.next_pub_ns <= self.t_ns:
             self.next_pub_ns += self.publish_period_ns
 

@@ -336,6 +336,11 @@ def run_graph(
             lag.leader = world[0][0]
             lag.followers = [w[0] for w in world[1:]]
         sim, driver, scenario, odom_monitor = world[0]
+        if round(duration * NS_PER_S) < sim.engine.dt_ns:
+            raise ValueError(
+                f"duration = {duration!r} s is shorter than one integration step "
+                f"({sim.engine.dt_ns * 1e-9:g} s): nothing would be simulated or published"
+            )
         fish_nodes = [n for w in world for n in w if n is not None]
         nodes = fish_nodes + nodes
         sim.get_logger().info(dds.summary())
@@ -366,9 +371,17 @@ def run_graph(
         shown = 0.0
 
         def done():
+            # Each fish ends at its last publish tick at or before end_ns (off the publish
+            # grid, one before it): finished, and that tick received by its monitor.
+            engines = [w[0].engine for w in world]
+            if not all(e.finished for e in engines):
+                return False
             if not monitor:
-                return all(w[0].engine.t_ns >= end_ns for w in world)
-            return all(m.last_stamp_ns >= end_ns and end_ns in m.joints for m in (w[3] for w in world))
+                return True
+            return all(
+                m.last_stamp_ns >= e.last_tick_ns and e.last_tick_ns in m.joints
+                for e, m in zip(engines, (w[3] for w in world))
+            )
 
         while not done():
             if check_stop is not None:
@@ -536,7 +549,7 @@ def _ticks_recorded(executor, recorder, hold=None, ticks: int | None = None):
             if topic not in subs:
                 continue  # not recorded: nothing to wait for
             if topic in tracked:
-                stamped.append((topic, engine.t_ns))
+                stamped.append((topic, engine.last_tick_ns))
             elif odom is not None and odom.topic_name in tracked:
                 counted.append((topic, odom.topic_name))
             else:
