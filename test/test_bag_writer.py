@@ -409,3 +409,19 @@ def test_ament_index_lookup_works_with_and_without_prefix(monkeypatch):
     assert (share_directory("nav_msgs") / "msg" / "Odometry.msg").is_file()
     assert share_directory("nosuch_msgs") is None
     share_directory.cache_clear()
+
+
+def test_a_batch_with_any_time_not_an_integer_is_refused_whole(tmp_path):
+    """write_batch (and write_sequence) checked only the smallest and largest log time: a
+    float between them reached the file's integer fields. Every log and publish time is
+    checked, and nothing of a refused batch is written."""
+    data = encode("std_msgs/msg/Float64", {"data": 1.0})
+    with BagWriter(tmp_path / "b") as bag:
+        handle = bag.channel("/x", "std_msgs/msg/Float64")
+        for log, publish in (([1, 2.5, 3], [1, 2, 3]), ([1, 2, 3], [1, 2.0, 3])):
+            with pytest.raises(BagError, match="integers"):
+                bag.write_batch([handle] * 3, [data] * 3, log, publish)
+        with pytest.raises(BagError, match="integers"):
+            bag.write_sequence([handle] * 3, [data] * 3, [1, 2.5, 3])
+        bag.write_batch([handle] * 2, [data] * 2, [1, 2], [1, 2])
+    assert [m.log_time for m in open_bag(tmp_path / "b").messages("/x")] == [1, 2]

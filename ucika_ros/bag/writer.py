@@ -722,38 +722,9 @@ class BagWriter:
     def write_sequence(self, handles: list[int], data: list[bytes], log_times: list[int]) -> None:
         """Append many CDR-serialized messages in the given order: message k on the topic of
         ``handles[k]`` (from :meth:`channel`), log and publish time ``log_times[k]`` [ns, int].
-        What ``write`` does per message, with the checks and counts done once per call."""
-        if self.closed:
-            raise BagError(f"bag '{self.path}' is closed")
-        if not (len(handles) == len(data) == len(log_times)):
-            raise ValueError("as many handles, messages and times are needed")
-        if not log_times:
-            return
-        entries = self._handles
-        low, high = min(log_times), max(log_times)
-        if type(low) is not int or type(high) is not int:  # noqa: E721 - ints only: no silent rounding
-            raise BagError("log times must be integers [ns]")
-        if low < 0:
-            raise BagError(
-                f"topic '{entries[handles[log_times.index(low)]].name}': negative log time {low} ns"
-            )
-        channels = [entry.channel_id for entry in entries]
-        add = self._writer.add_message
-        done = 0
-        try:
-            for h, d, t in zip(handles, data, log_times):
-                add(channels[h], t, d, t)
-                done += 1
-        except OSError as err:
-            self._count(handles[:done])
-            self.message_count += done
-            self._abort(err)
-        self._count(handles)
-        self.message_count += done
-        if self.start_ns is None or low < self.start_ns:
-            self.start_ns = low
-        if self.end_ns is None or high > self.end_ns:
-            self.end_ns = high
+        What ``write`` does per message, with the checks and counts done once per call
+        (:meth:`write_batch` with the log times as the publish times)."""
+        self.write_batch(handles, data, log_times, log_times)
 
     def write_batch(
         self, handles: list[int], data: list, log_times: list[int], publish_times: list[int]
@@ -770,9 +741,9 @@ class BagWriter:
             raise ValueError("as many handles, messages, log and publish times are needed")
         if m == 0:
             return
+        if any(type(t) is not int for t in log_times) or any(type(t) is not int for t in publish_times):  # noqa: E721
+            raise BagError("log and publish times must be integers [ns]")  # ints only: no silent rounding
         low, high = min(log_times), max(log_times)
-        if type(low) is not int or type(high) is not int:  # noqa: E721 - ints only: no silent rounding
-            raise BagError("log times must be integers [ns]")
         if low < 0:
             raise BagError(
                 f"topic '{self._handles[handles[log_times.index(low)]].name}': negative log time {low} ns"
