@@ -174,12 +174,35 @@ def test_a_run_off_the_publish_grid_ends_at_its_last_tick(tmp_path, ros_domain_i
     assert alone.t[-1] == pytest.approx(0.51, abs=1e-12)
 
 
-def test_a_run_shorter_than_one_step_is_refused(ros_domain_id, capsys):
+def test_a_run_shorter_than_one_step_is_refused(ros_domain_id, ros_context, ros_executor, capsys):
     """Shorter than one integration step, no tick would be published: a clear error, not a
-    run that waits for one."""
+    run that waits for one, and no node of the refused run left behind (a fish_sim left
+    publishing /clock in the domain disturbed the tests after it)."""
+    import time
+
     with pytest.raises(ValueError, match="shorter than one integration step"):
         run_graph(duration=0.001, timeout=60, domain_id=ros_domain_id)
+    probe = Node("probe", context=ros_context)
+    ros_executor.add_node(probe)
+    end = time.monotonic() + 0.5  # what discovery would find of a node left behind
+    while time.monotonic() < end:
+        ros_executor.spin_once(timeout_sec=0.05)
+    assert probe.count_publishers("/clock") == 0 and "fish_sim" not in probe.get_node_names()
     from ucika_ros.cli.main import main
 
     assert main(["run", "--duration", "0.001", "--no-bag", "--no-progress"]) == 2
     assert "shorter than one integration step" in capsys.readouterr().err
+
+
+def test_a_world_of_fish_off_the_publish_grid_ends_at_the_leaders_last_tick(tmp_path, ros_domain_id):
+    """Several fish, 0.51 s: the others step on the first fish's /clock, whose last tick is
+    at 0.50 s, so they never reach the end of their own run. The world ends there, every
+    fish's last tick in the bag."""
+    bag = tmp_path / "bag"
+    result = run_graph(duration=0.51, fish=2, timeout=60, domain_id=ros_domain_id, bag=bag)
+    assert [r.t[-1] for r in result.fleet] == [pytest.approx(0.50, abs=1e-12)] * 2
+    from ucika_ros.bag import open_bag
+
+    opened = open_bag(bag)
+    for ns in ("/fish1", "/fish2"):
+        assert [m.log_time for m in opened.messages(f"{ns}/odom")][-1] == 500_000_000

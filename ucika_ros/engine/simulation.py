@@ -171,6 +171,13 @@ class SimEngine:
         self.pacer.release()
 
     @property
+    def at_end(self) -> bool:
+        """Whether the run has nothing more to step: finished, or the next step would pass
+        end_ns (a fish following another's /clock is never asked past it, so it may not
+        have said "finished")."""
+        return self.finished or bool(self.end_ns and self.t_ns + self.dt_ns > self.end_ns)
+
+    @property
     def sim_time(self) -> float:
         return self.t_ns * 1e-9
 

@@ -305,6 +305,7 @@ def run_graph(
     context = Context()
     rclpy.init(context=context)
     nodes = []
+    world: list = []  # each fish's nodes, as they are made
     executor = SingleThreadedExecutor(context=context)
     bar = None
     try:
@@ -315,7 +316,6 @@ def run_graph(
             nodes.append(recorder)
             hold = RecorderLag(recorder, topic=_resolve("odom", specs[0].namespace))
         lag = FleetLag(hold) if len(specs) > 1 else None
-        world = []
         for spec, fish_torque in zip(specs, torques):
             pose = spec.initial_pose if (initial_pose is not None or len(specs) > 1) else None
             world.append(
@@ -336,13 +336,13 @@ def run_graph(
             lag.leader = world[0][0]
             lag.followers = [w[0] for w in world[1:]]
         sim, driver, scenario, odom_monitor = world[0]
+        fish_nodes = [n for w in world for n in w if n is not None]
+        nodes = fish_nodes + nodes
         if round(duration * NS_PER_S) < sim.engine.dt_ns:
             raise ValueError(
                 f"duration = {duration!r} s is shorter than one integration step "
                 f"({sim.engine.dt_ns * 1e-9:g} s): nothing would be simulated or published"
             )
-        fish_nodes = [n for w in world for n in w if n is not None]
-        nodes = fish_nodes + nodes
         sim.get_logger().info(dds.summary())
         engine = sim.engine
         scenarios = [w[2] for w in world]
@@ -371,10 +371,15 @@ def run_graph(
         shown = 0.0
 
         def done():
-            # Each fish ends at its last publish tick at or before end_ns (off the publish
-            # grid, one before it): finished, and that tick received by its monitor.
+            # The world ends at the clock source's last publish tick at or before end_ns (off
+            # the publish grid, one before it): that fish at its end, every other one (it
+            # steps on that /clock, so it goes no further) at that tick too, and each
+            # fish's last tick received by its monitor.
             engines = [w[0].engine for w in world]
-            if not all(e.finished for e in engines):
+            leader = engines[0]
+            if not leader.at_end or not all(
+                e.at_end or e.last_tick_ns >= leader.last_tick_ns for e in engines[1:]
+            ):
                 return False
             if not monitor:
                 return True
@@ -412,7 +417,9 @@ def run_graph(
         if bar is not None:
             bar.close()
         executor.shutdown(timeout_sec=1.0)
-        for node in nodes:
+        # every node made, also when the run stopped before they were all listed in nodes
+        unlisted = [n for w in world for n in w if n is not None and n not in nodes]
+        for node in unlisted + nodes:
             node.destroy_node()
         rclpy.try_shutdown(context=context)
 
@@ -541,7 +548,7 @@ def _ticks_recorded(executor, recorder, hold=None, ticks: int | None = None):
     for sim in (n for n in executor.get_nodes() if isinstance(n, FishSim)):
         engine = sim.engine
         publishers = getattr(sim, "pubs", None)  # its tick topics' publishers
-        if not isinstance(publishers, dict) or not engine.finished or engine.failure is not None:
+        if not isinstance(publishers, dict) or engine.failure is not None:
             return None
         odom = publishers.get("odom")
         for pub in publishers.values():
