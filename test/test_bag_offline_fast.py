@@ -22,7 +22,8 @@ def reference_bag(result, bag_dir, markers=True, publish_clock=True):
     topic and tick (bridge.messages.sim_messages), serialised by rclpy, decoded and encoded
     again by mcap_ros2 from the stored definition (exact length, zero padding). One change:
     the power window is given Python floats (given numpy's, it wrote /diagnostics values as
-    'np.float64(0.1)', which the new writer no longer does)."""
+    'np.float64(0.1)', which the new writer no longer does). Since then /diagnostics carry
+    the fin monitor's values and warning, fed every tick as fish_sim's engine feeds it."""
     from mcap_ros2._dynamic import generate_dynamic, serialize_dynamic
     from rclpy.serialization import serialize_message
     from std_msgs.msg import Float64
@@ -85,6 +86,9 @@ def reference_bag(result, bag_dir, markers=True, publish_clock=True):
 
     last_torque, next_diag = None, 0.0
     window = PowerWindow(10.0, params["body.mass"])
+    from ucika_ros.engine.fin_validity import ReducedFrequencyMonitor
+
+    fin = ReducedFrequencyMonitor.from_parameters(params)  # fed as fish_sim's engine feeds it
     power = result.power
     for i in range(n):
         t = float(result.t[i])
@@ -103,6 +107,7 @@ def reference_bag(result, bag_dir, markers=True, publish_clock=True):
             float(state[2]),
             PowerSample(*(float(getattr(power, k)[i]) for k in POWER_FIELDS)),
         )
+        fin.add(t, float(sample[1]), float(state[0]), float(state[1]))
         for topic, msg in rosmsg.sim_messages(t_ns, state, kin, sample, publish_clock=publish_clock):
             if topic == "markers" and not markers:
                 continue
@@ -116,17 +121,19 @@ def reference_bag(result, bag_dir, markers=True, publish_clock=True):
             values = {
                 "sim_time": f"{t:.3f}",
                 "mode": "offline",
-                "tail_beat_frequency": float(result.frequency[i]),
+                "commanded_tail_beat_frequency": float(result.frequency[i]),
                 "torque": torque,
                 "integrator_steps": int(result.steps),
                 "profile": params.profile or "none",
+                **fin.values(),
                 **window.values(),
             }
+            warning = fin.message()
             diag = rosmsg.diagnostics(
                 t_ns,
                 name="fish_sim: simulation",
-                level="OK",
-                message="offline run (ucika simulate)",
+                level="WARN" if warning else "OK",
+                message="offline run (ucika simulate)" + (f"; {warning}" if warning else ""),
                 values=values,
             )
             put("/diagnostics", diag, t_ns)

@@ -193,3 +193,46 @@ def test_engine_at_1_hz_on_calibrated_warns_past_the_bound_only(bound):
 def _torque_for(params, frequency: float) -> float:
     """The torque eq. 22 turns into ``frequency`` [Hz]."""
     return (frequency - params["motor.curve_intercept"]) / params["motor.curve_slope"]
+
+
+def test_an_offline_bag_carries_the_fin_monitor_as_fish_sim_does_live(tmp_path):
+    """`ucika simulate` bags' /diagnostics lacked the live fin monitor's keys. They carry
+    them now, fed every tick as fish_sim's engine feeds them: `calibrated` at 1 Hz with the
+    bound forced to 0.2 is OK while it speeds up (k unsettled), then WARN naming the
+    parameter with k 0.6-0.7 (live: WARN from 47 s, k 0.655); within the bound it stays OK."""
+    from ucika_ros.bag import open_bag
+    from ucika_ros.bag.offline import write_sim_result
+    from ucika_ros.model.simulate import simulate
+
+    ONE_HZ = 4.554644808743169  # N m, eq. 22's torque for 1 Hz on calibrated's motor curve
+    for bound in (0.2, 1.0):
+        params = load_profile("calibrated").replace({"fin.max_reduced_frequency": bound})
+        result = simulate(params, duration=56.0, torque=ONE_HZ, output_rate=50.0)
+        bag = tmp_path / f"b{bound}"
+        write_sim_result(result, bag)
+        statuses = []
+        for _, msg in open_bag(bag).decoded("/diagnostics"):
+            (status,) = msg.status
+            statuses.append((status.level, status.message, {kv.key: kv.value for kv in status.values}))
+        assert len(statuses) == 57
+        keys = {
+            "fin_reduced_frequency",
+            "fin_max_reduced_frequency",
+            "tail_beat_frequency",
+            "beat_mean_speed",
+        }
+        assert all(keys <= set(values) for _, _, values in statuses)
+        level, message, values = statuses[-1]
+        assert 0.6 < float(values["fin_reduced_frequency"]) < 0.7
+        assert float(values["tail_beat_frequency"]) == pytest.approx(1.0, rel=1e-3)
+        assert float(values["commanded_tail_beat_frequency"]) == pytest.approx(1.0, rel=1e-9)
+        warned = [t for t, (lvl, text, _) in enumerate(statuses) if lvl == 1]
+        if bound == 0.2:
+            assert warned and 30 <= warned[0] <= 52 and warned == list(range(warned[0], 57))
+            assert "fin.max_reduced_frequency = 0.2" in message
+            assert (
+                statuses[5][2]["fin_reduced_frequency"] == "n/a"
+                or float(statuses[5][2]["fin_reduced_frequency"]) > 0.7
+            )
+        else:
+            assert warned == [] and "fin.max_reduced_frequency" not in message

@@ -150,15 +150,17 @@ def _diagnostic_value(v: Any) -> str:
     return str(v)
 
 
-def _diagnostics_message(t_ns: int, values: dict) -> dict:
-    """bridge.messages.diagnostics(...) of fish_sim's offline status, as a dict to encode."""
+def _diagnostics_message(t_ns: int, status: tuple[dict, str | None]) -> dict:
+    """bridge.messages.diagnostics(...) of fish_sim's offline status (its values, and the fin
+    monitor's warning or None: WARN with it, as fish_sim says it live), as a dict to encode."""
+    values, warning = status
     return {
         "header": {"stamp": {"sec": t_ns // NS_PER_S, "nanosec": t_ns % NS_PER_S}},
         "status": [
             {
-                "level": 0,
+                "level": 1 if warning else 0,  # diagnostic_msgs: OK 0, WARN 1
                 "name": "fish_sim: simulation",
-                "message": "offline run (ucika simulate)",
+                "message": "offline run (ucika simulate)" + (f"; {warning}" if warning else ""),
                 "hardware_id": "ucika1",
                 "values": [{"key": str(k), "value": _diagnostic_value(v)} for k, v in values.items()],
             }
@@ -419,8 +421,8 @@ def _write_ticks(writer: BagWriter, lo: int, hi: int, t_ns, every, torque, diagn
     """Ticks lo..hi-1 as message records in one call to ``writer.write_records``: at each
     tick the torque command if it changed, then one message of each ``every`` (handle,
     (hi - lo, size) CDR rows), then the /diagnostics status if one is due; ``torque``:
-    (handle, ticks where it changed, their CDR rows); ``diagnostics``: tick -> values,
-    ``diagnostic(tick, values)`` -> (handle, CDR bytes)."""
+    (handle, ticks where it changed, their CDR rows); ``diagnostics``: tick -> its status
+    (values, warning), ``diagnostic(tick, status)`` -> (handle, CDR bytes)."""
     times = t_ns[lo:hi]
     regular = [writer.message_records(h, times, rows) for h, rows in every]
     ticks = np.concatenate(regular, axis=1)  # (ticks, bytes of a tick's messages)
@@ -485,9 +487,14 @@ def _write_robot_model(writer: BagWriter, params, joints, namespace: str, stamp_
 _STATE_TOPICS = ("odom", "pose", "twist", "joint_states", "fin_angle", "markers", "/clock")
 
 
-def _diagnostics_ticks(result, columns, stop, rate, PowerWindow, PowerSample, fields) -> dict[int, dict]:
-    """tick -> the values of its /diagnostics status: the power budget over the last 10 s (the
-    window fish_sim keeps by default), one status every 1/rate s of sim time."""
+def _diagnostics_ticks(
+    result, columns, stop, rate, PowerWindow, PowerSample, fields
+) -> dict[int, tuple[dict, str | None]]:
+    """tick -> (the values of its /diagnostics status, the fin monitor's warning or None),
+    one status every 1/rate s of sim time: the run's figures, the fin's reduced frequency
+    over the last tail beats (engine.fin_validity, fed every tick as fish_sim feeds it) and
+    the power budget over the last 10 s (the window fish_sim keeps by default): the keys
+    fish_sim's live status carries for them."""
     params = result.params
     power = result.power
     t_list = columns.t.tolist()
@@ -518,20 +525,36 @@ def _diagnostics_ticks(result, columns, stop, rate, PowerWindow, PowerSample, fi
             window.add(t_list[i], x[i], y[i], yaw[i], PowerSample(*(column[i] for column in series)))
             if i in wanted:
                 at[i] = window.values()
+    from ucika_ros.engine.fin_validity import ReducedFrequencyMonitor
+
+    fin = ReducedFrequencyMonitor.from_parameters(params)
+    fin_at = {}
+    rate1, x, y = columns.theta1_rate.tolist(), columns.x.tolist(), columns.y.tolist()
+    wanted = set(ticks)
+    for i in range(stop):
+        fin.add(t_list[i], rate1[i], x[i], y[i])
+        if i in wanted:
+            fin_at[i] = (fin.values(), fin.message())
     frequency = np.asarray(result.frequency, dtype=float).tolist()
     torque = columns.torque.tolist()
     steps = int(result.steps)
     profile = params.profile or "none"
     return {
-        i: {
-            "sim_time": f"{t_list[i]:.3f}",
-            "mode": "offline",
-            "tail_beat_frequency": frequency[i],
-            "torque": torque[i],
-            "integrator_steps": steps,
-            "profile": profile,
-            **at[i],
-        }
+        i: (
+            {
+                "sim_time": f"{t_list[i]:.3f}",
+                "mode": "offline",
+                # the frequency eq. 22 gives the command; tail_beat_frequency (the fin
+                # monitor's) is the one measured over the last beats, as live
+                "commanded_tail_beat_frequency": frequency[i],
+                "torque": torque[i],
+                "integrator_steps": steps,
+                "profile": profile,
+                **fin_at[i][0],
+                **at[i],
+            },
+            fin_at[i][1],
+        )
         for i in ticks
     }
 
