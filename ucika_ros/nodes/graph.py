@@ -512,13 +512,18 @@ def _wait_for_recorder(executor, recorder, timeout: float = 10.0, match_timeout:
     look = getattr(recorder, "discover", None)
     subscribed_at = None
     while time.monotonic() < deadline:
-        if look is not None:
-            look()
+        # the recorder's own answer where it has one (every wanted topic with a publisher
+        # taken or refused, from the look at the graph it has just made), else ours
+        looked = look() if look is not None else None
         subs = getattr(recorder, "subs", {})
         done = set(subs) | set(getattr(recorder, "failed", {}))
-        existing = {name for name, _ in recorder.get_topic_names_and_types()}
-        present = set(getattr(recorder, "wanted", existing)) & existing
-        if present and present <= done and set(local) <= done:
+        if looked is not None:
+            settled = looked and bool(done)
+        else:
+            existing = {name for name, _ in recorder.get_topic_names_and_types()}
+            present = set(getattr(recorder, "wanted", existing)) & existing
+            settled = bool(present) and present <= done
+        if settled and set(local) <= done:
             if subscribed_at is None:
                 subscribed_at = time.monotonic()
             matched = all(
