@@ -125,8 +125,6 @@ _POSE_XY_ZW = {True: struct.Struct("<dd24xdd"), False: struct.Struct(">dd24xdd")
 #: header.stamp (int32 sec, uint32 nanosec) and frame_id's length, at the message's start.
 _STAMP_LENGTH = {True: struct.Struct("<iII"), False: struct.Struct(">iII")}
 _U32 = {True: _LITTLE[0], False: _BIG[0]}
-#: float64[n] formats by (byte order, n): a JointState's positions in one unpack.
-_FLOATS: dict[tuple[bool, int], struct.Struct] = {}
 
 
 def odometry_pose(data: bytes) -> tuple[int, str, float, float, float, float]:
@@ -248,13 +246,6 @@ def _joint_state_at(data: bytes, little: bool):
     return sec * _NS_PER_S + nsec, first, last, lengths, pos, k
 
 
-def _floats(little: bool, k: int) -> struct.Struct:
-    layout = _FLOATS.get((little, k))
-    if layout is None:
-        layout = _FLOATS[little, k] = struct.Struct(("<" if little else ">") + f"{k}d")
-    return layout
-
-
 def joint_state_positions(data: bytes) -> tuple[int, tuple[float, ...]]:
     """(stamp [ns], positions in the message's order) of a serialized sensor_msgs/JointState;
     CdrError if the bytes cannot hold it. The names' lengths are read, then the positions
@@ -264,7 +255,7 @@ def joint_state_positions(data: bytes) -> tuple[int, tuple[float, ...]]:
         at = _joint_state_at(data, little)
         if at is not None:
             stamp, _, _, _, pos, k = at
-            return stamp, _floats(little, k).unpack_from(data, pos)
+            return stamp, _doubles("<" if little else ">", k).unpack_from(data, pos)
     except (struct.error, IndexError):
         pass
     return _joint_state_positions_fields(data)  # raises the CdrError that says where
@@ -302,7 +293,7 @@ def joint_positions(data: bytes, names: dict | None = None) -> tuple[int, dict[s
                 )
                 if names is not None and len(names) < 64:
                     names[key] = known
-            return stamp, dict(zip(known, _floats(little, k).unpack_from(data, pos)))
+            return stamp, dict(zip(known, _doubles("<" if little else ">", k).unpack_from(data, pos)))
     except (struct.error, IndexError):
         pass
     return _joint_positions_fields(data)  # raises the CdrError that says where
@@ -368,6 +359,8 @@ def _points_struct(order: str, at_0: bool, count: int) -> struct.Struct:
 
 @functools.lru_cache(maxsize=64)
 def _doubles(order: str, count: int) -> struct.Struct:
+    """float64[count] in byte order ``order`` ("<" or ">"): a sequence in one unpack (the
+    last 64 formats kept, however many counts the messages bring)."""
     return struct.Struct(f"{order}{count}d")
 
 
