@@ -370,6 +370,14 @@ class _ChunkFeed:
             builder.message_end_time,
         )
         n_all, all_start, all_end = stats.message_count, stats.message_start_time, stats.message_end_time
+
+        def store(builder, n_chunk, chunk_start, chunk_end, n_all, all_start, all_end) -> None:
+            # the running figures back into the chunk and the statistics, the records written
+            builder.num_messages, builder.message_start_time = n_chunk, chunk_start
+            builder.message_end_time = chunk_end
+            stats.message_count, stats.message_start_time, stats.message_end_time = n_all, all_start, all_end
+            builder.record_writer.write(b"".join(parts))
+
         k = 0
         for channel, item, log, publish in zip(channels, data, log_times, publish_times):
             k += 1
@@ -393,14 +401,7 @@ class _ChunkFeed:
             parts.append(item)
             count += head + len(item)
             if count > chunk_size:  # add_message ends the chunk after the message that fills it
-                builder.num_messages, builder.message_start_time = n_chunk, chunk_start
-                builder.message_end_time = chunk_end
-                stats.message_count, stats.message_start_time, stats.message_end_time = (
-                    n_all,
-                    all_start,
-                    all_end,
-                )
-                builder.record_writer.write(b"".join(parts))
+                store(builder, n_chunk, chunk_start, chunk_end, n_all, all_start, all_end)
                 parts.clear()
                 try:
                     self.finish_chunk()
@@ -412,10 +413,7 @@ class _ChunkFeed:
                 count = builder.count
                 n_chunk, chunk_start, chunk_end = 0, 0, 0
         if parts:
-            builder.num_messages, builder.message_start_time = n_chunk, chunk_start
-            builder.message_end_time = chunk_end
-            stats.message_count, stats.message_start_time, stats.message_end_time = n_all, all_start, all_end
-            builder.record_writer.write(b"".join(parts))
+            store(builder, n_chunk, chunk_start, chunk_end, n_all, all_start, all_end)
 
     def _index(self, builder, channels: np.ndarray, times: np.ndarray, offsets: np.ndarray) -> None:
         n = len(channels)
