@@ -462,6 +462,13 @@ _POINT_FIELDS = (
 )
 
 
+def _trajectory_fields(n: int) -> list[str]:
+    """The fields of the layout of a trajectory of n points: the stamp, then each point's."""
+    return ["header.stamp.sec", "header.stamp.nanosec"] + [
+        f"points[{i}].{f}" for i in range(n) for f in _POINT_FIELDS
+    ]
+
+
 class SerializedTrajectories:
     """:func:`joint_trajectory` as serialized bytes (``Publisher.publish`` sends them as
     they are): one ``serialized.FixedLayout`` per point count, the last ``keep`` counts kept.
@@ -504,11 +511,8 @@ class SerializedTrajectories:
         from .serialized import FixedLayout, LayoutError
 
         template = joint_trajectory(0, list(range(n)), [(0.0, 0.0, 0.0)] * n, self.joint)
-        fields = ["header.stamp.sec", "header.stamp.nanosec"] + [
-            f"points[{i}].{f}" for i in range(n) for f in _POINT_FIELDS
-        ]
         try:
-            return FixedLayout(template, fields)
+            return FixedLayout(template, _trajectory_fields(n))
         except LayoutError:
             return None
 
@@ -533,9 +537,7 @@ class SerializedTrajectories:
         values = [1, 2]
         for i in range(n):
             values += [-(i + 1.25), i + 1.5, i + 1.75, 2 * i + 3, 2 * i + 4]
-        fields = ["header.stamp.sec", "header.stamp.nanosec"] + [
-            f"points[{i}].{f}" for i in range(n) for f in _POINT_FIELDS
-        ]
+        fields = _trajectory_fields(n)
 
         def check(packed: bytes) -> None:
             want = Trajectory(
