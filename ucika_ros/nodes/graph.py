@@ -370,12 +370,14 @@ def run_graph(
         wall0 = time.monotonic()
         shown = 0.0
 
+        engines = [w[0].engine for w in world]
+        monitors = [w[3] for w in world]
+
         def done():
             # The world ends at the clock source's last publish tick at or before end_ns (off
             # the publish grid, one before it): that fish at its end, every other one (it
             # steps on that /clock, so it goes no further) at that tick too, and each
             # fish's last tick received by its monitor.
-            engines = [w[0].engine for w in world]
             leader = engines[0]
             if not leader.at_end or not all(
                 e.at_end or e.last_tick_ns >= leader.last_tick_ns for e in engines[1:]
@@ -385,15 +387,15 @@ def run_graph(
                 return True
             return all(
                 m.last_stamp_ns >= e.last_tick_ns and e.last_tick_ns in m.joints
-                for e, m in zip(engines, (w[3] for w in world))
+                for e, m in zip(engines, monitors)
             )
 
         while not done():
             if check_stop is not None:
                 check_stop()
-            for w in world:
-                if w[0].engine.failure is not None:
-                    raise RuntimeError(w[0].engine.failure)
+            for e in engines:
+                if e.failure is not None:
+                    raise RuntimeError(e.failure)
             if timeout is not None and time.monotonic() - wall0 > timeout:
                 raise TimeoutError(
                     f"the graph did not reach {duration} s of sim time within "
